@@ -1,0 +1,1 @@
+"""Reinforcement learning on steer-env with stable-baselines3 (optional extra ``rl``)."""

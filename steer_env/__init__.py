@@ -1,0 +1,34 @@
+"""steer-env: double lane changes with a steering system that has freeplay and dry friction.
+
+``import steer_env`` is light: it registers the Gymnasium ids and exposes the public API; the
+numba kernel compiles on first use (cached on disk afterwards).
+"""
+
+from steer_env import tracks
+from steer_env.params import CriterionParams, SteeringParams, VehicleParams, table1_w3
+from steer_env.projections import luz, tar
+from steer_env.simulate import (
+    BatchResult,
+    SimResult,
+    simulate,
+    simulate_batch,
+    simulate_steering,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "BatchResult",
+    "CriterionParams",
+    "SimResult",
+    "SteeringParams",
+    "VehicleParams",
+    "__version__",
+    "luz",
+    "simulate",
+    "simulate_batch",
+    "simulate_steering",
+    "table1_w3",
+    "tar",
+    "tracks",
+]

@@ -1,0 +1,224 @@
+"""``KernelBatch``: state, parameters and track arrays of a batch of runs, stepped by the kernel.
+
+This is the one place where Python meets the numba kernel; ``simulate``, the envs and the
+optimiser are thin layers over it. Every row has its own steering, vehicle, speed and track.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from steer_env import kernel as K
+from steer_env.params import (
+    CriterionParams,
+    SteeringParams,
+    VehicleParams,
+    check_dt,
+    check_range,
+    check_speed_kmh,
+)
+from steer_env.tracks import Track, get_track
+
+# Runs end at the latest after this many nominal manoeuvre times (failure "time_limit").
+TIME_LIMIT_FACTOR = 2.0
+# Below this batch size the serial kernel is faster than the threaded one.
+PARALLEL_MIN_ROWS = 64
+EXCITATIONS = ("angle", "torque")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything that defines one row of a batch except its input signal."""
+
+    steering: SteeringParams = field(default_factory=SteeringParams)
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    track: Track | None = None
+    speed_kmh: float = 40.0
+    criterion: CriterionParams = field(default_factory=CriterionParams)
+    excitation: str = "angle"
+    stop_on_violation: bool = False
+    duration_s: float | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.steering, SteeringParams):
+            raise TypeError(f"steering must be a SteeringParams, got {type(self.steering)}")
+        if not isinstance(self.vehicle, VehicleParams):
+            raise TypeError(f"vehicle must be a VehicleParams, got {type(self.vehicle)}")
+        object.__setattr__(self, "speed_kmh", check_speed_kmh(self.speed_kmh))
+        if self.excitation not in EXCITATIONS:
+            raise ValueError(
+                f"excitation = {self.excitation!r} is not allowed: use one of {EXCITATIONS}"
+            )
+        if self.track is None:
+            if self.duration_s is None:
+                raise ValueError("duration_s is required when track is None (open ground)")
+        if self.duration_s is not None:
+            object.__setattr__(
+                self, "duration_s", check_range("simulate", "duration_s", self.duration_s, 0.0,
+                                                3600.0)
+            )
+
+    @property
+    def speed_mps(self) -> float:
+        return self.speed_kmh / 3.6
+
+    @property
+    def nominal_time_s(self) -> float:
+        """T of eq. (16); on open ground the run's duration."""
+        if self.track is None:
+            assert self.duration_s is not None
+            return self.duration_s
+        return self.track.nominal_time_s(self.speed_kmh)
+
+    @property
+    def weights(self) -> tuple[float, float, float]:
+        c = self.criterion
+        return c.w1, c.w2, c.comfort_weight(self.speed_kmh)
+
+    @property
+    def time_limit_s(self) -> float:
+        if self.duration_s is not None:
+            return self.duration_s
+        return TIME_LIMIT_FACTOR * self.nominal_time_s
+
+
+def pack_params(spec: RunSpec) -> NDArray[np.float64]:
+    """The kernel's parameter row for one RunSpec."""
+    s, v = spec.steering, spec.vehicle
+    row = np.zeros(K.NP)
+    row[K.P_GEAR] = s.gear_ratio
+    row[K.P_K] = s.stiffness_nm_per_rad
+    row[K.P_FREEPLAY] = s.freeplay_rad
+    row[K.P_MK] = s.friction_kinetic_nm
+    row[K.P_MS] = s.friction_static_nm
+    row[K.P_IPHI] = s.inertia_kgm2
+    row[K.P_MU] = s.damping_nms_per_rad
+    row[K.P_KSC] = s.centring_stiffness_nm_per_rad
+    row[K.P_WSTRIBECK] = s.stribeck_velocity_rad_s
+    row[K.P_IPSI] = s.steering_wheel_inertia_kgm2
+    row[K.P_CPSI] = s.steering_wheel_damping_nms_per_rad
+    row[K.P_MASS] = v.mass_kg
+    row[K.P_IZ] = v.yaw_inertia_kgm2
+    row[K.P_LF] = v.l_front_m
+    row[K.P_LR] = v.l_rear_m
+    row[K.P_HALF_LEN] = 0.5 * v.length_m
+    row[K.P_HALF_W] = 0.5 * v.width_m
+    row[K.P_TRAIL] = v.trail_m
+    row[K.P_LINEAR] = 1.0 if v.tyre == "linear" else 0.0
+    row[K.P_CF] = v.cornering_stiffness_front_n_per_rad
+    row[K.P_CR] = v.cornering_stiffness_rear_n_per_rad
+    row[K.P_BF] = v.stiffness_factor_front
+    row[K.P_BR] = v.stiffness_factor_rear
+    row[K.P_CSHAPE] = v.shape_factor
+    row[K.P_E] = v.curvature_factor
+    row[K.P_DF] = v.peak_force_front_n
+    row[K.P_DR] = v.peak_force_rear_n
+    row[K.P_V] = spec.speed_mps
+    row[K.P_AYLIM] = spec.criterion.a_y_limit_mps2
+    row[K.P_TMAX] = spec.time_limit_s
+    row[K.P_TORQUE_MODE] = 1.0 if spec.excitation == "torque" else 0.0
+    row[K.P_STOP_ON_VIOLATION] = 1.0 if spec.stop_on_violation else 0.0
+    if spec.track is None:
+        row[K.P_X_FINISH] = np.inf
+        row[K.P_X0] = 0.0
+        row[K.P_Y0] = 0.0
+    else:
+        row[K.P_X_FINISH] = spec.track.x_finish_m
+        row[K.P_X0] = spec.track.x_start_m + 0.5 * v.length_m
+        row[K.P_Y0] = spec.track.start_y_m
+    return row
+
+
+class KernelBatch:
+    """A batch of B runs: kernel arrays plus the per-row weights needed for Jw.
+
+    ``step(u, n_sub)`` advances every row by ``u.shape[1]`` control segments of ``n_sub``
+    substeps. Rows that are done stay frozen until ``reset``.
+    """
+
+    def __init__(self, specs: Sequence[RunSpec], dt: float = 1e-3) -> None:
+        if len(specs) == 0:
+            raise ValueError("a batch needs at least one run")
+        self.dt = check_dt(dt)
+        self.specs: list[RunSpec] = list(specs)
+        b = len(self.specs)
+        self.S = np.zeros((b, K.NS))
+        self.P = np.zeros((b, K.NP))
+        nseg = max((len(s.track.segments) if s.track else 0) for s in self.specs)
+        self.SEG = np.zeros((b, max(nseg, 1), 5))
+        self.NSEG = np.zeros(b, dtype=np.int64)
+        self.W = np.zeros((b, 3))
+        self.T_nominal = np.zeros(b)
+        for i in range(b):
+            self.set_spec(i, self.specs[i])
+        self.reset()
+
+    @property
+    def size(self) -> int:
+        return self.S.shape[0]
+
+    def set_spec(self, i: int, spec: RunSpec) -> None:
+        """Give row i new parameters (takes effect from its next reset)."""
+        self.specs[i] = spec
+        self.P[i] = pack_params(spec)
+        self.SEG[i] = 0.0
+        if spec.track is not None:
+            arr = spec.track.segments_array
+            if arr.shape[0] > self.SEG.shape[1]:
+                raise ValueError("track has more segments than this batch was built for")
+            self.SEG[i, : arr.shape[0]] = arr
+            self.NSEG[i] = arr.shape[0]
+        else:
+            self.NSEG[i] = 0
+        self.W[i] = spec.weights
+        self.T_nominal[i] = spec.nominal_time_s
+
+    def reset(self, mask: NDArray[np.bool_] | None = None) -> None:
+        if mask is None:
+            mask = np.ones(self.size, dtype=np.bool_)
+        K.init_serial(self.S, self.P, self.SEG, self.NSEG, np.asarray(mask, dtype=np.bool_))
+
+    def step(
+        self, u: NDArray[np.float64], n_sub: int, rec: NDArray[np.float64] | None = None
+    ) -> None:
+        """Advance all rows. ``u``: (B, K) inputs; ``rec``: optional (B, K+1, NREC) output."""
+        u = np.ascontiguousarray(u, dtype=np.float64)
+        if u.ndim != 2 or u.shape[0] != self.size:
+            raise ValueError(f"u must have shape ({self.size}, K), got {u.shape}")
+        if not np.all(np.isfinite(u)):
+            raise ValueError("u contains NaN or inf")
+        if n_sub < 1:
+            raise ValueError(f"n_sub = {n_sub} is out of range: allowed [1, inf)")
+        record = rec is not None
+        if rec is None:
+            rec = np.zeros((self.size, 1, K.NREC))
+        run = K.run_parallel if self.size >= PARALLEL_MIN_ROWS else K.run_serial
+        run(self.S, self.P, self.SEG, self.NSEG, u, int(n_sub), self.dt, rec, record)
+
+    # --- criterion ------------------------------------------------------------------------------
+    def terms(self) -> NDArray[np.float64]:
+        """(B, 3): the steering, precision and comfort parts of Jw accumulated so far."""
+        S = self.S
+        out = np.empty((self.size, 3))
+        out[:, 0] = self.W[:, 0] / self.T_nominal * S[:, K.S_INT_PSIDOT2]
+        out[:, 1] = self.W[:, 1] * S[:, K.S_KMAX2]
+        out[:, 2] = self.W[:, 2] * S[:, K.S_AYMAX] ** 2
+        return out
+
+    def jw_so_far(self) -> NDArray[np.float64]:
+        return self.terms().sum(axis=1)
+
+    @property
+    def done(self) -> NDArray[np.bool_]:
+        return self.S[:, K.S_DONE] != 0.0
+
+    @property
+    def failure_code(self) -> NDArray[np.int64]:
+        return self.S[:, K.S_FAIL].astype(np.int64)
+
+    def failures(self) -> list[str | None]:
+        return [K.FAILURE_NAMES[int(c)] for c in self.failure_code]

@@ -1,0 +1,55 @@
+"""``steer-env simulate``: run a steering-wheel signal on a track and plot it."""
+
+from __future__ import annotations
+
+import argparse
+
+# Feasible two-pulse signals (t1, A1, f1, t2, A2, f2) for the default car at each track's
+# default speed, found with the CMA-ES optimiser (baselines.optimise) on the nominal model.
+DEFAULT_SIGNALS: dict[str, tuple[float, float, float, float, float, float]] = {
+    "iso3888-2": (0.456, 1.85, 0.415, 2.409, 1.33, 0.351),
+    "iso3888-1": (0.500, 0.903, 0.408, 3.414, 0.700, 0.360),
+    "overtaking": (0.453, 0.135, 0.197, 12.931, 0.133, 0.195),
+}
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="run a two-pulse steering signal on a track and write a PNG",
+        description="Simulate a two-pulse sine steering-wheel signal (defaults: a feasible "
+        "signal for the track) and write a plot of the path, psi, phi and a_y with the Jw "
+        "breakdown.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--track", default="iso3888-2", choices=sorted(DEFAULT_SIGNALS))
+    p.add_argument("--speed-kmh", type=float, default=None,
+                   help="forward speed (default: the track's default)")
+    p.add_argument("--freeplay-rad", type=float, default=0.0)
+    p.add_argument("--friction-nm", type=float, default=0.0,
+                   help="kinetic = static king-pin friction")
+    p.add_argument("--signal", type=float, nargs=6, default=None,
+                   metavar=("T1", "A1", "F1", "T2", "A2", "F2"),
+                   help="two-pulse signal: start [s], amplitude [rad], frequency [Hz] of each")
+    p.add_argument("--dt", type=float, default=1e-3, help="physics substep [s]")
+    p.add_argument("--out", default="simulate.png", help="output PNG")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from baselines.sinusoid import TwoPulse
+    from steer_env import SteeringParams, simulate
+    from steer_env.plotting import plot_runs
+
+    steering = SteeringParams(freeplay_rad=args.freeplay_rad,
+                              friction_kinetic_nm=args.friction_nm)
+    sig = TwoPulse(*(args.signal or DEFAULT_SIGNALS[args.track]))
+    r = simulate(sig, track=args.track, speed_kmh=args.speed_kmh, steering=steering, dt=args.dt)
+    title = (f"{args.track} at {r.spec.speed_kmh:g} km/h, freeplay {args.freeplay_rad:g} rad, "
+             f"friction {args.friction_nm:g} Nm")
+    out = plot_runs([r], args.out, labels=["signal"], title=title)
+    jw = "inf" if r.failure else f"{r.jw:.4f}"
+    print(f"{title}: Jw = {jw} (steering {r.terms['steering']:.4f}, precision "
+          f"{r.terms['precision']:.4f}, comfort {r.terms['comfort']:.4f}); "
+          f"failure: {r.failure}; wrote {out}")
+    return 0

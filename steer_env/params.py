@@ -1,0 +1,277 @@
+"""Model parameters as frozen, validated dataclasses (SI units throughout).
+
+Every field is checked on construction; a bad value raises ``ValueError`` naming the field and
+its allowed range. Derived quantities are read-only properties, never stored twice.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+from typing import Any, Literal
+
+GRAVITY_MPS2 = 9.81
+
+
+def check_range(owner: str, name: str, value: Any, lo: float, hi: float) -> float:
+    """Return ``value`` as float if it is a finite number in [lo, hi], else raise ValueError."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{owner}.{name} must be a number in [{lo}, {hi}], got {value!r}") from None
+    if not math.isfinite(v) or v < lo or v > hi:
+        raise ValueError(f"{owner}.{name} = {value!r} is out of range: allowed [{lo}, {hi}]")
+    return v
+
+
+def _validate(obj: Any) -> None:
+    owner = type(obj).__name__
+    for f in fields(obj):
+        rng = f.metadata.get("range")
+        if rng is None:
+            continue
+        value = getattr(obj, f.name)
+        object.__setattr__(obj, f.name, check_range(owner, f.name, value, *rng))
+
+
+def _field(default: float, lo: float, hi: float, doc: str) -> Any:
+    return field(default=default, metadata={"range": (lo, hi), "doc": doc})
+
+
+def _reject_unknown(cls: type, kwargs: dict[str, Any]) -> None:
+    names = {f.name for f in fields(cls)}
+    unknown = sorted(set(kwargs) - names)
+    if unknown:
+        raise TypeError(
+            f"{cls.__name__} got unknown field(s) {unknown}; allowed: {sorted(names)}"
+        )
+
+
+@dataclass(frozen=True)
+class SteeringParams:
+    """Steering system of eq. (13)-(15): gear with freeplay, king-pins with dry friction.
+
+    Torques on the steered-wheel side unless the name says steering wheel. ``freeplay_rad`` is
+    ``(delta - p*gamma)_0``: half the dead zone, in steering-wheel radians.
+    ``friction_static_nm=None`` means "equal to the kinetic value" (the paper's grid).
+    The default ``damping_nms_per_rad`` gives the steering mode (steering wheel held) a damping
+    ratio of about 0.5: ``0.5 * 2 * sqrt(p^2 K I_phi)``.
+    """
+
+    freeplay_rad: float = _field(0.0, 0.0, 0.5, "half dead zone of the gear, steering-wheel rad")
+    friction_kinetic_nm: float = _field(0.0, 0.0, 500.0, "kinetic dry friction M_T0K, Nm")
+    friction_static_nm: float | None = None
+    gear_ratio: float = _field(18.0, 1.0, 100.0, "p, steering-wheel rad per steered-wheel rad")
+    stiffness_nm_per_rad: float = _field(115.0, 1.0, 1e5, "K_psiphi, steering-wheel side")
+    inertia_kgm2: float = _field(4.0, 0.01, 100.0, "I_phi, both wheels about the king-pins")
+    damping_nms_per_rad: float = _field(386.0, 0.0, 1e5, "mu_phi, viscous, wheel side")
+    centring_stiffness_nm_per_rad: float = _field(0.0, 0.0, 1e5, "k_sc, self-centring, wheel side")
+    stribeck_velocity_rad_s: float = _field(
+        0.0, 0.0, 100.0, "Stribeck velocity of the kinetic law; 0 = Coulomb (default)"
+    )
+    steering_wheel_inertia_kgm2: float = _field(0.04, 1e-4, 10.0, "I_psi (torque excitation)")
+    steering_wheel_damping_nms_per_rad: float = _field(
+        0.3, 0.0, 100.0, "c_psi (torque excitation)"
+    )
+
+    def __post_init__(self) -> None:
+        if self.friction_static_nm is None:
+            object.__setattr__(self, "friction_static_nm", self.friction_kinetic_nm)
+        _validate(self)
+        ms = check_range(type(self).__name__, "friction_static_nm", self.friction_static_nm, 0, 500)
+        if ms < self.friction_kinetic_nm:
+            raise ValueError(
+                f"SteeringParams.friction_static_nm = {ms} is out of range: allowed "
+                f"[friction_kinetic_nm = {self.friction_kinetic_nm}, 500.0]"
+            )
+        object.__setattr__(self, "friction_static_nm", ms)
+
+    @classmethod
+    def create(cls, **kwargs: Any) -> SteeringParams:
+        """Like the constructor, with a clear error for misspelt field names."""
+        _reject_unknown(cls, kwargs)
+        return cls(**kwargs)
+
+    def replace(self, **changes: Any) -> SteeringParams:
+        _reject_unknown(type(self), changes)
+        return replace(self, **changes)
+
+    @property
+    def wheel_stiffness_nm_per_rad(self) -> float:
+        """Gear stiffness seen at the steered wheels, p^2 * K_psiphi [Nm/rad]."""
+        return self.gear_ratio**2 * self.stiffness_nm_per_rad
+
+    @property
+    def natural_frequency_rad_s(self) -> float:
+        """Steering mode with the steering wheel held, no freeplay [rad/s]."""
+        return math.sqrt(self.wheel_stiffness_nm_per_rad / self.inertia_kgm2)
+
+    @property
+    def damping_ratio(self) -> float:
+        """Damping ratio of the steering mode with the steering wheel held."""
+        crit = 2.0 * math.sqrt(self.wheel_stiffness_nm_per_rad * self.inertia_kgm2)
+        return self.damping_nms_per_rad / crit
+
+    @property
+    def friction_gap_rad(self) -> float:
+        """Static friction seen through the gear, M_T0S / (p K), steering-wheel rad (eq. 12)."""
+        return self.friction_static_nm / (self.gear_ratio * self.stiffness_nm_per_rad)
+
+    @property
+    def effective_dead_zone_rad(self) -> float:
+        """Half-width of the effective dead zone of eq. (12): freeplay + M_T0S/(p K)."""
+        return self.freeplay_rad + self.friction_gap_rad
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Single-track vehicle at constant forward speed (DESIGN.md 2.3).
+
+    ``tyre`` is ``"magic"`` (simplified Magic Formula, axle-level) or ``"linear"``. The Magic
+    Formula peak is ``D = mu * F_z`` of the axle and its slope at zero is the cornering stiffness,
+    so ``B = C_alpha / (C * D)``. ``trail_m`` is pneumatic plus caster trail: the aligning moment
+    about the king-pins is ``M_phi = -trail_m * F_yf``.
+    """
+
+    mass_kg: float = _field(1500.0, 100.0, 50000.0, "m")
+    yaw_inertia_kgm2: float = _field(2500.0, 10.0, 1e6, "I_z")
+    l_front_m: float = _field(1.2, 0.2, 10.0, "CG to front axle")
+    l_rear_m: float = _field(1.5, 0.2, 10.0, "CG to rear axle")
+    width_m: float = _field(1.8, 0.5, 3.0, "body width w")
+    length_m: float = _field(4.6, 1.0, 20.0, "body length")
+    trail_m: float = _field(0.04, 0.0, 0.5, "pneumatic + caster trail")
+    tyre: Literal["magic", "linear"] = "magic"
+    cornering_stiffness_front_n_per_rad: float = _field(100e3, 1e3, 2e6, "front axle C_alpha")
+    cornering_stiffness_rear_n_per_rad: float = _field(110e3, 1e3, 2e6, "rear axle C_alpha")
+    friction_coefficient: float = _field(1.0, 0.05, 2.0, "road friction mu")
+    shape_factor: float = _field(1.3, 1.0, 2.0, "Magic Formula C")
+    curvature_factor: float = _field(0.0, -10.0, 1.0, "Magic Formula E")
+
+    def __post_init__(self) -> None:
+        if self.tyre not in ("magic", "linear"):
+            raise ValueError(
+                f"VehicleParams.tyre = {self.tyre!r} is not allowed: use 'magic' or 'linear'"
+            )
+        _validate(self)
+        if self.length_m < self.l_front_m + self.l_rear_m:
+            raise ValueError(
+                f"VehicleParams.length_m = {self.length_m} is out of range: allowed "
+                f"[l_front_m + l_rear_m = {self.l_front_m + self.l_rear_m}, 20.0]"
+            )
+
+    @classmethod
+    def create(cls, **kwargs: Any) -> VehicleParams:
+        """Like the constructor, with a clear error for misspelt field names."""
+        _reject_unknown(cls, kwargs)
+        return cls(**kwargs)
+
+    def replace(self, **changes: Any) -> VehicleParams:
+        _reject_unknown(type(self), changes)
+        return replace(self, **changes)
+
+    @property
+    def wheelbase_m(self) -> float:
+        return self.l_front_m + self.l_rear_m
+
+    @property
+    def load_front_n(self) -> float:
+        """Static front axle load [N]."""
+        return self.mass_kg * GRAVITY_MPS2 * self.l_rear_m / self.wheelbase_m
+
+    @property
+    def load_rear_n(self) -> float:
+        """Static rear axle load [N]."""
+        return self.mass_kg * GRAVITY_MPS2 * self.l_front_m / self.wheelbase_m
+
+    @property
+    def peak_force_front_n(self) -> float:
+        """Magic Formula D of the front axle, mu * F_zf [N]."""
+        return self.friction_coefficient * self.load_front_n
+
+    @property
+    def peak_force_rear_n(self) -> float:
+        return self.friction_coefficient * self.load_rear_n
+
+    @property
+    def stiffness_factor_front(self) -> float:
+        """Magic Formula B of the front axle [1/rad]."""
+        return self.cornering_stiffness_front_n_per_rad / (
+            self.shape_factor * self.peak_force_front_n
+        )
+
+    @property
+    def stiffness_factor_rear(self) -> float:
+        return self.cornering_stiffness_rear_n_per_rad / (
+            self.shape_factor * self.peak_force_rear_n
+        )
+
+    @property
+    def understeer_gradient_rad_s2_per_m(self) -> float:
+        """K_us of the linear bicycle model [rad per m/s^2]."""
+        return (self.mass_kg / self.wheelbase_m) * (
+            self.l_rear_m / self.cornering_stiffness_front_n_per_rad
+            - self.l_front_m / self.cornering_stiffness_rear_n_per_rad
+        )
+
+    def yaw_rate_gain(self, speed_mps: float) -> float:
+        """Steady-state yaw rate per steered-wheel angle of the linear bicycle model [1/s]."""
+        return speed_mps / (self.wheelbase_m + self.understeer_gradient_rad_s2_per_m * speed_mps**2)
+
+
+@dataclass(frozen=True)
+class CriterionParams:
+    """The Jw criterion of eq. (16) and its constraints.
+
+    ``w3=None`` takes Table 1's value at the run's speed (linear between rows, clamped outside).
+    """
+
+    w1: float = _field(0.8, 0.0, 1e3, "steering weight, s^2/rad^2")
+    w2: float = _field(1.0, 0.0, 1e3, "precision weight, 1/m^2")
+    w3: float | None = None
+    a_y_limit_mps2: float = _field(4.0, 0.1, 50.0, "lateral acceleration constraint")
+
+    def __post_init__(self) -> None:
+        _validate(self)
+        if self.w3 is not None:
+            object.__setattr__(
+                self, "w3", check_range(type(self).__name__, "w3", self.w3, 0.0, 1e3)
+            )
+
+    @classmethod
+    def create(cls, **kwargs: Any) -> CriterionParams:
+        _reject_unknown(cls, kwargs)
+        return cls(**kwargs)
+
+    def comfort_weight(self, speed_kmh: float) -> float:
+        return table1_w3(speed_kmh) if self.w3 is None else float(self.w3)
+
+
+_TABLE1_KMH = (40.0, 60.0, 80.0, 100.0, 120.0)
+_TABLE1_W3 = (0.30, 0.40, 0.50, 0.75, 1.00)
+
+
+def table1_w3(speed_kmh: float) -> float:
+    """Table 1 comfort weight w3 [s^4/m^2]: linear between rows, clamped outside 40-120 km/h."""
+    v = float(speed_kmh)
+    if v <= _TABLE1_KMH[0]:
+        return _TABLE1_W3[0]
+    for (v0, w0), (v1, w1) in zip(
+        zip(_TABLE1_KMH, _TABLE1_W3, strict=True),
+        zip(_TABLE1_KMH[1:], _TABLE1_W3[1:], strict=True),
+        strict=False,
+    ):
+        if v <= v1:
+            return w0 + (w1 - w0) * (v - v0) / (v1 - v0)
+    return _TABLE1_W3[-1]
+
+
+SPEED_RANGE_KMH = (5.0, 200.0)
+DT_RANGE_S = (1e-5, 2e-3)
+
+
+def check_speed_kmh(speed_kmh: float) -> float:
+    return check_range("simulate", "speed_kmh", speed_kmh, *SPEED_RANGE_KMH)
+
+
+def check_dt(dt: float) -> float:
+    return check_range("simulate", "dt", dt, *DT_RANGE_S)

@@ -1,0 +1,47 @@
+"""What every result file records: command, seed, package versions, git commit."""
+
+from __future__ import annotations
+
+import platform
+import subprocess
+import sys
+from datetime import datetime, timezone
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+_PACKAGES = ("steer-env", "numpy", "numba", "gymnasium", "cma", "stable-baselines3", "torch")
+
+
+def git_commit() -> str:
+    """The current commit (with '-dirty' when the tree has changes), or 'unknown'."""
+    here = Path(__file__).resolve().parent
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True,
+                             text=True, timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=here, capture_output=True, text=True, timeout=5).stdout
+        return sha + ("-dirty" if dirty.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for name in _PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            continue
+    return out
+
+
+def provenance(command: str | None = None, seed: int | None = None) -> dict[str, Any]:
+    """A dict to embed in result files."""
+    return {
+        "command": command if command is not None else " ".join(["steer-env", *sys.argv[1:]]),
+        "seed": seed,
+        "versions": versions(),
+        "commit": git_commit(),
+        "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+    }

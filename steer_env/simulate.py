@@ -1,0 +1,365 @@
+"""Open-loop simulation API: ``simulate``, ``simulate_batch``, ``simulate_steering``.
+
+All three run the one batched kernel (``steer_env.kernel``). A signal is the steering-wheel
+angle psi(t) [rad] (kinematic excitation, the paper's case) or the driver torque M_d(t) [Nm]
+(``excitation="torque"``), given as a callable of time [s] or as samples every ``signal_dt``.
+Between samples psi is linear (so psi' is piecewise constant and the steering term of Jw is
+exact for the sampled signal); a torque is held.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any, Union
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from steer_env import kernel as K
+from steer_env.batch import KernelBatch, RunSpec, pack_params
+from steer_env.params import CriterionParams, SteeringParams, VehicleParams, check_dt, check_range
+from steer_env.tracks import Track, get_track
+
+Signal = Union[Callable[[float], float], ArrayLike]
+TERM_NAMES = ("steering", "precision", "comfort")
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """One run. Arrays are sampled every ``signal_dt`` from t = 0 to the end of the run.
+
+    Attributes (SI units): t [s], psi, psi_dot [rad, rad/s] (steering wheel), phi, phi_dot
+    [rad, rad/s] (steered wheels), x, y [m] (CG), yaw [rad], v_y [m/s], yaw_rate [rad/s],
+    a_y [m/s^2], d [m] (boundary distance, inf where no corner is bounded), m_phi [Nm]
+    (aligning moment), m_d [Nm] (driver torque). ``jw`` is inf when infeasible; ``terms``
+    holds the steering, precision and comfort parts whatever the feasibility; ``failure`` is
+    None or one of "boundary", "lateral_acceleration", "heading", "time_limit";
+    ``violation`` the integral of boundary penetration [m s] plus that of the a_y excess
+    [m/s], a continuous measure of how far an infeasible run misses.
+    """
+
+    t: NDArray[np.float64]
+    psi: NDArray[np.float64]
+    psi_dot: NDArray[np.float64]
+    phi: NDArray[np.float64]
+    phi_dot: NDArray[np.float64]
+    x: NDArray[np.float64]
+    y: NDArray[np.float64]
+    yaw: NDArray[np.float64]
+    v_y: NDArray[np.float64]
+    yaw_rate: NDArray[np.float64]
+    a_y: NDArray[np.float64]
+    d: NDArray[np.float64]
+    m_phi: NDArray[np.float64]
+    m_d: NDArray[np.float64]
+    jw: float
+    terms: dict[str, float]
+    feasible: bool
+    failure: str | None
+    failure_time_s: float
+    violation: float
+    penetration_ms: float
+    a_y_excess_mps: float
+    a_y_max: float
+    d_min: float
+    progress: float
+    nominal_time_s: float
+    spec: RunSpec
+
+    @property
+    def jw_raw(self) -> float:
+        """The sum of the three terms, finite even when the run is infeasible."""
+        return float(sum(self.terms.values()))
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Many runs. Per-run scalars are arrays of shape (B,); ``rec`` is (B, N, NREC) or None."""
+
+    jw: NDArray[np.float64]
+    terms: dict[str, NDArray[np.float64]]
+    feasible: NDArray[np.bool_]
+    failure: list[str | None]
+    violation: NDArray[np.float64]
+    penetration_ms: NDArray[np.float64]
+    a_y_excess_mps: NDArray[np.float64]
+    a_y_max: NDArray[np.float64]
+    progress: NDArray[np.float64]
+    rec: NDArray[np.float64] | None
+    specs: list[RunSpec]
+    d_min: NDArray[np.float64] | None = None
+
+    def __len__(self) -> int:
+        return len(self.specs)
+
+    def run(self, i: int) -> SimResult:
+        """Row i as a SimResult (needs ``record=True``)."""
+        if self.rec is None:
+            raise ValueError("this batch was simulated with record=False")
+        return _row_result(self, i)
+
+
+def _failure_name(code: int, spec: RunSpec) -> str | None:
+    if spec.track is None and code == K.FAIL_TIME_LIMIT:
+        return None  # open ground ends at duration_s: not a failure
+    return K.FAILURE_NAMES[code]
+
+
+def _summarise(batch: KernelBatch, rec: NDArray[np.float64] | None) -> BatchResult:
+    S = batch.S
+    terms = batch.terms()
+    failure = [_failure_name(int(c), s) for c, s in zip(batch.failure_code, batch.specs,
+                                                           strict=True)]
+    feasible = np.array([f is None for f in failure]) & batch.done
+    raw = terms.sum(axis=1)
+    jw = np.where(feasible, raw, np.inf)
+    pen_d = S[:, K.S_PEN_D].copy()
+    pen_ay = S[:, K.S_PEN_AY].copy()
+    d_min = None
+    if rec is not None:
+        d_min = np.min(rec[:, :, K.R_D], axis=1)
+    return BatchResult(
+        jw=jw,
+        terms={n: terms[:, i].copy() for i, n in enumerate(TERM_NAMES)},
+        feasible=feasible,
+        failure=failure,
+        violation=pen_d + pen_ay,
+        penetration_ms=pen_d,
+        a_y_excess_mps=pen_ay,
+        a_y_max=S[:, K.S_AYMAX].copy(),
+        progress=S[:, K.S_PROGRESS].copy(),
+        rec=rec,
+        specs=list(batch.specs),
+        d_min=d_min,
+    )
+
+
+def _row_result(br: BatchResult, i: int) -> SimResult:
+    assert br.rec is not None
+    r = br.rec[i]
+    t = r[:, K.R_T]
+    # after the run ended the record repeats the final state: cut it there
+    n = int(np.searchsorted(t, t[-1], side="left")) + 1
+    r = r[:n]
+    spec = br.specs[i]
+    return SimResult(
+        t=r[:, K.R_T].copy(),
+        psi=r[:, K.R_PSI].copy(),
+        psi_dot=r[:, K.R_PSI_DOT].copy(),
+        phi=r[:, K.R_PHI].copy(),
+        phi_dot=r[:, K.R_PHI_DOT].copy(),
+        x=r[:, K.R_X].copy(),
+        y=r[:, K.R_Y].copy(),
+        yaw=r[:, K.R_YAW].copy(),
+        v_y=r[:, K.R_VY].copy(),
+        yaw_rate=r[:, K.R_R].copy(),
+        a_y=r[:, K.R_AY].copy(),
+        d=r[:, K.R_D].copy(),
+        m_phi=r[:, K.R_MPHI].copy(),
+        m_d=r[:, K.R_MD].copy(),
+        jw=float(br.jw[i]),
+        terms={k: float(v[i]) for k, v in br.terms.items()},
+        feasible=bool(br.feasible[i]),
+        failure=br.failure[i],
+        failure_time_s=float("nan") if br.failure[i] is None else float(t[-1]),
+        violation=float(br.violation[i]),
+        penetration_ms=float(br.penetration_ms[i]),
+        a_y_excess_mps=float(br.a_y_excess_mps[i]),
+        a_y_max=float(br.a_y_max[i]),
+        d_min=float(np.min(r[:, K.R_D])),
+        progress=float(br.progress[i]),
+        nominal_time_s=spec.nominal_time_s,
+        spec=spec,
+    )
+
+
+def _sample_signal(signal: Signal, n_knots: int, h: float, name: str) -> NDArray[np.float64]:
+    """Signal values at t = k*h, k = 0..n_knots-1; a short array holds its last value."""
+    if callable(signal):
+        t = np.arange(n_knots) * h
+        try:
+            vals = np.asarray(signal(t), dtype=np.float64)
+            if vals.shape != t.shape:
+                raise ValueError
+        except Exception:
+            vals = np.array([float(signal(float(tk))) for tk in t])
+    else:
+        arr = np.asarray(signal, dtype=np.float64)
+        if arr.ndim != 1 or arr.size < 1:
+            raise ValueError(f"{name} must be a callable or a 1-D array of samples")
+        vals = np.empty(n_knots)
+        m = min(n_knots, arr.size)
+        vals[:m] = arr[:m]
+        vals[m:] = arr[-1]
+    if not np.all(np.isfinite(vals)):
+        raise ValueError(f"{name} has NaN or inf values")
+    return vals
+
+
+def _make_spec(
+    item: Any,
+    track: str | Track | None,
+    speed_kmh: float | None,
+    criterion: CriterionParams | None,
+    excitation: str,
+    stop_on_violation: bool,
+    duration_s: float | None,
+) -> RunSpec:
+    if isinstance(item, RunSpec):
+        return item
+    steering, vehicle = SteeringParams(), VehicleParams()
+    if isinstance(item, SteeringParams):
+        steering = item
+    elif isinstance(item, VehicleParams):
+        vehicle = item
+    elif isinstance(item, tuple) and len(item) == 2:
+        steering = item[0] if item[0] is not None else steering
+        vehicle = item[1] if item[1] is not None else vehicle
+    elif item is not None:
+        raise TypeError(
+            "params must be SteeringParams, VehicleParams, (SteeringParams, VehicleParams), "
+            f"RunSpec or None; got {type(item).__name__}"
+        )
+    trk = None if track is None else get_track(track, width_m=vehicle.width_m)
+    if speed_kmh is None:
+        if trk is None:
+            raise ValueError("speed_kmh is required on open ground (track=None)")
+        speed_kmh = trk.default_speed_kmh
+    return RunSpec(
+        steering=steering,
+        vehicle=vehicle,
+        track=trk,
+        speed_kmh=speed_kmh,
+        criterion=criterion or CriterionParams(),
+        excitation=excitation,
+        stop_on_violation=stop_on_violation,
+        duration_s=duration_s,
+    )
+
+
+def simulate_batch(
+    signals: Sequence[Signal] | NDArray[np.float64],
+    params_list: Sequence[Any] | Any = None,
+    *,
+    track: str | Track | None = "iso3888-2",
+    speed_kmh: float | Sequence[float] | None = None,
+    dt: float = 1e-3,
+    signal_dt: float | None = None,
+    excitation: str = "angle",
+    criterion: CriterionParams | None = None,
+    duration_s: float | None = None,
+    stop_on_violation: bool = False,
+    record: bool = True,
+) -> BatchResult:
+    """Simulate many signal / parameter pairs in one kernel call.
+
+    ``signals``: a sequence of callables or 1-D sample arrays, or a 2-D array (B, N) of samples
+    every ``signal_dt``. ``params_list``: one item per signal (or one for all): SteeringParams,
+    VehicleParams, a (SteeringParams, VehicleParams) tuple, a full RunSpec, or None for the
+    defaults. ``speed_kmh`` may be one value or one per run; None takes the track's default.
+    ``signal_dt`` must be a whole multiple of ``dt`` (default: ``dt``).
+    """
+    dt = check_dt(dt)
+    h = dt if signal_dt is None else check_range("simulate", "signal_dt", signal_dt, dt, 1.0)
+    n_sub = int(round(h / dt))
+    if abs(n_sub * dt - h) > 1e-9 * h:
+        raise ValueError(f"signal_dt = {signal_dt} must be a whole multiple of dt = {dt}")
+    if isinstance(signals, np.ndarray) and signals.ndim == 2:
+        sig_list: list[Signal] = list(signals)
+    elif isinstance(signals, np.ndarray) and signals.ndim == 1:
+        sig_list = [signals]
+    elif callable(signals):
+        sig_list = [signals]
+    else:
+        sig_list = list(signals)
+    single_pair = isinstance(params_list, tuple) and len(params_list) == 2 and all(
+        isinstance(x, (SteeringParams, VehicleParams, type(None))) for x in params_list
+    )
+    if isinstance(params_list, (list, tuple)) and not single_pair:
+        items = list(params_list)
+    else:
+        items = [params_list]
+    speeds = list(speed_kmh) if isinstance(speed_kmh, (list, tuple, np.ndarray)) else [speed_kmh]
+    b = max(len(sig_list), len(items), len(speeds))
+    for name, seq in (("signals", sig_list), ("params_list", items), ("speed_kmh", speeds)):
+        if len(seq) not in (1, b):
+            raise ValueError(f"{name} has {len(seq)} entries; expected 1 or {b}")
+    sig_list = sig_list * b if len(sig_list) == 1 else sig_list
+    items = items * b if len(items) == 1 else items
+    speeds = speeds * b if len(speeds) == 1 else speeds
+    specs = [
+        _make_spec(it, track, sp, criterion, excitation, stop_on_violation, duration_s)
+        for it, sp in zip(items, speeds, strict=True)
+    ]
+    batch = KernelBatch(specs, dt=dt)
+    t_end = max(s.time_limit_s for s in specs)
+    n_seg = max(1, math.ceil(t_end / h - 1e-9))
+    u = np.empty((b, n_seg))
+    for i, (sig, spec) in enumerate(zip(sig_list, specs, strict=True)):
+        vals = _sample_signal(sig, n_seg + 1, h, "signal")
+        if spec.excitation == "angle":
+            batch.S[i, K.S_PSI] = vals[0]
+            u[i] = vals[1:]
+        else:
+            u[i] = vals[:-1]
+    rec = np.zeros((b, n_seg + 1, K.NREC)) if record else None
+    batch.step(u, n_sub, rec)
+    return _summarise(batch, rec)
+
+
+def simulate(
+    signal: Signal,
+    track: str | Track | None = "iso3888-2",
+    speed_kmh: float | None = None,
+    steering: SteeringParams | None = None,
+    vehicle: VehicleParams | None = None,
+    dt: float = 1e-3,
+    *,
+    signal_dt: float | None = None,
+    excitation: str = "angle",
+    criterion: CriterionParams | None = None,
+    duration_s: float | None = None,
+    stop_on_violation: bool = False,
+) -> SimResult:
+    """Simulate one run; see ``SimResult``. ``track=None``: open ground for ``duration_s``."""
+    br = simulate_batch(
+        [signal],
+        [(steering, vehicle)],
+        track=track,
+        speed_kmh=speed_kmh,
+        dt=dt,
+        signal_dt=signal_dt,
+        excitation=excitation,
+        criterion=criterion,
+        duration_s=duration_s,
+        stop_on_violation=stop_on_violation,
+        record=True,
+    )
+    return br.run(0)
+
+
+def simulate_steering(
+    psi: ArrayLike, m_phi: ArrayLike, dt: float, steering: SteeringParams | None = None
+) -> NDArray[np.float64]:
+    """The steering system alone under prescribed psi(t) [rad] and M_phi(t) [Nm] sampled every
+    ``dt`` (equal lengths; M_phi may be a scalar). Starts at rest, phi(0) = 0. Returns phi(t).
+    """
+    return simulate_steering_full(psi, m_phi, dt, steering)[0]
+
+
+def simulate_steering_full(
+    psi: ArrayLike, m_phi: ArrayLike, dt: float, steering: SteeringParams | None = None
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Like ``simulate_steering`` but returns (phi, phi_dot)."""
+    dt = check_dt(dt)
+    steering = steering or SteeringParams()
+    psi_a = np.ascontiguousarray(psi, dtype=np.float64)
+    if psi_a.ndim != 1 or psi_a.size < 2:
+        raise ValueError("psi must be a 1-D array with at least 2 samples")
+    m_a = np.broadcast_to(np.asarray(m_phi, dtype=np.float64), psi_a.shape).copy()
+    if not (np.all(np.isfinite(psi_a)) and np.all(np.isfinite(m_a))):
+        raise ValueError("psi and m_phi must be finite")
+    spec = RunSpec(steering=steering, track=None, speed_kmh=40.0, duration_s=0.0)
+    return K.steering_only(psi_a, m_a, dt, pack_params(spec))
