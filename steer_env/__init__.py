@@ -5,6 +5,7 @@ numba kernel compiles on first use (cached on disk afterwards).
 """
 
 from steer_env import tracks
+from steer_env.envs import ENV_IDS, register_envs
 from steer_env.params import CriterionParams, SteeringParams, VehicleParams, table1_w3
 from steer_env.projections import luz, tar
 from steer_env.simulate import (
@@ -17,7 +18,10 @@ from steer_env.simulate import (
 
 __version__ = "0.1.0"
 
+register_envs()
+
 __all__ = [
+    "ENV_IDS",
     "BatchResult",
     "CriterionParams",
     "SimResult",

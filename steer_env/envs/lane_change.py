@@ -1,0 +1,229 @@
+"""The single Gymnasium environment: one car, one lane change (a batch of one over the kernel)."""
+
+from __future__ import annotations
+
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import logger
+from numpy.typing import NDArray
+
+from steer_env.envs.core import EnvConfig, LaneChangeBatch, check_options
+
+RENDER_MODES = ("rgb_array", "human")
+
+
+class LaneChangeEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+    """Drive a car through a double lane change with a steering system that has freeplay
+    (gear backlash) and dry king-pin friction with stick-slip (Więckowski & Żardecki).
+
+    ## Description
+
+    The car runs at constant forward speed V through the gates of a track (``track``):
+    ISO 3888-2 obstacle avoidance (``steer_env/ISO3888-2-v0``, 40 km/h), the ISO 3888-1 double
+    lane change (``steer_env/ISO3888-1-v0``, 60 km/h) or an overtaking manoeuvre on a two-lane
+    road (``steer_env/Overtaking-v0``, 80 km/h, corridor L = 200 m). The agent steers; the
+    steering system between the steering wheel (psi) and the steered wheels (phi) has a dead
+    zone (freeplay e0) and Coulomb friction with stiction (M_T0K, M_T0S) that are hidden from
+    the agent and, by default, drawn afresh every episode. The goal is the paper's criterion
+    ``Jw = w1/T * integral(psi_dot^2) + w2 * kappa_max^2 + w3 * a_ymax^2`` (steering effort,
+    precision kappa = 1/d with d the smallest distance of a body corner to its gate edge, and
+    comfort), under the constraints: no body corner outside the bounds, |a_y| <= 4 m/s^2.
+
+    The default speeds are ones where a feasible run exists under a_y <= 4 m/s^2: the CMA-ES
+    optimised two-pulse signals of ``steer_env.cli.simulate.DEFAULT_SIGNALS`` pass with
+    Jw ≈ 76 (ISO 3888-2, 40 km/h), 29 (ISO 3888-1, 60 km/h) and 2 (overtaking, 80 km/h) on the
+    model without freeplay and friction (checked by ``tests/test_env_single.py``).
+
+    ## Action space
+
+    ``Box(-1, 1, (1,), float32)``, scaled by ``action_mode``:
+
+    | mode | action 1.0 means | within the step |
+    |------|------------------|-----------------|
+    | ``"rate"`` (default) | psi_dot = ``psi_dot_max_rad_s`` (8 rad/s) | psi ramps at that rate |
+    | ``"angle"`` | psi = ``psi_max_rad`` (4 rad) at the step's end | linear ramp to it |
+    | ``"torque"`` | driver torque ``torque_max_nm`` (15 Nm) | held (wheel inertia, damping) |
+
+    Finite actions outside [-1, 1] saturate; NaN / inf or a wrong shape raise ``ValueError``.
+    Steering lock (rate and angle modes): |psi| <= ``psi_max_rad``; in rate mode a rate that
+    would pass the lock stops psi at it (psi_dot = 0 against the stop). In torque mode the
+    kernel has no lock; psi is only observed (clipped) within ±4π.
+
+    ## Observation space
+
+    ``Box(float32)`` of ``8 + 2 * len(preview_m)`` entries (``+ 9`` with ``privileged=True``),
+    SI units, clipped into the Box bounds (``EnvConfig.observation_bounds``); names in
+    ``env.unwrapped.observation_names``.
+
+    | index | observation | unit | bounds |
+    |-------|-------------|------|--------|
+    | 0 | steering-wheel angle psi | rad | ±psi_max (±4π torque mode) |
+    | 1 | steering-wheel rate psi_dot | rad/s | see below |
+    | 2 | yaw rate r | rad/s | ±3 |
+    | 3 | lateral acceleration a_y | m/s^2 | ±20 |
+    | 4 | heading (yaw to the track's X axis) | rad | ±π/2 |
+    | 5 | lateral position Y of the CG (track frame) | m | ±20 |
+    | 6 | forward speed V | m/s | [0, 55.6] |
+    | 7 | progress along the track (furthest, 0..1) | - | [0, 1] |
+    | 8 + 2j | preview j: y_right - Y at X + preview_m[j] | m | ±25 |
+    | 9 + 2j | preview j: y_left - Y at X + preview_m[j] | m | ±25 |
+    | +0 | privileged: steered-wheel angle phi | rad | ±1 |
+    | +1 | privileged: phi_dot | rad/s | ±20 |
+    | +2 | privileged: lateral velocity v_y | m/s | ±20 |
+    | +3 | privileged: aligning moment M_phi | Nm | ±500 |
+    | +4 | privileged: boundary distance d (inf clipped) | m | [-5, 10] |
+    | +5 | privileged: freeplay e0 | rad | [0, 0.5] |
+    | +6, +7 | privileged: friction M_T0K, M_T0S | Nm | [0, 500] |
+    | +8 | privileged: stuck flag (phi_dot == 0) | - | {0, 1} |
+
+    psi_dot bounds: ±psi_dot_max (rate), ±2 psi_max control_hz (angle), ±50 rad/s (torque).
+    Y is in the track frame (Y left, 0 = the first gate's centre). The preview edges are those
+    of the bounds in force at X + s; between segments those of the next bounded segment, past
+    the last one those of the finish gate.
+    Default ``preview_m = (0, 5, 10, 15, 20, 30, 45, 60)``: 24 entries (33 privileged).
+
+    ## Rewards
+
+    The increments of Jw: ``r_k = -(J(t_k) - J(t_{k-1}))`` with ``J(t) = w1/T * S_int(t) +
+    w2 * kappa_max^2(t) + w3 * a_ymax^2(t)`` sampled by the kernel after every 1 ms substep and
+    at the start, and ``J`` before the first step taken as 0, so that **the return of a feasible
+    episode is exactly -Jw** (the first reward contains the start position's precision term,
+    e.g. ≈ -21.6 in ISO 3888-2's first gate). On the step that ends in a violation, its
+    precision increment (which blows up as d -> 0 just before the crossing) is replaced by the
+    penalty ``penalty_base + penalty_progress * (1 - progress)`` (defaults 100 + 100: from 200
+    at the start to 100 at the finish, large against good Jw of 2-76). A truncated step gets no
+    penalty.
+
+    ## Starting state
+
+    Centred in the first gate, heading 0, the rear at the gate's start, at rest in yaw and
+    steering (psi = phi = 0). Freeplay ~ U(``freeplay_range_rad``) = U(0, 0.10) rad, kinetic
+    friction ~ U(``friction_range_nm``) = U(0, 8.10) Nm, static = ``friction_static_ratio``
+    times kinetic, speed fixed (or ~ U(``speed_range_kmh``)); fixed values through the
+    constructor or ``reset(options={"freeplay_rad", "friction_nm", "friction_static_nm",
+    "speed_kmh"})`` (options apply to that episode only).
+
+    ## Episode end
+
+    - terminated, success: the whole body is past the end of the last gate
+      (``info["is_success"]``);
+    - terminated, violation: a body corner outside its bounds (``"boundary"``), |a_y| above
+      ``a_y_limit_mps2`` (``"lateral_acceleration"``), or |heading| > π/2 (``"heading"``), with
+      the penalty above; ``info["failure"]`` names the cause;
+    - truncated: the kernel's time limit, twice the nominal manoeuvre time
+      (``"time_limit"``; 220, 300 and 756 steps at the default speeds).
+
+    ## Info
+
+    ``jw_so_far``, ``jw_steering``, ``jw_precision``, ``jw_comfort`` (the three terms; at the end
+    of a feasible episode ``jw_so_far`` is Jw), ``d_m`` (boundary distance, inf when no corner
+    is bounded), ``a_y_mps2``, ``progress``, ``t_s``, ``failure`` (None or the cause),
+    ``failure_code``, ``is_success``, and the episode's ``freeplay_rad``,
+    ``friction_kinetic_nm``, ``friction_static_nm``, ``speed_kmh``.
+
+    ## Arguments
+
+    ``gymnasium.make("steer_env/ISO3888-2-v0", render_mode=None, **kwargs)`` with the flat
+    keywords of :class:`~steer_env.envs.core.EnvConfig`: ``action_mode``, ``privileged``,
+    ``control_hz`` (20), ``dt`` (1e-3), ``speed_kmh``, ``speed_range_kmh``, ``freeplay_rad``,
+    ``freeplay_range_rad``, ``friction_nm``, ``friction_range_nm``, ``friction_static_ratio``,
+    ``psi_max_rad``, ``psi_dot_max_rad_s``, ``torque_max_nm``, ``a_y_limit_mps2``,
+    ``penalty_base``, ``penalty_progress``, ``preview_m``, ``corridor_m`` (overtaking),
+    ``steering`` / ``vehicle`` (parameter objects). Unknown keywords raise ``TypeError``.
+    ``render_mode``: None, ``"rgb_array"`` or ``"human"`` (``render_fps`` = ``control_hz``).
+
+    ## Version history
+
+    - v0: initial release.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "render_fps": 20}  # noqa: RUF012
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+        self.config = EnvConfig.from_kwargs(kwargs)
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode = {render_mode!r} is not allowed: use None or one of "
+                             f"{RENDER_MODES}")
+        self.render_mode = render_mode
+        self.metadata = {**type(self).metadata, "render_fps": round(self.config.control_hz)}
+        self._core = LaneChangeBatch(self.config, 1)
+        self.track = self._core.track
+        self.observation_space = self.config.observation_space()
+        self.action_space = self.config.action_space()
+        self.observation_names = self.config.observation_names()
+        self._all = np.ones(1, dtype=np.bool_)
+        self._ended = True
+        self._needs_reset = True
+        self._renderer: Any = None
+
+    # --- Gymnasium API ---------------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """Start an episode; ``options`` may fix ``freeplay_rad``, ``friction_nm``,
+        ``friction_static_nm``, ``speed_kmh`` for it. Returns (observation, info)."""
+        super().reset(seed=seed)
+        opts = check_options(options)
+        core = self._core
+        core.rngs[0] = self.np_random
+        core.reset_rows(self._all, [opts])
+        self._ended = False
+        self._needs_reset = False
+        if self.render_mode == "human":
+            self.render()
+        return core.obs[0].copy(), core.info_row(0)
+
+    def step(
+        self, action: NDArray[np.float32]
+    ) -> tuple[NDArray[np.float32], SupportsFloat, bool, bool, dict[str, Any]]:
+        """One control step (``n_sub`` physics substeps). Returns (obs, reward, terminated,
+        truncated, info)."""
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step()")
+        core = self._core
+        if self._ended:
+            logger.warn("step() called after the episode ended (terminated or truncated); the "
+                        "car stays frozen and rewards are 0 until reset()")
+        core.set_actions(action)
+        core.step()
+        term = bool(core.terminated[0])
+        trunc = bool(core.truncated[0])
+        self._ended = term or trunc
+        if self.render_mode == "human":
+            self.render()
+        return core.obs[0].copy(), float(core.reward[0]), term, trunc, core.info_row(0)
+
+    def render(self) -> NDArray[np.uint8] | None:
+        """A top-down frame (``"rgb_array"``: (H, W, 3) uint8) or a window update
+        (``"human"``); None without a render mode."""
+        if self.render_mode is None:
+            logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or "
+                        "'human' to the constructor (gymnasium.make(..., render_mode=...))")
+            return None
+        from steer_env.rendering import LaneChangeRenderer, RenderFrame
+
+        if self._renderer is None:
+            self._renderer = LaneChangeRenderer(self.track, self.config.vehicle, self.render_mode,
+                                                fps=self.metadata["render_fps"])
+        return self._renderer.render(RenderFrame(**self._core.render_frame_args(0)))
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        super().close()
+
+    # --- extras ----------------------------------------------------------------------------
+    @property
+    def episode_params(self) -> dict[str, float]:
+        """The current episode's freeplay, friction and speed (SI units, km/h)."""
+        ep = self._core.episode[0]
+        return {"freeplay_rad": ep.freeplay_rad, "friction_kinetic_nm": ep.friction_kinetic_nm,
+                "friction_static_nm": ep.friction_static_nm, "speed_kmh": ep.speed_kmh}
+
+    @property
+    def batch(self) -> LaneChangeBatch:
+        """The underlying batch of one (kernel state ``batch.kb.S`` etc.)."""
+        return self._core

@@ -1,0 +1,206 @@
+"""The native Gymnasium vector env: ``num_envs`` lane changes in one kernel batch."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+from numpy.typing import NDArray
+
+from steer_env.envs.core import OPTION_KEYS, EnvConfig, LaneChangeBatch, check_options
+
+
+class LaneChangeVectorEnv(VectorEnv):
+    """``num_envs`` independent :class:`~steer_env.envs.lane_change.LaneChangeEnv` episodes,
+    stepped together by the numba kernel (threaded over rows from 64 envs on).
+
+    Same keywords, observation, action, reward and info as the single env (one shared
+    implementation, ``steer_env.envs.core``); every sub-env draws its own freeplay, friction
+    (and speed) per episode from its own generator. ``reset(seed=s)`` seeds sub-env i with
+    ``s + i`` exactly as ``LaneChangeEnv.reset(seed=s + i)`` does, so sub-env i reproduces the
+    single env bitwise (and ``gymnasium.make_vec(..., vectorization_mode="sync")``).
+
+    Autoreset: ``autoreset_mode="next_step"`` (default, ``AutoresetMode.NEXT_STEP``, as
+    Gymnasium's own vector envs): the step after a sub-env ended resets it (its action is
+    ignored, reward 0, terminated = truncated = False, info of the new episode).
+    ``"same_step"`` (``AutoresetMode.SAME_STEP``): the ending step already returns the new
+    episode's first observation; the last one is in ``info["final_obs"]`` and its info in
+    ``info["final_info"]`` (masked by ``"_final_obs"`` / ``"_final_info"``).
+    ``metadata["autoreset_mode"]`` declares the mode.
+
+    Info: a dict of arrays (num_envs,) with the single env's keys (``failure`` is an object
+    array of None / names) and Gymnasium's ``"_key"`` masks (all True).
+
+    ``reset(options=...)``: the single env's keys (``freeplay_rad``, ``friction_nm``,
+    ``friction_static_nm``, ``speed_kmh``), each a scalar for every sub-env or a sequence of
+    ``num_envs`` values (None entries: draw as usual), applied to the episodes this reset
+    starts (not to later autoresets); plus ``reset_mask`` (bool (num_envs,)) to reset only some
+    sub-envs.
+
+    Args:
+        num_envs: number of sub-envs.
+        autoreset_mode: ``"next_step"`` or ``"same_step"`` (or the ``AutoresetMode``).
+        render_mode: must be None (render a single env instead).
+        **kwargs: the single env's keywords (``EnvConfig``).
+    """
+
+    metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP,  # noqa: RUF012
+                                "render_modes": []}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+        **kwargs: Any,
+    ) -> None:
+        if render_mode is not None:
+            raise ValueError(f"render_mode = {render_mode!r}: the vector env does not render; "
+                             "render a single steer_env env (gymnasium.make) instead")
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            raise ValueError(f"autoreset_mode = {autoreset_mode!r} is not allowed: use "
+                             "'next_step' or 'same_step'") from None
+        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+            raise ValueError(f"autoreset_mode = {mode.value!r} is not supported: use "
+                             "'next_step' or 'same_step'")
+        self.config = EnvConfig.from_kwargs(kwargs)
+        self.autoreset_mode = mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode,
+                         "render_fps": round(self.config.control_hz)}
+        self.render_mode = None
+        self._core = LaneChangeBatch(self.config, num_envs)
+        self.num_envs = self._core.num_envs
+        self.track = self._core.track
+        self.single_observation_space = self.config.observation_space()
+        self.single_action_space = self.config.action_space()
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_names = self.config.observation_names()
+        self._autoreset = np.zeros(self.num_envs, dtype=np.bool_)
+        self._needs_reset = True
+
+    # --- seeding ---------------------------------------------------------------------------------
+    def _seed_rows(self, seed: int | Sequence[int | None] | None, mask: NDArray[np.bool_]) -> None:
+        n = self.num_envs
+        if seed is None:
+            seeds: list[int | None] = [None] * n
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"seed has {len(seeds)} entries; expected num_envs = {n}")
+        core = self._core
+        for i in np.flatnonzero(mask):
+            if seeds[i] is not None or core.rngs[i] is None:
+                core.rngs[i], _ = seeding.np_random(seeds[i])
+        if isinstance(seed, (int, np.integer)):
+            self._np_random, self._np_random_seed = seeding.np_random(int(seed))
+
+    def _row_options(self, options: Mapping[str, Any]) -> list[dict[str, Any]]:
+        n = self.num_envs
+        rows: list[dict[str, Any]] = [{} for _ in range(n)]
+        for key in OPTION_KEYS:
+            if key not in options or options[key] is None:
+                continue
+            v = options[key]
+            if np.ndim(v) == 0:
+                vals = [v] * n
+            else:
+                vals = list(v)
+                if len(vals) != n:
+                    raise ValueError(f"reset option {key!r} has {len(vals)} values; expected 1 "
+                                     f"or num_envs = {n}")
+            for i in range(n):
+                rows[i][key] = vals[i]
+        return rows
+
+    # --- Gymnasium vector API --------------------------------------------------------------------
+    def reset(
+        self,
+        *,
+        seed: int | Sequence[int | None] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """Reset all sub-envs (or those in ``options["reset_mask"]``)."""
+        opts = check_options(options, extra=("reset_mask",))
+        mask = np.ones(self.num_envs, dtype=np.bool_)
+        if opts.get("reset_mask") is not None:
+            m = np.asarray(opts["reset_mask"])
+            if m.shape != (self.num_envs,) or m.dtype != np.bool_:
+                raise ValueError(f"reset_mask must be a bool array of shape ({self.num_envs},), "
+                                 f"got {m.dtype} {m.shape}")
+            mask = m.copy()
+        self._seed_rows(seed, mask)
+        self._core.reset_rows(mask, self._row_options(opts))
+        self._autoreset[mask] = False
+        self._needs_reset = False
+        return self._core.obs.copy(), self._infos()
+
+    def step(
+        self, actions: NDArray[np.float32]
+    ) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_],
+               dict[str, Any]]:
+        """Step every sub-env; returns batched (obs, rewards, terminations, truncations, infos)."""
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step()")
+        core = self._core
+        core.set_actions(actions)
+        core.step()
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            if self._autoreset.any():
+                core.reset_rows(self._autoreset)
+            infos = self._infos()
+            np.logical_or(core.terminated, core.truncated, out=self._autoreset)
+        else:
+            done = core.terminated | core.truncated
+            infos = {}
+            if done.any():
+                final_obs = np.full(self.num_envs, None, dtype=object)
+                for i in np.flatnonzero(done):
+                    final_obs[i] = core.obs[i].copy()
+                final_info = self._infos(mask=done)
+                term = core.terminated.copy()
+                trunc = core.truncated.copy()
+                rew = core.reward.copy()
+                core.reset_rows(done)
+                infos = self._infos()
+                infos.update(final_obs=final_obs, _final_obs=done.copy(), final_info=final_info,
+                             _final_info=done.copy())
+                return core.obs.copy(), rew, term, trunc, infos
+            infos = self._infos()
+        return (core.obs.copy(), core.reward.copy(), core.terminated.copy(),
+                core.truncated.copy(), infos)
+
+    def _infos(self, mask: NDArray[np.bool_] | None = None) -> dict[str, Any]:
+        arrays = self._core.info_arrays()
+        m = np.ones(self.num_envs, dtype=np.bool_) if mask is None else mask
+        out: dict[str, Any] = {}
+        for k, v in arrays.items():
+            if mask is not None:
+                v = v.copy()
+                v[~mask] = None if v.dtype == object else 0
+            out[k] = v
+            out["_" + k] = m.copy()
+        return out
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Nothing to release (no subprocesses, no renderer)."""
+
+    # --- extras ----------------------------------------------------------------------------------
+    @property
+    def batch(self) -> LaneChangeBatch:
+        """The underlying batch (kernel state ``batch.kb.S`` etc.)."""
+        return self._core
+
+    def episode_params(self) -> list[dict[str, float]]:
+        """Every sub-env's current freeplay, friction and speed."""
+        return [{"freeplay_rad": e.freeplay_rad, "friction_kinetic_nm": e.friction_kinetic_nm,
+                 "friction_static_nm": e.friction_static_nm, "speed_kmh": e.speed_kmh}
+                for e in self._core.episode]
