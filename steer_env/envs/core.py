@@ -378,21 +378,35 @@ def draw_episode(
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 
 
+# Scalar settings of the numba functions, packed into one float64 array ``C`` (fewer arguments
+# make the per-step dispatch cheaper).
+C_MODE, C_SCALE, C_PSI_MAX, C_CONTROL_DT, C_PEN_BASE, C_PEN_EXTRA, C_PRIVILEGED = range(7)
+NC = 7
+# Columns of the per-row step output ``OUT`` (B, 3) float64.
+O_REWARD, O_TERMINATED, O_TRUNCATED = 0, 1, 2
+
+
 @njit(**_JIT)
-def actions_to_inputs(S, a, mode, scale, psi_max, control_dt, U):
-    """Actions ``a`` (B,) in [-1, 1] -> kernel inputs ``U`` (B, 1).
+def actions_to_inputs(S, a, C, ACTIVE, U):
+    """Actions ``a`` (B,) in [-1, 1] -> kernel inputs ``U`` (B, 1); ``ACTIVE`` (B,) <- the
+    rows not done yet.
 
     Finite actions outside [-1, 1] saturate. rate: psi at the step end = psi + a*scale*h,
     held within the lock +-psi_max; angle: a*psi_max; torque: a*scale [Nm]. Returns the index
     of the first non-finite action, or -1.
     """
+    mode = int(C[C_MODE])
+    scale = C[C_SCALE]
+    psi_max = C[C_PSI_MAX]
+    h = C[C_CONTROL_DT]
     for b in range(a.shape[0]):
         x = a[b]
         if not math.isfinite(x):
             return b
+        ACTIVE[b] = S[b, K.S_DONE] == 0.0
         x = min(max(x, -1.0), 1.0)
         if mode == MODE_RATE:
-            u = S[b, K.S_PSI] + x * scale * control_dt
+            u = S[b, K.S_PSI] + x * scale * h
             U[b, 0] = min(max(u, -psi_max), psi_max)
         elif mode == MODE_ANGLE:
             U[b, 0] = x * psi_max
@@ -411,18 +425,20 @@ def _clip(v, lo, hi):
 
 
 @njit(**_JIT)
-def observe_row(st, pr, seg, nseg, preview, privileged, lo, hi, out):
-    """The observation of one row (layout: SENSOR_NAMES, preview pairs, PRIVILEGED_NAMES)."""
-    vals = np.empty(lo.shape[0])
-    vals[0] = st[K.S_PSI]
-    vals[1] = st[K.S_PSI_DOT]
-    vals[2] = st[K.S_R]
-    vals[3] = st[K.S_AY]
-    vals[4] = st[K.S_YAW]
+def observe_row(st, pr, seg, nseg, preview, privileged, bounds, out):
+    """The observation of one row (layout: SENSOR_NAMES, preview pairs, PRIVILEGED_NAMES),
+    clipped into ``bounds`` (2, obs_dim) = (low, high)."""
+    lo = bounds[0]
+    hi = bounds[1]
     y = st[K.S_Y]
-    vals[5] = y
-    vals[6] = pr[K.P_V]
-    vals[7] = st[K.S_PROGRESS]
+    out[0] = _clip(st[K.S_PSI], lo[0], hi[0])
+    out[1] = _clip(st[K.S_PSI_DOT], lo[1], hi[1])
+    out[2] = _clip(st[K.S_R], lo[2], hi[2])
+    out[3] = _clip(st[K.S_AY], lo[3], hi[3])
+    out[4] = _clip(st[K.S_YAW], lo[4], hi[4])
+    out[5] = _clip(y, lo[5], hi[5])
+    out[6] = _clip(pr[K.P_V], lo[6], hi[6])
+    out[7] = _clip(st[K.S_PROGRESS], lo[7], hi[7])
     x = st[K.S_X]
     n = preview.shape[0]
     for j in range(n):
@@ -432,42 +448,41 @@ def observe_row(st, pr, seg, nseg, preview, privileged, lo, hi, out):
             if xp <= seg[i, 1]:
                 k = i  # in force at xp, or the next bounded segment ahead of it
                 break
-        vals[N_SENSOR + 2 * j] = seg[k, 2] - y
-        vals[N_SENSOR + 2 * j + 1] = seg[k, 3] - y
+        o = N_SENSOR + 2 * j
+        out[o] = _clip(seg[k, 2] - y, lo[o], hi[o])
+        out[o + 1] = _clip(seg[k, 3] - y, lo[o + 1], hi[o + 1])
     if privileged:
         o = N_SENSOR + 2 * n
-        vals[o] = st[K.S_PHI]
-        vals[o + 1] = st[K.S_PHI_DOT]
-        vals[o + 2] = st[K.S_VY]
-        vals[o + 3] = st[K.S_MPHI]
-        vals[o + 4] = st[K.S_D]
-        vals[o + 5] = pr[K.P_FREEPLAY]
-        vals[o + 6] = pr[K.P_MK]
-        vals[o + 7] = pr[K.P_MS]
-        vals[o + 8] = 1.0 if st[K.S_PHI_DOT] == 0.0 else 0.0
-    for i in range(vals.shape[0]):
-        out[i] = _clip(vals[i], lo[i], hi[i])
+        vals = (st[K.S_PHI], st[K.S_PHI_DOT], st[K.S_VY], st[K.S_MPHI], st[K.S_D],
+                pr[K.P_FREEPLAY], pr[K.P_MK], pr[K.P_MS],
+                1.0 if st[K.S_PHI_DOT] == 0.0 else 0.0)
+        for i in range(N_PRIVILEGED):
+            out[o + i] = _clip(vals[i], lo[o + i], hi[o + i])
 
 
 @njit(**_JIT)
-def observe(S, P, SEG, NSEG, rows, preview, privileged, lo, hi, OBS):
+def observe(S, P, SEG, NSEG, rows, preview, C, bounds, OBS):
     """Observations of the rows where ``rows`` is True into OBS (B, obs_dim) float32."""
+    privileged = C[C_PRIVILEGED] != 0.0
     for b in range(S.shape[0]):
         if rows[b]:
-            observe_row(S[b], P[b], SEG[b], NSEG[b], preview, privileged, lo, hi, OBS[b])
+            observe_row(S[b], P[b], SEG[b], NSEG[b], preview, privileged, bounds, OBS[b])
 
 
 @njit(**_JIT)
-def post_step(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, pen_base, pen_extra, preview, privileged,
-              lo, hi, OBS, REW, TERM, TRUNC):
+def post_step(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, preview, C, bounds, OBS, OUT):
     """After the kernel step: Jw terms, reward, episode-end flags and observation per row.
 
-    ``TERMS`` (B, 3) holds the terms after the previous step (0 after a reset) and is updated.
-    Reward: ``-(J_k - J_{k-1})`` with ``J = sum(TERMS)``; on the step that ends in a violation
-    (boundary, a_y, heading) the precision increment is replaced by the penalty
-    ``pen_base + pen_extra * (1 - progress)``. Rows not ACTIVE (already done before the step)
-    get reward 0.
+    ``W`` (B, 3) weights, ``TN`` (B,) nominal times T [s]. ``TERMS`` (B, 3) holds the terms
+    after the previous step (0 after a reset) and is updated. ``OUT`` (B, 3) <- reward,
+    terminated, truncated (1.0 / 0.0). Reward: ``-(J_k - J_{k-1})`` with ``J = sum(TERMS)``; on
+    the step that ends in a violation (boundary, a_y, heading) the precision increment is
+    replaced by the penalty ``pen_base + pen_extra * (1 - progress)``. Rows not ACTIVE
+    (already done before the step) get reward 0.
     """
+    pen_base = C[C_PEN_BASE]
+    pen_extra = C[C_PEN_EXTRA]
+    privileged = C[C_PRIVILEGED] != 0.0
     for b in range(S.shape[0]):
         st = S[b]
         j_prev = TERMS[b, 0] + TERMS[b, 1] + TERMS[b, 2]
@@ -483,13 +498,13 @@ def post_step(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, pen_base, pen_extra, previe
                 r = -((t0 - TERMS[b, 0]) + (t2 - TERMS[b, 2])) - pen
             else:
                 r = -((t0 + t1 + t2) - j_prev)
-        REW[b] = r
+        OUT[b, O_REWARD] = r
+        OUT[b, O_TERMINATED] = 1.0 if done and code != K.FAIL_TIME_LIMIT else 0.0
+        OUT[b, O_TRUNCATED] = 1.0 if done and code == K.FAIL_TIME_LIMIT else 0.0
         TERMS[b, 0] = t0
         TERMS[b, 1] = t1
         TERMS[b, 2] = t2
-        TERM[b] = done and code != K.FAIL_TIME_LIMIT
-        TRUNC[b] = done and code == K.FAIL_TIME_LIMIT
-        observe_row(st, P[b], SEG[b], NSEG[b], preview, privileged, lo, hi, OBS[b])
+        observe_row(st, P[b], SEG[b], NSEG[b], preview, privileged, bounds, OBS[b])
 
 
 # --- the batch -----------------------------------------------------------------------------------
@@ -523,26 +538,29 @@ class LaneChangeBatch:
         self._template_tn = float(self.kb.T_nominal[0])
         self.n_sub = cfg.n_sub
         self.control_dt = cfg.control_dt
-        self._mode = cfg.mode_code
-        self._scale = {"rate": cfg.psi_dot_max_rad_s, "angle": cfg.psi_max_rad,
-                       "torque": cfg.torque_max_nm}[cfg.action_mode]
+        self._C = np.zeros(NC)
+        self._C[C_MODE] = cfg.mode_code
+        self._C[C_SCALE] = {"rate": cfg.psi_dot_max_rad_s, "angle": cfg.psi_max_rad,
+                            "torque": cfg.torque_max_nm}[cfg.action_mode]
+        self._C[C_PSI_MAX] = cfg.psi_max_rad
+        self._C[C_CONTROL_DT] = cfg.control_dt
+        self._C[C_PEN_BASE] = cfg.penalty_base
+        self._C[C_PEN_EXTRA] = cfg.penalty_progress
+        self._C[C_PRIVILEGED] = 1.0 if cfg.privileged else 0.0
         self._preview = np.array(cfg.preview_m, dtype=np.float64)
-        self._lo, self._hi = cfg.observation_bounds()
+        self._bounds = np.stack(cfg.observation_bounds())
         self._run = K.run_parallel if b >= PARALLEL_MIN_ROWS else K.run_serial
         self.U = np.zeros((b, 1))
         self._rec = np.zeros((b, 1, K.NREC))
         self.actions = np.zeros(b)
         self.active = np.ones(b, dtype=np.bool_)
         self.obs = np.zeros((b, cfg.obs_dim), dtype=np.float32)
-        self.reward = np.zeros(b)
-        self.terminated = np.zeros(b, dtype=np.bool_)
-        self.truncated = np.zeros(b, dtype=np.bool_)
+        self.out = np.zeros((b, 3))
         self.terms = np.zeros((b, 3))
         self.rngs: list[np.random.Generator | None] = [None] * b
         base = EpisodeParams(cfg.steering.freeplay_rad, cfg.steering.friction_kinetic_nm,
                              float(cfg.steering.friction_static_nm), cfg.base_speed_kmh)
         self.episode: list[EpisodeParams] = [base] * b
-        self.episode_steps = np.zeros(b, dtype=np.int64)
 
     # --- parameters and resets -------------------------------------------------------------------
     def set_row_params(self, i: int, ep: EpisodeParams) -> None:
@@ -594,22 +612,23 @@ class LaneChangeBatch:
         kb = self.kb
         K.init_serial(kb.S, kb.P, kb.SEG, kb.NSEG, mask)
         self.terms[idx] = 0.0
-        self.reward[idx] = 0.0
-        self.terminated[idx] = False
-        self.truncated[idx] = False
-        self.episode_steps[idx] = 0
-        observe(kb.S, kb.P, kb.SEG, kb.NSEG, mask, self._preview, self.cfg.privileged, self._lo,
-                self._hi, self.obs)
+        self.out[idx] = 0.0
+        observe(kb.S, kb.P, kb.SEG, kb.NSEG, mask, self._preview, self._C, self._bounds, self.obs)
 
     # --- stepping --------------------------------------------------------------------------------
     def set_actions(self, actions: Any) -> None:
-        """Check and store actions: shape (B,) or (B, 1) (or () / (1,) when B == 1)."""
-        a = np.asarray(actions)
+        """Check and store actions: shape (B,) or (B, 1) (or () / (1,) / (1, 1) when B == 1).
+        Non-finite values are caught by ``step``."""
         b = self.num_envs
+        if type(actions) is np.ndarray and actions.dtype.kind == "f" and actions.size == b \
+                and actions.shape in ((b,), (b, 1)):
+            self.actions[:] = actions.reshape(b)  # the fast path
+            return
+        a = np.asarray(actions)
         if a.shape not in ((b,), (b, 1)) and not (b == 1 and a.shape in ((), (1,), (1, 1))):
             expected = "(1,)" if b == 1 else f"({b}, 1) or ({b},)"
             raise ValueError(f"action has shape {a.shape}; expected {expected}")
-        if not np.issubdtype(a.dtype, np.number) or np.issubdtype(a.dtype, np.complexfloating):
+        if a.dtype.kind not in "biuf":
             raise ValueError(f"action must be real numbers, got dtype {a.dtype}")
         self.actions[:] = a.reshape(b)
 
@@ -617,19 +636,29 @@ class LaneChangeBatch:
         """Advance every row by one control step with the stored actions."""
         kb = self.kb
         S = kb.S
-        np.equal(S[:, K.S_DONE], 0.0, out=self.active)
-        bad = actions_to_inputs(S, self.actions, self._mode, self._scale, self.cfg.psi_max_rad,
-                                self.control_dt, self.U)
+        bad = actions_to_inputs(S, self.actions, self._C, self.active, self.U)
         if bad >= 0:
             where = "" if self.num_envs == 1 else f" for sub-env {bad}"
             raise ValueError(f"action{where} is {self.actions[bad]!r}: actions must be finite "
                              "numbers in [-1, 1]")
         self._run(S, kb.P, kb.SEG, kb.NSEG, self.U, self.n_sub, kb.dt, self._rec, False)
         post_step(S, kb.P, kb.SEG, kb.NSEG, kb.W, kb.T_nominal, self.active, self.terms,
-                  self.cfg.penalty_base, self.cfg.penalty_progress, self._preview,
-                  self.cfg.privileged, self._lo, self._hi, self.obs, self.reward,
-                  self.terminated, self.truncated)
-        self.episode_steps += self.active
+                  self._preview, self._C, self._bounds, self.obs, self.out)
+
+    @property
+    def reward(self) -> NDArray[np.float64]:
+        """(B,) rewards of the last step (a view)."""
+        return self.out[:, O_REWARD]
+
+    @property
+    def terminated(self) -> NDArray[np.bool_]:
+        """(B,) terminated flags of the last step (a new array)."""
+        return self.out[:, O_TERMINATED] != 0.0
+
+    @property
+    def truncated(self) -> NDArray[np.bool_]:
+        """(B,) truncated flags of the last step (a new array)."""
+        return self.out[:, O_TRUNCATED] != 0.0
 
     # --- info ------------------------------------------------------------------------------------
     def info_arrays(self) -> dict[str, NDArray[Any]]:
@@ -638,7 +667,7 @@ class LaneChangeBatch:
         S = self.kb.S
         ep = self.episode
         out: dict[str, NDArray[Any]] = {
-            "jw_so_far": self.terms.sum(axis=1),
+            "jw_so_far": self.terms[:, 0] + self.terms[:, 1] + self.terms[:, 2],
             "jw_steering": self.terms[:, 0].copy(),
             "jw_precision": self.terms[:, 1].copy(),
             "jw_comfort": self.terms[:, 2].copy(),
@@ -659,26 +688,26 @@ class LaneChangeBatch:
 
     def info_row(self, i: int) -> dict[str, Any]:
         """Row i's info as a dict of Python scalars (the single env's ``info``)."""
-        st = self.kb.S[i]
-        t = self.terms[i]
+        st = self.kb.S[i].tolist()
+        t0, t1, t2 = self.terms[i].tolist()
         ep = self.episode[i]
         code = int(st[K.S_FAIL])
         return {
-            "jw_so_far": float(t.sum()),
-            "jw_steering": float(t[0]),
-            "jw_precision": float(t[1]),
-            "jw_comfort": float(t[2]),
-            "d_m": float(st[K.S_D]),
-            "a_y_mps2": float(st[K.S_AY]),
-            "progress": float(st[K.S_PROGRESS]),
-            "t_s": float(st[K.S_T]),
+            "jw_so_far": t0 + t1 + t2,
+            "jw_steering": t0,
+            "jw_precision": t1,
+            "jw_comfort": t2,
+            "d_m": st[K.S_D],
+            "a_y_mps2": st[K.S_AY],
+            "progress": st[K.S_PROGRESS],
+            "t_s": st[K.S_T],
             "freeplay_rad": ep.freeplay_rad,
             "friction_kinetic_nm": ep.friction_kinetic_nm,
             "friction_static_nm": ep.friction_static_nm,
             "speed_kmh": ep.speed_kmh,
             "failure": K.FAILURE_NAMES[code],
             "failure_code": code,
-            "is_success": bool(st[K.S_DONE] != 0.0 and code == K.FAIL_NONE),
+            "is_success": st[K.S_DONE] != 0.0 and code == K.FAIL_NONE,
         }
 
     def info_rows(self, idx: Sequence[int] | NDArray[np.int64]) -> list[dict[str, Any]]:
@@ -689,7 +718,7 @@ class LaneChangeBatch:
         codes = S[:, K.S_FAIL].astype(np.int64)
         eps = [self.episode[i] for i in idx]
         cols = {
-            "jw_so_far": t.sum(axis=1).tolist(),
+            "jw_so_far": (t[:, 0] + t[:, 1] + t[:, 2]).tolist(),
             "jw_steering": t[:, 0].tolist(),
             "jw_precision": t[:, 1].tolist(),
             "jw_comfort": t[:, 2].tolist(),
@@ -720,7 +749,7 @@ class LaneChangeBatch:
             "psi_rad": float(st[K.S_PSI]),
             "t_s": float(st[K.S_T]),
             "speed_kmh": self.episode[i].speed_kmh,
-            "jw_so_far": float(self.terms[i].sum()),
+            "jw_so_far": float(self.terms[i, 0] + self.terms[i, 1] + self.terms[i, 2]),
             "d_m": float(st[K.S_D]),
             "a_y_mps2": float(st[K.S_AY]),
             "failure": K.FAILURE_NAMES[code],

@@ -188,12 +188,11 @@ class LaneChangeEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
                         "car stays frozen and rewards are 0 until reset()")
         core.set_actions(action)
         core.step()
-        term = bool(core.terminated[0])
-        trunc = bool(core.truncated[0])
-        self._ended = term or trunc
+        reward, term, trunc = core.out[0].tolist()
+        self._ended = term != 0.0 or trunc != 0.0
         if self.render_mode == "human":
             self.render()
-        return core.obs[0].copy(), float(core.reward[0]), term, trunc, core.info_row(0)
+        return core.obs[0].copy(), reward, term != 0.0, trunc != 0.0, core.info_row(0)
 
     def render(self) -> NDArray[np.uint8] | None:
         """A top-down frame (``"rgb_array"``: (H, W, 3) uint8) or a window update

@@ -101,15 +101,15 @@ class LaneChangeSB3VecEnv(VecEnv):
         core.set_actions(self._actions)
         self._actions = None
         core.step()
-        dones = core.terminated | core.truncated
+        term, trunc = core.terminated, core.truncated
+        dones = term | trunc
         infos = self._infos(range(self.num_envs))
         rewards = core.reward.astype(np.float32)
         if dones.any():
             idx = np.flatnonzero(dones)
             for i in idx:
                 infos[i]["terminal_observation"] = core.obs[i].copy()
-                infos[i]["TimeLimit.truncated"] = bool(core.truncated[i] and not
-                                                       core.terminated[i])
+                infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
             mask = dones.copy()
             core.reset_rows(mask, [self._fixed[i] if mask[i] else None
                                    for i in range(self.num_envs)])
