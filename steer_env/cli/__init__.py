@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 COMMAND_MODULES = (
     "steer_env.cli.simulate",
+    "steer_env.cli.render",
 )
 
 

@@ -1,0 +1,195 @@
+"""``steer-env render``: run one episode of an env and write it as a GIF or MP4."""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from steer_env.cli import CliError
+
+POLICIES = ("signal", "zero", "random")
+SB3_ALGOS = ("PPO", "SAC", "TD3", "A2C", "DDPG")
+VIDEO_SUFFIXES = (".gif", ".mp4")
+
+Policy = Callable[[np.ndarray, int], np.ndarray]
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "render",
+        help="render one episode of an env to a GIF or MP4",
+        description="Run one episode of a steer_env environment with a simple policy (or an "
+        "SB3 model) and write the top-down rendering as a GIF or MP4 (by --out's suffix; MP4 "
+        "needs imageio-ffmpeg). Policy 'signal' replays the track's default two-pulse signal "
+        "(steer_env.cli.simulate.DEFAULT_SIGNALS) in angle action mode: a successful run on "
+        "the model without freeplay and friction.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--env-id", default="steer_env/ISO3888-2-v0")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--policy", default="signal", choices=POLICIES,
+                   help="ignored with --model")
+    p.add_argument("--model", default=None,
+                   help="a stable-baselines3 model .zip to act (deterministic) instead")
+    p.add_argument("--algo", default="auto", choices=("auto", *SB3_ALGOS),
+                   help="the SB3 class of --model (auto: try each)")
+    p.add_argument("--action-mode", default=None, choices=("rate", "angle", "torque"),
+                   help="env action mode (default: angle for 'signal', else the env's)")
+    p.add_argument("--freeplay-rad", type=float, default=0.0,
+                   help="fixed freeplay (steering-wheel rad)")
+    p.add_argument("--friction-nm", type=float, default=0.0,
+                   help="fixed kinetic king-pin friction")
+    p.add_argument("--max-steps", type=int, default=None,
+                   help="stop after this many steps (default: the end of the episode)")
+    p.add_argument("--fps", type=int, default=None,
+                   help="frames per second of the video (default: the env's render_fps)")
+    p.add_argument("--out", default="render.gif", help="output .gif or .mp4")
+    p.set_defaults(func=run)
+
+
+def check_out(out: str | Path) -> Path:
+    """The output path, if its suffix is a supported video format and its writer is there."""
+    path = Path(out)
+    suffix = path.suffix.lower()
+    if suffix not in VIDEO_SUFFIXES:
+        raise CliError(f"--out {str(out)!r}: the suffix must be one of {VIDEO_SUFFIXES}")
+    if suffix == ".mp4" and importlib.util.find_spec("imageio_ffmpeg") is None:
+        raise CliError("writing .mp4 needs the imageio-ffmpeg package, which is not installed "
+                       "(pip install imageio-ffmpeg); or write a .gif")
+    return path
+
+
+def write_video(frames: Sequence[np.ndarray], out: str | Path, fps: int) -> Path:
+    """Write (H, W, 3) uint8 frames as a GIF (Pillow, looping) or MP4 (ffmpeg, H.264)
+    chosen by ``out``'s suffix, atomically."""
+    import imageio.v2 as iio2
+    import imageio.v3 as iio
+
+    from steer_env.io import atomic_write
+
+    path = check_out(out)
+    if not frames:
+        raise CliError("no frames to write")
+    if not 1 <= fps <= 100:
+        raise CliError(f"--fps = {fps} is out of range: allowed [1, 100]")
+    stack = np.stack([np.asarray(f, dtype=np.uint8) for f in frames])
+
+    def write_gif(tmp: str) -> None:
+        iio.imwrite(tmp, stack, extension=".gif", plugin="pillow",
+                    duration=round(1000 / fps), loop=0)
+
+    def write_mp4(tmp: str) -> None:
+        with iio2.get_writer(tmp, format="FFMPEG", mode="I", fps=fps, codec="libx264",
+                             macro_block_size=2) as w:
+            for f in stack:
+                w.append_data(f)
+
+    return atomic_write(path, write_gif if path.suffix.lower() == ".gif" else write_mp4)
+
+
+def make_policy(args: argparse.Namespace, env: Any) -> Policy:
+    """A function of (observation, step index) -> action for the chosen policy or model."""
+    space = env.action_space
+    if args.model:
+        model = _load_sb3(args.model, args.algo)
+
+        def act_model(obs: np.ndarray, k: int) -> np.ndarray:
+            action, _ = model.predict(obs, deterministic=True)
+            return np.asarray(action, dtype=np.float32)
+
+        return act_model
+    if args.policy == "zero":
+        return lambda obs, k: np.zeros(space.shape, dtype=np.float32)
+    if args.policy == "random":
+        space.seed(args.seed)
+        return lambda obs, k: space.sample()
+    # signal: angle mode, action = psi at the end of step k over the angle-mode scale
+    from baselines.sinusoid import TwoPulse
+    from steer_env.cli.simulate import DEFAULT_SIGNALS
+
+    base = env.unwrapped
+    if base.config.action_mode != "angle":
+        raise CliError("--policy signal needs --action-mode angle")
+    track = base.track.name
+    if track not in DEFAULT_SIGNALS:
+        raise CliError(f"no default signal for track {track!r}: choose --policy zero/random")
+    sig = TwoPulse(*DEFAULT_SIGNALS[track])
+    dt, scale = 1.0 / base.config.control_hz, base.config.psi_max_rad
+
+    def act_signal(obs: np.ndarray, k: int) -> np.ndarray:
+        psi_end = float(sig((k + 1) * dt))
+        return np.array([np.clip(psi_end / scale, -1.0, 1.0)], dtype=np.float32)
+
+    return act_signal
+
+
+def _load_sb3(path: str, algo: str) -> Any:
+    try:
+        import stable_baselines3 as sb3
+    except ImportError as exc:
+        raise CliError(f"--model needs stable-baselines3 (pip install 'steer-env[rl]'): {exc}"
+                       ) from None
+    if not Path(path).exists():
+        raise CliError(f"--model {path!r}: no such file")
+    errors = []
+    for name in SB3_ALGOS if algo == "auto" else (algo,):
+        try:
+            return getattr(sb3, name).load(path, device="cpu")
+        except Exception as exc:  # try the next algorithm class
+            errors.append(f"{name}: {type(exc).__name__}: {exc}")
+    raise CliError(f"--model {path!r} could not be loaded: " + "; ".join(errors))
+
+
+def run_episode(env: Any, policy: Policy, seed: int, max_steps: int | None
+                ) -> tuple[list[np.ndarray], dict[str, Any], float, int]:
+    """Frames of one episode (the start and after every step), its last info, return and
+    number of steps."""
+    obs, info = env.reset(seed=seed)
+    frames = [env.render()]
+    total, k = 0.0, 0
+    while max_steps is None or k < max_steps:
+        obs, reward, terminated, truncated, info = env.step(policy(obs, k))
+        total += float(reward)
+        k += 1
+        frames.append(env.render())
+        if terminated or truncated:
+            break
+    return frames, info, total, k
+
+
+def run(args: argparse.Namespace) -> int:
+    import gymnasium
+
+    import steer_env  # noqa: F401  (registers the env ids)
+
+    out = check_out(args.out)
+    if args.max_steps is not None and args.max_steps < 1:
+        raise CliError(f"--max-steps = {args.max_steps} must be >= 1")
+    action_mode = args.action_mode or ("angle" if args.policy == "signal" and not args.model
+                                       else None)
+    kwargs: dict[str, Any] = {"freeplay_rad": args.freeplay_rad, "friction_nm": args.friction_nm}
+    if action_mode:
+        kwargs["action_mode"] = action_mode
+    try:
+        env = gymnasium.make(args.env_id, render_mode="rgb_array", **kwargs)
+    except gymnasium.error.Error as exc:
+        raise CliError(f"--env-id {args.env_id!r}: {exc}") from None
+    try:
+        policy = make_policy(args, env)
+        frames, info, total, steps = run_episode(env, policy, args.seed, args.max_steps)
+        fps = args.fps or int(env.metadata.get("render_fps", 20))
+    finally:
+        env.close()
+    path = write_video(frames, out, fps)
+    jw = info.get("jw_so_far", float("nan"))
+    who = args.model or args.policy
+    print(f"{args.env_id} ({who}, seed {args.seed}, freeplay {args.freeplay_rad:g} rad, "
+          f"friction {args.friction_nm:g} Nm): {steps} steps, return {total:.3f}, "
+          f"Jw so far {jw:.4f}, failure: {info.get('failure')}, success: "
+          f"{info.get('is_success')}; wrote {len(frames)} frames at {fps} fps to {path}")
+    return 0
