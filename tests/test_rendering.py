@@ -197,3 +197,68 @@ def test_cli_render_writes_gif(tmp_path: Path) -> None:
     assert frames.ndim == 4 and frames.shape[0] >= 5 and frames.shape[-1] in (3, 4)
     assert not np.array_equal(frames[0], frames[-1])
     assert not list(tmp_path.glob(".episode.gif.*"))  # no temporary file left behind
+
+
+@needs_env
+def test_env_render_human_headless() -> None:
+    import gymnasium
+    import pygame
+
+    env = gymnasium.make(ENV_IDS[0], render_mode="human", control_hz=100.0)
+    try:
+        env.reset(seed=1)  # renders (opens the dummy window)
+        env.step(env.action_space.sample())
+        assert env.render() is None
+        assert pygame.display.get_surface() is not None
+    finally:
+        env.close()
+    assert pygame.display.get_surface() is None
+
+
+@needs_env
+def test_signal_policy_finishes_the_track() -> None:
+    import argparse
+
+    import gymnasium
+
+    from steer_env.cli.render import make_policy, run_episode
+
+    env = gymnasium.make(ENV_IDS[0], render_mode="rgb_array", action_mode="angle",
+                         freeplay_rad=0.0, friction_nm=0.0)
+    try:
+        args = argparse.Namespace(model=None, policy="signal", seed=0, algo="auto")
+        frames, info, total, steps = run_episode(env, make_policy(args, env), 0, None)
+    finally:
+        env.close()
+    assert info["is_success"] and info["failure"] is None
+    assert len(frames) == steps + 1
+    assert total == pytest.approx(-info["jw_so_far"], rel=1e-6)
+
+
+@needs_env
+@pytest.mark.parametrize("policy", ["zero", "random"])
+def test_cli_render_other_policies(tmp_path: Path, policy: str) -> None:
+    import imageio.v3 as iio
+
+    from steer_env.cli import main
+
+    out = tmp_path / "p.gif"
+    assert main(["render", "--policy", policy, "--env-id", ENV_IDS[2], "--max-steps", "3",
+                 "--out", str(out)]) == 0
+    assert iio.imread(out, index=None).shape[0] == 4
+
+
+def test_cli_render_rejects_bad_output(tmp_path: Path, capsys: pytest.CaptureFixture[str]
+                                       ) -> None:
+    import importlib.util
+
+    from steer_env.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["render", "--out", str(tmp_path / "x.avi")])
+    assert exc.value.code == 2 and ".gif" in capsys.readouterr().err
+    if importlib.util.find_spec("imageio_ffmpeg") is None:
+        with pytest.raises(SystemExit) as exc:
+            main(["render", "--out", str(tmp_path / "x.mp4")])
+        assert exc.value.code == 2 and "imageio-ffmpeg" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
