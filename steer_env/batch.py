@@ -21,7 +21,7 @@ from steer_env.params import (
     check_range,
     check_speed_kmh,
 )
-from steer_env.tracks import Track, get_track
+from steer_env.tracks import Track
 
 # Runs end at the latest after this many nominal manoeuvre times (failure "time_limit").
 TIME_LIMIT_FACTOR = 2.0

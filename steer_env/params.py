@@ -18,7 +18,9 @@ def check_range(owner: str, name: str, value: Any, lo: float, hi: float) -> floa
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{owner}.{name} must be a number in [{lo}, {hi}], got {value!r}") from None
+        raise ValueError(
+            f"{owner}.{name} must be a number in [{lo}, {hi}], got {value!r}"
+        ) from None
     if not math.isfinite(v) or v < lo or v > hi:
         raise ValueError(f"{owner}.{name} = {value!r} is out of range: allowed [{lo}, {hi}]")
     return v

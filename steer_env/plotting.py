@@ -28,7 +28,7 @@ def draw_track(ax: Any, track: Track) -> None:
     for s in track.segments:
         xs = np.array([s.x_start_m, s.x_end_m])
         if s.is_gate:
-            n = max(2, int(round(s.x_end_m - s.x_start_m)) + 1)
+            n = max(2, round(s.x_end_m - s.x_start_m) + 1)
             xc = np.linspace(s.x_start_m, s.x_end_m, n)
             for yv in (s.y_right_m, s.y_left_m):
                 ax.plot(xc, np.full_like(xc, yv), ls="none", marker="^", ms=3, color="tab:orange")

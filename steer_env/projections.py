@@ -17,11 +17,15 @@ def _check_a(a: NDArray[np.float64]) -> None:
 
 
 def luz(x: ArrayLike, a: ArrayLike) -> NDArray[np.float64] | float:
-    """Dead zone: ``x + (|x - a| - |x + a|) / 2`` for ``a >= 0``."""
+    """Dead zone ``x + (|x - a| - |x + a|) / 2`` for ``a >= 0``.
+
+    Evaluated in the equivalent branch form (``x - a`` above ``a``, ``x + a`` below ``-a``,
+    0 between) so that the dead zone is exactly 0.0 in floating point, as in the kernel.
+    """
     xa = np.asarray(x, dtype=np.float64)
     aa = np.asarray(a, dtype=np.float64)
     _check_a(aa)
-    out = xa + (np.abs(xa - aa) - np.abs(xa + aa)) / 2.0
+    out = np.where(xa > aa, xa - aa, np.where(xa < -aa, xa + aa, 0.0))
     return float(out) if out.ndim == 0 else out
 
 

@@ -22,7 +22,7 @@ from steer_env.batch import KernelBatch, RunSpec, pack_params
 from steer_env.params import CriterionParams, SteeringParams, VehicleParams, check_dt, check_range
 from steer_env.tracks import Track, get_track
 
-Signal = Union[Callable[[float], float], ArrayLike]
+Signal = Union[Callable[[float], float], ArrayLike]  # noqa: UP007 (a runtime alias)
 TERM_NAMES = ("steering", "precision", "comfort")
 
 
@@ -263,7 +263,7 @@ def simulate_batch(
     """
     dt = check_dt(dt)
     h = dt if signal_dt is None else check_range("simulate", "signal_dt", signal_dt, dt, 1.0)
-    n_sub = int(round(h / dt))
+    n_sub = round(h / dt)
     if abs(n_sub * dt - h) > 1e-9 * h:
         raise ValueError(f"signal_dt = {signal_dt} must be a whole multiple of dt = {dt}")
     if isinstance(signals, np.ndarray) and signals.ndim == 2:

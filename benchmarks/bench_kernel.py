@@ -1,0 +1,87 @@
+"""Kernel throughput: physics substeps/s and simulated vehicle-seconds per wall-second.
+
+Full model (Magic Formula tyres, freeplay, stick-slip friction, aligning moment, boundary
+distance and Jw accumulation) on ISO 3888-2 at 40 km/h, a two-pulse steering signal per row,
+for batches of 1 and 4096, on one core and on all cores (numba threads). Each figure is the best
+of ``--repeat`` timed runs after a warm-up run that compiles.
+
+    python benchmarks/bench_kernel.py
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numba
+import numpy as np
+
+from steer_env import SteeringParams, kernel
+from steer_env.batch import KernelBatch, RunSpec
+from steer_env.tracks import iso3888_2
+
+DT = 1e-3
+N_SUB = 50  # 20 Hz control segments
+
+
+def make_batch(b: int, seed: int = 0) -> tuple[KernelBatch, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    track = iso3888_2()
+    specs = [
+        RunSpec(
+            steering=SteeringParams(freeplay_rad=rng.uniform(0, 0.1),
+                                    friction_kinetic_nm=rng.uniform(0, 8.1)),
+            track=track,
+            speed_kmh=40.0,
+        )
+        for _ in range(b)
+    ]
+    batch = KernelBatch(specs, dt=DT)
+    n_seg = int(np.ceil(5.5 / (N_SUB * DT)))
+    t = (np.arange(1, n_seg + 1) * N_SUB * DT)[None, :]
+    amp = rng.uniform(1.2, 1.8, size=(b, 1))
+    u = np.where(t < 2.0, amp * np.sin(np.pi * t), -0.7 * amp * np.sin(np.pi * (t - 2.0)))
+    u = np.where(t > 4.0, 0.0, u)
+    return batch, np.ascontiguousarray(u)
+
+
+def timed(batch: KernelBatch, u: np.ndarray, parallel: bool, repeat: int) -> tuple[float, float]:
+    """Best wall time of ``repeat`` runs and the substeps actually taken per run."""
+    run = kernel.run_parallel if parallel else kernel.run_serial
+    rec = np.zeros((batch.size, 1, kernel.NREC))
+    best = np.inf
+    nsub = 0.0
+    for _ in range(repeat + 1):  # the first run compiles / warms caches
+        batch.reset()
+        t0 = time.perf_counter()
+        run(batch.S, batch.P, batch.SEG, batch.NSEG, u, N_SUB, DT, rec, False)
+        el = time.perf_counter() - t0
+        nsub = float(batch.S[:, kernel.S_NSUB].sum())
+        best = min(best, el)
+    return best, nsub
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1, 4096])
+    args = ap.parse_args()
+    cores = numba.config.NUMBA_NUM_THREADS
+    print(f"numba {numba.__version__}, {os.cpu_count()} CPUs, numba threads {cores}")
+    print("| batch | cores | substeps/s | vehicle-s per wall-s | wall time [s] |")
+    print("|---:|---:|---:|---:|---:|")
+    for b in args.sizes:
+        batch, u = make_batch(b)
+        for label, parallel, threads in (("1", False, 1), (str(cores), True, cores)):
+            if parallel and b == 1:
+                continue
+            numba.set_num_threads(threads)
+            el, nsub = timed(batch, u, parallel, args.repeat)
+            rate = nsub / el
+            print(f"| {b} | {label} | {rate / 1e6:.2f} M | {rate * DT:,.0f} | {el:.4f} |")
+        numba.set_num_threads(cores)
+
+
+if __name__ == "__main__":
+    main()

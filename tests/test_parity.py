@@ -1,0 +1,62 @@
+"""One kernel: batch rows equal single runs bitwise; serial and parallel paths agree."""
+
+import numpy as np
+
+import steer_env as se
+from baselines.sinusoid import TwoPulse
+from steer_env import kernel as K
+from steer_env.batch import KernelBatch, RunSpec
+from steer_env.cli.simulate import DEFAULT_SIGNALS
+from steer_env.tracks import iso3888_2
+
+FIELDS = ("t", "psi", "psi_dot", "phi", "phi_dot", "x", "y", "yaw", "v_y", "yaw_rate", "a_y",
+          "d", "m_phi")
+
+
+def test_batch_rows_equal_single_runs_bitwise():
+    base = np.array(DEFAULT_SIGNALS["iso3888-2"])
+    sigs = [TwoPulse(*(base * s)) for s in (1.0, 0.97, 1.03, 0.9)]
+    params = [se.SteeringParams(freeplay_rad=f, friction_kinetic_nm=m)
+              for f, m in ((0, 0), (0.05, 4.05), (0.1, 8.1), (0.02, 1.0))]
+    speeds = [40.0, 42.0, 38.0, 40.0]
+    br = se.simulate_batch(sigs, params, track="iso3888-2", speed_kmh=speeds)
+    for i in range(len(sigs)):
+        one = se.simulate(sigs[i], track="iso3888-2", speed_kmh=speeds[i], steering=params[i])
+        row = br.run(i)
+        assert row.jw == one.jw or (np.isinf(row.jw) and np.isinf(one.jw))
+        assert row.terms == one.terms and row.failure == one.failure
+        for f in FIELDS:
+            np.testing.assert_array_equal(getattr(row, f), getattr(one, f), err_msg=f)
+
+
+def test_serial_and_parallel_kernels_agree_bitwise():
+    rng = np.random.default_rng(3)
+    track = iso3888_2()
+    b = 96
+    specs = [RunSpec(steering=se.SteeringParams(freeplay_rad=rng.uniform(0, 0.1),
+                                                friction_kinetic_nm=rng.uniform(0, 8.1)),
+                     track=track, speed_kmh=rng.uniform(35, 45), stop_on_violation=bool(i % 2))
+             for i in range(b)]
+    t = np.arange(1, 121) * 0.05
+    u = 1.5 * np.sin(np.pi * t)[None, :] * rng.uniform(0.8, 1.2, (b, 1))
+    out = []
+    for run in (K.run_serial, K.run_parallel):
+        batch = KernelBatch(specs)
+        rec = np.zeros((b, u.shape[1] + 1, K.NREC))
+        run(batch.S, batch.P, batch.SEG, batch.NSEG, u, 50, 1e-3, rec, True)
+        out.append((batch.S.copy(), rec))
+    np.testing.assert_array_equal(out[0][0], out[1][0])
+    np.testing.assert_array_equal(out[0][1], out[1][1])
+
+
+def test_stepping_in_pieces_equals_one_call():
+    """An env steps one control segment at a time: the same trajectory as one long call."""
+    spec = RunSpec(steering=se.SteeringParams(freeplay_rad=0.05, friction_kinetic_nm=4.05),
+                   track=iso3888_2(), speed_kmh=40.0)
+    u = 1.4 * np.sin(np.pi * np.arange(1, 101) * 0.05)[None, :]
+    whole = KernelBatch([spec])
+    whole.step(u, 50)
+    pieces = KernelBatch([spec])
+    for k in range(u.shape[1]):
+        pieces.step(u[:, k : k + 1], 50)
+    np.testing.assert_array_equal(whole.S, pieces.S)

@@ -1,0 +1,72 @@
+"""Vehicle model against analytic limits, and the steering-vehicle coupling."""
+
+import numpy as np
+import pytest
+
+import steer_env as se
+
+
+@pytest.mark.parametrize("speed_kmh", [40.0, 80.0, 120.0])
+def test_linear_limit_yaw_rate_gain(speed_kmh):
+    """No freeplay/friction/trail, linear tyres: r/phi -> V / (L + K_us V^2) within 1 %."""
+    veh = se.VehicleParams(tyre="linear", trail_m=0.0)
+    psi_ss = 0.02
+    r = se.simulate(lambda t: psi_ss * np.minimum(np.asarray(t) / 0.5, 1.0), track=None,
+                    speed_kmh=speed_kmh, vehicle=veh, duration_s=8.0)
+    p = se.SteeringParams().gear_ratio
+    assert r.phi[-1] == pytest.approx(psi_ss / p, rel=1e-6)  # no trail: gear at rest
+    gain = r.yaw_rate[-1] / r.phi[-1]
+    assert gain == pytest.approx(veh.yaw_rate_gain(speed_kmh / 3.6), rel=0.01)
+    # steady state reached: a_y = V r
+    assert r.a_y[-1] == pytest.approx(speed_kmh / 3.6 * r.yaw_rate[-1], rel=1e-3)
+
+
+def test_aligning_moment_opens_the_gear_by_trail_force_over_stiffness():
+    """Steady cornering: p K luz(psi - p phi, e0) balances trail * F_yf (wheel side)."""
+    sp = se.SteeringParams(freeplay_rad=0.03)
+    veh = se.VehicleParams(tyre="linear", trail_m=0.05)
+    speed = 60.0 / 3.6
+    r = se.simulate(lambda t: 0.5 * np.minimum(np.asarray(t) / 0.5, 1.0), track=None,
+                    speed_kmh=60.0, steering=sp, vehicle=veh, duration_s=8.0)
+    # front axle force from the steady balances lf Ff cos(phi) = lr Fr, Ff cos(phi) + Fr = m a_y
+    ff = veh.mass_kg * r.a_y[-1] * veh.l_rear_m / (veh.wheelbase_m * np.cos(r.phi[-1]))
+    gap = r.psi[-1] - sp.gear_ratio * r.phi[-1]
+    expected = sp.freeplay_rad + veh.trail_m * ff / (sp.gear_ratio * sp.stiffness_nm_per_rad)
+    assert gap == pytest.approx(expected, rel=1e-3)
+    assert r.m_phi[-1] == pytest.approx(-veh.trail_m * ff, rel=1e-3)
+    assert speed * r.yaw_rate[-1] == pytest.approx(r.a_y[-1], rel=1e-3)
+
+
+def test_torque_excitation_steady_state():
+    """Driver torque M_d held: the gear carries M_d and the aligning moment p*M_d."""
+    sp = se.SteeringParams(freeplay_rad=0.02)
+    md = 3.0
+    r = se.simulate(lambda t: md * np.ones_like(np.asarray(t)), track=None, speed_kmh=60.0,
+                    steering=sp, excitation="torque", duration_s=10.0)
+    k, p = sp.stiffness_nm_per_rad, sp.gear_ratio
+    assert k * se.luz(r.psi[-1] - p * r.phi[-1], sp.freeplay_rad) == pytest.approx(md, rel=1e-4)
+    assert -r.m_phi[-1] == pytest.approx(p * md, rel=1e-4)
+    assert np.all(r.m_d[1:] == md)
+
+
+def test_free_steering_wheel_in_torque_mode_returns_to_centre():
+    """Torque pulse, then hands off: the aligning moment brings the wheels back (no friction)."""
+    r = se.simulate(lambda t: np.where(np.asarray(t) < 1.0, 3.0, 0.0), track=None,
+                    speed_kmh=60.0, excitation="torque", duration_s=12.0)
+    assert abs(r.phi[-1]) < 0.02 * np.max(np.abs(r.phi))
+    assert np.all(np.isfinite(r.psi))
+
+
+def test_static_friction_leaves_a_residual_angle():
+    """DESIGN.md 2.2: with static friction and no centring torque the wheels can stick off-centre
+    after the steering wheel returns to zero; a self-centring torque removes it."""
+    sig = lambda t: 1.0 * np.sin(np.pi * np.clip(np.asarray(t), 0, 1.0))  # noqa: E731
+    stuck = se.simulate(sig, track=None, speed_kmh=40.0, duration_s=4.0,
+                        steering=se.SteeringParams(freeplay_rad=0.05, friction_kinetic_nm=8.1),
+                        vehicle=se.VehicleParams(trail_m=0.0))
+    assert stuck.phi_dot[-1] == 0.0 and stuck.phi[-1] != 0.0
+    assert abs(stuck.phi[-1]) <= (0.05 + 8.1 / (18 * 115)) / 18 + 1e-12
+    centred = se.simulate(sig, track=None, speed_kmh=40.0, duration_s=4.0,
+                          steering=se.SteeringParams(centring_stiffness_nm_per_rad=2000.0),
+                          vehicle=se.VehicleParams(trail_m=0.0))
+    assert abs(centred.phi[-1]) < 1e-6
