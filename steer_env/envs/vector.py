@@ -43,7 +43,8 @@ class LaneChangeVectorEnv(VectorEnv):
 
     Args:
         num_envs: number of sub-envs.
-        autoreset_mode: ``"next_step"`` or ``"same_step"`` (or the ``AutoresetMode``).
+        autoreset_mode: ``"next_step"`` or ``"same_step"`` (or ``AutoresetMode.NEXT_STEP`` /
+            ``SAME_STEP``, or their values ``"NextStep"`` / ``"SameStep"``).
         render_mode: must be None (render a single env instead).
         **kwargs: the single env's keywords (``EnvConfig``).
     """
@@ -61,14 +62,13 @@ class LaneChangeVectorEnv(VectorEnv):
         if render_mode is not None:
             raise ValueError(f"render_mode = {render_mode!r}: the vector env does not render; "
                              "render a single steer_env env (gymnasium.make) instead")
-        try:
-            mode = AutoresetMode(autoreset_mode)
-        except ValueError:
-            raise ValueError(f"autoreset_mode = {autoreset_mode!r} is not allowed: use "
-                             "'next_step' or 'same_step'") from None
-        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
-            raise ValueError(f"autoreset_mode = {mode.value!r} is not supported: use "
-                             "'next_step' or 'same_step'")
+        modes = {"nextstep": AutoresetMode.NEXT_STEP, "samestep": AutoresetMode.SAME_STEP}
+        key = (autoreset_mode.value if isinstance(autoreset_mode, AutoresetMode)
+               else str(autoreset_mode)).lower().replace("_", "")
+        if key not in modes:
+            raise ValueError(f"autoreset_mode = {autoreset_mode!r} is not supported: use "
+                             "'next_step' or 'same_step' (or the AutoresetMode)")
+        mode = modes[key]
         self.config = EnvConfig.from_kwargs(kwargs)
         self.autoreset_mode = mode
         self.metadata = {**type(self).metadata, "autoreset_mode": mode,
