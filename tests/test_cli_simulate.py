@@ -1,0 +1,41 @@
+"""``steer-env simulate`` writes a plot and rejects bad options clearly."""
+
+import subprocess
+import sys
+
+import pytest
+
+from steer_env.cli import main
+
+
+def test_simulate_writes_png(tmp_path, capsys):
+    out = tmp_path / "run.png"
+    assert main(["simulate", "--out", str(out), "--freeplay-rad", "0.05"]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "Jw =" in capsys.readouterr().out
+    assert not list(tmp_path.glob(".*"))  # no temp file left behind
+
+
+@pytest.mark.parametrize("args, msg", [
+    (["--speed-kmh", "500"], "speed_kmh"),
+    (["--freeplay-rad", "-1"], "freeplay_rad"),
+    (["--friction-nm", "nan"], "friction_kinetic_nm"),
+])
+def test_bad_options_exit_2_with_the_field(tmp_path, args, msg):
+    proc = subprocess.run(
+        [sys.executable, "-m", "steer_env.cli", "simulate", "--out", str(tmp_path / "x.png"),
+         *args], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert msg in proc.stderr
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_every_subcommand_has_help():
+    from steer_env.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    for name in sub.choices:
+        with pytest.raises(SystemExit) as exc:
+            main([name, "--help"])
+        assert exc.value.code == 0

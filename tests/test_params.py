@@ -1,0 +1,74 @@
+"""Invalid parameters raise ValueError naming the field and the allowed range."""
+
+import math
+
+import numpy as np
+import pytest
+
+import steer_env as se
+
+
+@pytest.mark.parametrize(
+    "cls, field, value, rng",
+    [
+        (se.SteeringParams, "freeplay_rad", -0.01, "[0.0, 0.5]"),
+        (se.SteeringParams, "freeplay_rad", math.nan, "[0.0, 0.5]"),
+        (se.SteeringParams, "friction_kinetic_nm", 1e4, "[0.0, 500.0]"),
+        (se.SteeringParams, "gear_ratio", 0.0, "[1.0, 100.0]"),
+        (se.SteeringParams, "inertia_kgm2", math.inf, "[0.01, 100.0]"),
+        (se.VehicleParams, "mass_kg", 10.0, "[100.0, 50000.0]"),
+        (se.VehicleParams, "width_m", 4.0, "[0.5, 3.0]"),
+        (se.VehicleParams, "trail_m", -0.1, "[0.0, 0.5]"),
+        (se.CriterionParams, "a_y_limit_mps2", 0.0, "[0.1, 50.0]"),
+    ],
+)
+def test_out_of_range_field(cls, field, value, rng):
+    with pytest.raises(ValueError) as exc:
+        cls(**{field: value})
+    assert field in str(exc.value) and rng in str(exc.value)
+
+
+def test_static_friction_below_kinetic_is_rejected():
+    with pytest.raises(ValueError, match=r"friction_static_nm .*friction_kinetic_nm"):
+        se.SteeringParams(friction_kinetic_nm=5.0, friction_static_nm=4.0)
+    assert se.SteeringParams(friction_kinetic_nm=5.0).friction_static_nm == 5.0
+
+
+def test_bad_tyre_and_geometry():
+    with pytest.raises(ValueError, match="tyre"):
+        se.VehicleParams(tyre="pacejka96")
+    with pytest.raises(ValueError, match="length_m"):
+        se.VehicleParams(length_m=2.0)
+
+
+def test_unknown_fields_are_errors():
+    with pytest.raises(TypeError, match="freeplay_rad"):
+        se.SteeringParams.create(freeplay=0.1)
+    with pytest.raises(TypeError, match="unknown"):
+        se.VehicleParams().replace(mass=1.0)
+
+
+def test_frozen_and_derived():
+    sp = se.SteeringParams()
+    with pytest.raises(AttributeError):
+        sp.freeplay_rad = 0.1  # type: ignore[misc]
+    assert sp.damping_ratio == pytest.approx(0.5, abs=0.01)
+    v = se.VehicleParams()
+    assert v.stiffness_factor_front * v.shape_factor * v.peak_force_front_n == pytest.approx(
+        v.cornering_stiffness_front_n_per_rad)
+
+
+def test_simulate_rejects_bad_arguments():
+    sig = lambda t: 0.0 * np.asarray(t)  # noqa: E731
+    with pytest.raises(ValueError, match=r"speed_kmh .*\[5.0, 200.0\]"):
+        se.simulate(sig, speed_kmh=0.0)
+    with pytest.raises(ValueError, match="dt"):
+        se.simulate(sig, dt=0.1)
+    with pytest.raises(ValueError, match="signal_dt"):
+        se.simulate(sig, signal_dt=0.0015)
+    with pytest.raises(ValueError, match="NaN"):
+        se.simulate(lambda t: np.full_like(np.asarray(t, dtype=float), np.nan))
+    with pytest.raises(ValueError, match="excitation"):
+        se.simulate(sig, excitation="force")
+    with pytest.raises(ValueError, match="duration_s"):
+        se.simulate(sig, track=None, speed_kmh=40.0)
