@@ -76,12 +76,12 @@ def test_gate_entry_is_taken_at_the_crossing_point():
     # body moving diagonally: front corners go from x = 9.9 to 10.1, y from 0.6 to 0.8
     half_len, half_w = 2.0, 0.1
     xp, yp, x, y = 7.9, 0.6, 8.1, 0.8
-    d_all, d_gate, _ = K.boundary_distance(x, y, 1.0, 0.0, xp, yp, 1.0, 0.0, half_len, half_w,
+    _, d_gate, _ = K.boundary_distance(x, y, 1.0, 0.0, xp, yp, 1.0, 0.0, half_len, half_w,
                                            seg, 1)
     # at the crossing the front-left corner is at y = 0.7 + 0.1: d = 1.0 - 0.8 = 0.2
     # (at the sample it is at 0.9: d = 0.1, the smaller one)
     assert d_gate == pytest.approx(0.1)
-    d_all, d_gate, _ = K.boundary_distance(xp, yp, 1.0, 0.0, x, y, 1.0, 0.0, half_len, half_w,
+    _, d_gate, _ = K.boundary_distance(xp, yp, 1.0, 0.0, x, y, 1.0, 0.0, half_len, half_w,
                                            seg, 1)
     # moving back out: the exit crossing (0.2) and no sample inside
     assert d_gate == pytest.approx(0.2)
