@@ -147,8 +147,15 @@ def test_frames_from_simulation() -> None:
 
 
 def test_import_steer_env_stays_light() -> None:
-    code = ("import sys, steer_env; bad = [m for m in ('pygame', 'highway_env', 'imageio') "
-            "if m in sys.modules]; assert not bad, bad")
+    """Neither ``import steer_env`` nor an env made without a render mode loads pygame."""
+    code = (
+        "import sys, gymnasium, steer_env\n"
+        "if 'steer_env/ISO3888-2-v0' in gymnasium.registry:\n"
+        "    gymnasium.make('steer_env/ISO3888-2-v0').reset(seed=0)\n"
+        "bad = [m for m in ('pygame', 'highway_env', 'imageio', 'steer_env.rendering')\n"
+        "       if m in sys.modules]\n"
+        "assert not bad, bad\n"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
