@@ -121,8 +121,8 @@ class LaneChangeRenderer:
     ) -> None:
         if render_mode not in RENDER_MODES:
             raise ValueError(f"render_mode = {render_mode!r} is not allowed: use {RENDER_MODES}")
-        if not (isinstance(fps, int) and 1 <= fps <= 240):
-            raise ValueError(f"fps = {fps!r} is out of range: allowed integers [1, 240]")
+        if not (isinstance(fps, int) and 1 <= fps <= 1000):
+            raise ValueError(f"fps = {fps!r} is out of range: allowed integers [1, 1000]")
         for name, v in (("width_px", width_px), ("height_px", height_px)):
             if not (isinstance(v, int) and 64 <= v <= 8192):
                 raise ValueError(f"{name} = {v!r} is out of range: allowed integers [64, 8192]")
