@@ -1,0 +1,690 @@
+"""The paper's experiments: the Fig. 12 sensitivity protocol, Fig. 10 and the speed check.
+
+Fig. 12 (section 5 of the paper): for each model (freeplay_i, friction_j) of the 3 x 3 grid
+(freeplay {0, 0.05, 0.10} rad, friction {0, 4.05, 8.10} Nm, static = kinetic), optimise the
+two-pulse signal psi_ij on that model, then apply every psi_ij to all nine models: a 9 x 9 table
+of Jw per manoeuvre (avoiding = ISO 3888-2, overtaking). Cells are numbered as in the paper:
+No = 3 i + j + 1 (No 1 = nominal, No 2-3 friction only, No 4 = freeplay 0.05, ...).
+
+Our choices where the paper is silent (documented in results/paper/README.md too):
+
+- all nine models of a manoeuvre share one signal family with one set of bounds (those of the
+  model with the largest dead zone), so their optima are comparable points of one cube;
+- the nine optimisations run concurrently (one kernel call per generation for all of them);
+- consistency polish: the optimum on model m must be at least as good as any signal we know on m.
+  Where the cross table shows another psi beating model m's own optimum (the optimiser missed),
+  m is re-optimised briefly from the better signal(s) and the table is recomputed
+  (``polish_rounds`` times at most). The count of polished cells is reported.
+
+Resumable: each stage of each part (optimised cells, each polish round, the Fig. 10 points, the
+speed check) is checkpointed atomically in ``<out>/cache/*.json`` under a key of the settings;
+a rerun with the same settings reuses them, with other settings recomputes.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from baselines.optimise import (
+    OptimiseConfig,
+    Problem,
+    evaluate,
+    make_spec,
+    model_dict,
+    n_segments,
+    optimise_many,
+    sample_rows,
+    simulate_signal,
+)
+from baselines.sinusoid import SignalBounds, TwoPulseFamily
+from steer_env.batch import RunSpec
+from steer_env.io import atomic_savefig, atomic_write_json, atomic_write_text
+from steer_env.params import SteeringParams
+from steer_env.provenance import provenance
+from steer_env.simulate import TERM_NAMES, SimResult
+from steer_env.tracks import DEFAULT_SPEED_KMH, overtaking
+
+GRID_FREEPLAY_RAD = (0.0, 0.05, 0.10)
+GRID_FRICTION_NM = (0.0, 4.05, 8.10)
+MANOEUVRES = {"avoiding": "iso3888-2", "overtaking": "overtaking"}
+# The paper's Fig. 12: Jw of the nominal optimum on the nominal model (its own 12-DOF car).
+PAPER_NOMINAL_JW = {"avoiding": 32.466, "overtaking": 4.659}
+INF_SIGN = "∞"
+
+# Budgets: a manoeuvre's nine optimisations together must stay well under a minute.
+FIG12_CONFIG = OptimiseConfig(popsize=12, n_starts=2, max_generations=120, n_screen=192,
+                              screen_sigma0=0.15, patience=15)
+POLISH_CONFIG = OptimiseConfig(popsize=10, n_starts=2, max_generations=40, n_screen=0,
+                               sigma0=0.04, patience=12, min_restart_generations=100)
+FIG10_CONFIG = OptimiseConfig(popsize=12, n_starts=2, max_generations=100, n_screen=192,
+                              screen_sigma0=0.15, patience=15)
+FIG10_CORRIDORS_M = (100.0, 150.0, 200.0, 300.0)
+FIG10_SPEEDS_KMH = (60.0, 80.0, 100.0, 120.0)
+SPEED_CHECK_KMH = (30.0, 35.0, 40.0, 45.0, 50.0)
+
+
+@dataclass(frozen=True)
+class GridCell:
+    """One model of the 3 x 3 grid; ``no`` 1..9 as in the paper's Fig. 12."""
+
+    no: int
+    freeplay_rad: float
+    friction_nm: float
+
+    @property
+    def steering(self) -> SteeringParams:
+        return SteeringParams(freeplay_rad=self.freeplay_rad,
+                              friction_kinetic_nm=self.friction_nm)
+
+    @property
+    def label(self) -> str:
+        return f"No {self.no}: freeplay {self.freeplay_rad:.2f} rad, friction " \
+               f"{self.friction_nm:.2f} Nm"
+
+
+def grid_cells() -> list[GridCell]:
+    """The nine models, No = 3 i + j + 1 for freeplay_i, friction_j."""
+    return [GridCell(3 * i + j + 1, fp, fr)
+            for i, fp in enumerate(GRID_FREEPLAY_RAD) for j, fr in enumerate(GRID_FRICTION_NM)]
+
+
+def manoeuvre_spec(manoeuvre: str, cell: GridCell | None = None,
+                   speed_kmh: float | None = None) -> RunSpec:
+    """The run of a manoeuvre ('avoiding' or 'overtaking') on a grid model (None: nominal)."""
+    if manoeuvre not in MANOEUVRES:
+        raise ValueError(f"manoeuvre = {manoeuvre!r} is unknown: allowed {sorted(MANOEUVRES)}")
+    track = MANOEUVRES[manoeuvre]
+    speed = DEFAULT_SPEED_KMH[track] if speed_kmh is None else speed_kmh
+    return make_spec(track, speed, steering=None if cell is None else cell.steering)
+
+
+def grid_family(manoeuvre: str, speed_kmh: float | None = None) -> TwoPulseFamily:
+    """One two-pulse family for all nine models: bounds of the model with the largest dead zone."""
+    widest = GridCell(9, max(GRID_FREEPLAY_RAD), max(GRID_FRICTION_NM))
+    return TwoPulseFamily(SignalBounds.for_spec(manoeuvre_spec(manoeuvre, widest, speed_kmh)))
+
+
+# --- checkpoints ----------------------------------------------------------------------------------
+def settings_key(**settings: Any) -> str:
+    """A short hash of JSON-able settings (the checkpoint key)."""
+    blob = json.dumps(settings, sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def _load_checkpoint(path: Path, key: str) -> dict[str, Any] | None:
+    if not path.exists():
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError):
+        return None
+    return data if data.get("key") == key else None
+
+
+# --- Fig. 12 ----------------------------------------------------------------------------------
+@dataclass
+class CrossTable:
+    """Signal s (row, cell No s+1) applied to model m (column): arrays of shape (9, 9)."""
+
+    jw: NDArray[np.float64]
+    terms: NDArray[np.float64]  # (9, 9, 3)
+    feasible: NDArray[np.bool_]
+    failure: list[list[str | None]]
+    miss: NDArray[np.float64]
+    a_y_max: NDArray[np.float64]
+
+    @property
+    def own(self) -> NDArray[np.float64]:
+        """Jw of each optimum on its own model, (9,)."""
+        return np.diag(self.jw).copy()
+
+
+def cross_evaluate(params: Sequence[NDArray[np.float64]], specs: Sequence[RunSpec],
+                   family: TwoPulseFamily, signal_dt: float, dt: float) -> CrossTable:
+    """Every signal (parameter rows) on every spec, in one kernel call."""
+    n = len(params)
+    m = len(specs)
+    all_specs = [specs[j] for _ in range(n) for j in range(m)]
+    x = np.repeat(np.asarray(params, dtype=np.float64), m, axis=0)
+    sig = sample_rows(family, x, n_segments(all_specs, signal_dt), signal_dt)
+    ev = evaluate(sig, all_specs, signal_dt, dt)
+    return CrossTable(
+        jw=ev.jw.reshape(n, m),
+        terms=ev.terms.reshape(n, m, 3),
+        feasible=ev.feasible.reshape(n, m),
+        failure=[ev.failure[i * m:(i + 1) * m] for i in range(n)],
+        miss=ev.miss.reshape(n, m),
+        a_y_max=ev.a_y_max.reshape(n, m),
+    )
+
+
+@dataclass
+class Fig12Result:
+    """The protocol's outcome for one manoeuvre."""
+
+    manoeuvre: str
+    speed_kmh: float
+    cells: list[GridCell]
+    params: list[NDArray[np.float64]]
+    table: CrossTable
+    runs: list[SimResult]
+    stages: list[dict[str, Any]]
+    family: TwoPulseFamily
+    config: OptimiseConfig
+    wall_s: float
+    polished: list[int] = field(default_factory=list)
+
+
+def run_fig12(
+    manoeuvre: str,
+    out_dir: str | Path,
+    seed: int = 0,
+    speed_kmh: float | None = None,
+    config: OptimiseConfig = FIG12_CONFIG,
+    polish: OptimiseConfig = POLISH_CONFIG,
+    polish_rounds: int = 2,
+    progress: bool = False,
+    force: bool = False,
+    log: Callable[[str], None] = print,
+) -> Fig12Result:
+    """Optimise psi_ij on the nine models, polish, and cross-evaluate (checkpointed)."""
+    t0 = time.perf_counter()
+    cells = grid_cells()
+    spec0 = manoeuvre_spec(manoeuvre, None, speed_kmh)
+    speed = spec0.speed_kmh
+    specs = [manoeuvre_spec(manoeuvre, c, speed) for c in cells]
+    fam = grid_family(manoeuvre, speed)
+    key = settings_key(part="fig12", manoeuvre=manoeuvre, speed=speed, seed=seed,
+                       config=config.as_dict(), polish=polish.as_dict(),
+                       polish_rounds=polish_rounds, bounds=fam.bounds.__dict__,
+                       models=[model_dict(s) for s in specs])
+    ck_path = Path(out_dir) / "cache" / f"fig12_{manoeuvre}.json"
+    ck = None if force else _load_checkpoint(ck_path, key)
+    stages: list[dict[str, Any]] = [] if ck is None else ck["stages"]
+
+    def save() -> None:
+        atomic_write_json(ck_path, {"key": key, "stages": stages,
+                                    "provenance": provenance(seed=seed)})
+
+    cfg = OptimiseConfig(**{**config.as_dict(), "seed": seed})
+    if not stages:
+        problems = [Problem(spec=s, family=fam, seed=seed * 1000 + c.no, label=c.label)
+                    for s, c in zip(specs, cells, strict=True)]
+        res = optimise_many(problems, cfg, progress=f"{manoeuvre}: 9 models" if progress
+                            else False, resimulate=False)
+        stages.append({"stage": "optimised", "wall_s": res[0].wall_s,
+                       "cells": [_cell_record(c, r.params, r.evaluations, r.restarts)
+                                 for c, r in zip(cells, res, strict=True)]})
+        save()
+        log(f"{manoeuvre}: optimised 9 models in {res[0].wall_s:.1f} s")
+    params = [np.asarray(c["params"], dtype=np.float64) for c in stages[-1]["cells"]]
+    table = cross_evaluate(params, specs, fam, cfg.signal_dt, cfg.dt)
+    polished: list[int] = sorted({n for st in stages[1:] for n in st.get("polished", [])})
+    done_rounds = len(stages) - 1
+    while done_rounds < polish_rounds:
+        need = _cells_to_polish(table)
+        if not need:
+            break
+        done_rounds += 1
+        pcfg = OptimiseConfig(**{**polish.as_dict(), "seed": seed})
+        problems = []
+        for m in need:
+            order = np.argsort(np.where(np.isfinite(table.jw[:, m]), table.jw[:, m], np.inf),
+                               kind="stable")
+            x0 = [fam.encode(params[s][None, :])[0] for s in order[:2]]
+            problems.append(Problem(spec=specs[m], family=fam,
+                                    seed=seed * 1000 + 100 * done_rounds + cells[m].no,
+                                    label=cells[m].label, x0=np.array(x0)))
+        res = optimise_many(problems, pcfg, progress=f"{manoeuvre}: polish {done_rounds}"
+                            if progress else False, resimulate=False)
+        new_cells = [dict(c) for c in stages[-1]["cells"]]
+        for m, r in zip(need, res, strict=True):
+            if r.jw < table.jw[m, m] or not np.isfinite(table.jw[m, m]):
+                new_cells[m] = _cell_record(cells[m], r.params, r.evaluations, r.restarts)
+        stages.append({"stage": f"polish {done_rounds}", "wall_s": res[0].wall_s,
+                       "polished": [cells[m].no for m in need], "cells": new_cells})
+        save()
+        log(f"{manoeuvre}: polish round {done_rounds} on cells "
+            f"{[cells[m].no for m in need]} in {res[0].wall_s:.1f} s")
+        polished = sorted(set(polished) | {cells[m].no for m in need})
+        params = [np.asarray(c["params"], dtype=np.float64) for c in new_cells]
+        table = cross_evaluate(params, specs, fam, cfg.signal_dt, cfg.dt)
+    runs = [simulate_signal(fam.signal(p), s, cfg.signal_dt, cfg.dt)
+            for p, s in zip(params, specs, strict=True)]
+    for i, r in enumerate(runs):  # simulate() and the batched kernel agree exactly
+        if not (r.jw == table.jw[i, i] or (math.isinf(r.jw) and math.isinf(table.jw[i, i]))):
+            raise RuntimeError(f"cell {i + 1}: simulate gave {r.jw!r}, the batch "
+                               f"{table.jw[i, i]!r}")
+    return Fig12Result(manoeuvre, speed, cells, params, table, runs, stages, fam, cfg,
+                       time.perf_counter() - t0, polished)
+
+
+def _cell_record(cell: GridCell, params: NDArray[np.float64], evaluations: int,
+                 restarts: int) -> dict[str, Any]:
+    return {"no": cell.no, "freeplay_rad": cell.freeplay_rad, "friction_nm": cell.friction_nm,
+            "params": [float(v) for v in params], "evaluations": int(evaluations),
+            "restarts": int(restarts)}
+
+
+def _cells_to_polish(table: CrossTable, rel: float = 1e-9) -> list[int]:
+    """Models whose own optimum is beaten by another signal (or infeasible while another is not)."""
+    out = []
+    for m in range(table.jw.shape[1]):
+        col = table.jw[:, m]
+        best = float(np.min(col))
+        own = float(col[m])
+        if math.isfinite(best) and (not math.isfinite(own) or best < own * (1.0 - rel)):
+            out.append(m)
+    return out
+
+
+# --- tables --------------------------------------------------------------------------------------
+def fmt_jw(v: float, digits: int = 3) -> str:
+    """Jw with ``digits`` decimals, inf as the infinity sign."""
+    return f"{v:.{digits}f}" if math.isfinite(v) else INF_SIGN
+
+
+def _signal_text(p: NDArray[np.float64]) -> str:
+    t1, a1, f1, t2, a2, f2 = (float(v) for v in p)
+    return (f"t1 {t1:.3f} s, A1 {a1:.3f} rad, f1 {f1:.3f} Hz; "
+            f"t2 {t2:.3f} s, A2 {a2:.3f} rad, f2 {f2:.3f} Hz")
+
+
+def _model_index(fp_i: int, fr_j: int) -> int:
+    return 3 * fp_i + fr_j
+
+
+def fig12_markdown(res: Fig12Result, command: str) -> str:
+    """Fig. 12's layout: per optimal signal, a friction x freeplay block of Jw on every model."""
+    t = res.table
+    fp_head = " | ".join(f"{fp:.2f}" for fp in GRID_FREEPLAY_RAD)
+    lines = [
+        f"# Fig. 12, {res.manoeuvre} ({MANOEUVRES[res.manoeuvre]} at {res.speed_kmh:g} km/h)",
+        "",
+        f"Made by `{command}` (commit {_commit()}). Jw of each optimal signal psi_No (optimised "
+        "on model No) applied to every model of the grid: rows friction [Nm], columns freeplay "
+        f"[rad]; **bold** = the signal's own model; {INF_SIGN} = infeasible (a gate or the road "
+        "edge is touched, or a_ymax > 4 m/s^2).",
+        "",
+        f"| No | Freeplay [rad] | Friction [Nm] | Optimal steering signal | Friction \\ "
+        f"Freeplay | {fp_head} |",
+        "|---:|---:|---:|---|---:|" + "---:|" * len(GRID_FREEPLAY_RAD),
+    ]
+    for s, cell in enumerate(res.cells):
+        for j, fr in enumerate(GRID_FRICTION_NM):
+            vals = []
+            for i in range(len(GRID_FREEPLAY_RAD)):
+                m = _model_index(i, j)
+                txt = fmt_jw(t.jw[s, m])
+                vals.append(f"**{txt}**" if m == s else txt)
+            head = (f"| {cell.no} | {cell.freeplay_rad:.2f} | {cell.friction_nm:.2f} | "
+                    f"{_signal_text(res.params[s])} |") if j == 0 else "| | | | |"
+            lines.append(f"{head} {fr:.2f} | " + " | ".join(vals) + " |")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def _csv_text(header_lines: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    buf = io.StringIO()
+    for h in header_lines:
+        buf.write(f"# {h}\n")
+    w = csv.writer(buf, lineterminator="\n")
+    for r in rows:
+        w.writerow(r)
+    return buf.getvalue()
+
+
+def fig12_csv(res: Fig12Result, command: str) -> str:
+    """The same layout as CSV: one row per (signal No, model friction), columns per freeplay."""
+    t = res.table
+    rows: list[list[Any]] = [["no", "freeplay_rad", "friction_nm", "t1_s", "a1_rad", "f1_hz",
+                              "t2_s", "a2_rad", "f2_hz", "model_friction_nm"]
+                             + [f"jw_model_freeplay_{fp:.2f}" for fp in GRID_FREEPLAY_RAD]]
+    for s, cell in enumerate(res.cells):
+        for j, fr in enumerate(GRID_FRICTION_NM):
+            vals = [fmt_jw(t.jw[s, _model_index(i, j)], 6) for i in range(3)]
+            rows.append([cell.no, f"{cell.freeplay_rad:.2f}", f"{cell.friction_nm:.2f}"]
+                        + [f"{v:.6f}" for v in res.params[s]] + [f"{fr:.2f}"] + vals)
+    return _csv_text(_csv_header(command, res.config.seed, res.manoeuvre, res.speed_kmh), rows)
+
+
+def fig12_long_csv(res: Fig12Result, command: str) -> str:
+    """One row per (signal, model) with the three terms, feasibility, failure and miss."""
+    t = res.table
+    rows: list[list[Any]] = [["signal_no", "model_no", "model_freeplay_rad", "model_friction_nm",
+                              "jw", *TERM_NAMES, "feasible", "failure", "miss",
+                              "a_y_max_mps2"]]
+    for s in range(9):
+        for m, cell in enumerate(res.cells):
+            rows.append([s + 1, cell.no, f"{cell.freeplay_rad:.2f}", f"{cell.friction_nm:.2f}",
+                         fmt_jw(t.jw[s, m], 6)] + [f"{v:.6f}" for v in t.terms[s, m]]
+                        + [bool(t.feasible[s, m]), t.failure[s][m] or "", f"{t.miss[s, m]:.6g}",
+                           f"{t.a_y_max[s, m]:.4f}"])
+    return _csv_text(_csv_header(command, res.config.seed, res.manoeuvre, res.speed_kmh), rows)
+
+
+def _csv_header(command: str, seed: int, *what: Any) -> list[str]:
+    prov = provenance(command, seed)
+    return [f"made by: {command}", f"seed: {seed}; commit: {prov['commit']}; created "
+            f"{prov['created_utc']}", "versions: " + ", ".join(f"{k} {v}" for k, v in
+                                                            prov["versions"].items()),
+            "what: " + " ".join(str(w) for w in what)]
+
+
+def _commit() -> str:
+    return str(provenance()["commit"])[:12]
+
+
+# --- pattern statistics --------------------------------------------------------------------------
+def pattern_stats(res: Fig12Result) -> dict[str, Any]:
+    """Numbers the README discusses, all from the cross table."""
+    t = res.table
+    jw = t.jw
+    own = t.own
+    cells = res.cells
+
+    def at(fp_i: int, fr_j: int) -> int:
+        return _model_index(fp_i, fr_j)
+
+    nominal_row = jw[0]
+    feas_count = t.feasible.sum(axis=1)
+    fin = np.where(np.isfinite(jw), jw, np.nan)
+    with np.errstate(invalid="ignore"):
+        mean_fin = np.array([np.nanmean(r) if np.isfinite(r).any() else np.inf for r in fin])
+    # Most robust: most models feasible, then lowest mean Jw over the feasible ones.
+    robust = sorted(range(9), key=lambda s: (-int(feas_count[s]), float(mean_fin[s])))
+    return {
+        "own_jw": {c.no: float(own[k]) for k, c in enumerate(cells)},
+        "nominal_signal_on_models": {c.no: float(nominal_row[k]) for k, c in enumerate(cells)},
+        "feasible_models_per_signal": {c.no: int(feas_count[k]) for k, c in enumerate(cells)},
+        "mean_feasible_jw_per_signal": {c.no: float(mean_fin[k]) for k, c in enumerate(cells)},
+        "robust_order": [cells[s].no for s in robust],
+        "freeplay_effect_nominal_signal": [float(nominal_row[at(i, 0)]) for i in range(3)],
+        "friction_effect_nominal_signal": [float(nominal_row[at(0, j)]) for j in range(3)],
+        "own_jw_by_freeplay_at_zero_friction": [float(own[at(i, 0)]) for i in range(3)],
+        "own_jw_by_friction_at_zero_freeplay": [float(own[at(0, j)]) for j in range(3)],
+        "zero_freeplay_signals_feasible": int(feas_count[:3].sum()),
+        "other_signals_feasible": int(feas_count[3:].sum()),
+        "polished_cells": list(res.polished),
+    }
+
+
+# --- plots ---------------------------------------------------------------------------------------
+def _plt() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _footer(fig: Any, command: str) -> None:
+    fig.text(0.01, 0.002, f"made by: {command}  (commit {_commit()})", fontsize=6,
+             color="0.4", ha="left", va="bottom")
+
+
+def _savefig(fig: Any, path: Path, command: str) -> Path:
+    out = atomic_savefig(fig, path, dpi=110, metadata={"Description": f"made by: {command}",
+                                                       "Software": "steer-env"})
+    _plt().close(fig)
+    return out
+
+
+def plot_fig11(res: Fig12Result, path: Path, command: str) -> Path:
+    """Fig. 11 style: the nine optimal signals psi(t) (and p*phi on the own model) in a 3x3."""
+    plt = _plt()
+    fig, axes = plt.subplots(3, 3, figsize=(12, 8.5), sharex=True, sharey=True)
+    for s, (cell, run) in enumerate(zip(res.cells, res.runs, strict=True)):
+        ax = axes[s // 3][s % 3]
+        p = run.spec.steering.gear_ratio
+        ax.plot(run.t, run.psi, lw=1.4, label="psi (steering wheel)")
+        ax.plot(run.t, p * run.phi, lw=1.0, ls="--", label="p*phi (wheels, own model)")
+        ax.axhline(0.0, color="0.6", lw=0.5)
+        ax.set_title(f"No {cell.no}: fp {cell.freeplay_rad:.2f} rad, fr {cell.friction_nm:.2f} "
+                     f"Nm\nJw = {fmt_jw(res.table.jw[s, s])}", fontsize=8)
+        ax.grid(alpha=0.3)
+        if s // 3 == 2:
+            ax.set_xlabel("t [s]")
+        if s % 3 == 0:
+            ax.set_ylabel("[rad]")
+    axes[0][0].legend(fontsize=7, loc="best")
+    fig.suptitle(f"Optimal steering signals, {res.manoeuvre} ({MANOEUVRES[res.manoeuvre]}, "
+                 f"{res.speed_kmh:g} km/h)", fontsize=11)
+    fig.tight_layout(rect=(0, 0.02, 1, 1))
+    _footer(fig, command)
+    return _savefig(fig, path, command)
+
+
+def plot_paths(res: Fig12Result, path: Path, command: str) -> Path:
+    """The nine optimal paths, each on its own model, over the track, plus a_y(t)."""
+    from steer_env.plotting import draw_track
+
+    plt = _plt()
+    fig, axes = plt.subplots(2, 1, figsize=(11, 8), gridspec_kw={"height_ratios": [1.4, 1]})
+    track = res.runs[0].spec.track
+    assert track is not None
+    draw_track(axes[0], track)
+    for cell, run in zip(res.cells, res.runs, strict=True):
+        lab = f"No {cell.no} (Jw {fmt_jw(run.jw)})"
+        axes[0].plot(run.x, run.y, lw=1.0, label=lab)
+        axes[1].plot(run.t, run.a_y, lw=1.0, label=lab)
+    lim = res.runs[0].spec.criterion.a_y_limit_mps2
+    for sgn in (1, -1):
+        axes[1].axhline(sgn * lim, color="r", lw=0.8, ls=":")
+    axes[0].set(xlabel="X [m]", ylabel="Y [m]")
+    axes[1].set(xlabel="t [s]", ylabel="a_y [m/s^2]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, ncol=3, loc="best")
+    fig.suptitle(f"Optimal paths on their own models, {res.manoeuvre} "
+                 f"({res.speed_kmh:g} km/h)", fontsize=11)
+    fig.tight_layout(rect=(0, 0.02, 1, 1))
+    _footer(fig, command)
+    return _savefig(fig, path, command)
+
+
+def write_fig12(res: Fig12Result, out_dir: str | Path, command: str) -> list[Path]:
+    """Tables (md, csv, long csv), the two plots and a JSON of one manoeuvre."""
+    out = Path(out_dir)
+    m = res.manoeuvre
+    paths = [
+        atomic_write_text(out / f"fig12_{m}.md", fig12_markdown(res, command)),
+        atomic_write_text(out / f"fig12_{m}.csv", fig12_csv(res, command)),
+        atomic_write_text(out / f"fig12_{m}_long.csv", fig12_long_csv(res, command)),
+        plot_fig11(res, out / f"fig11_{m}.png", command),
+        plot_paths(res, out / f"paths_{m}.png", command),
+    ]
+    t = res.table
+    data = {
+        "provenance": provenance(command, res.config.seed),
+        "manoeuvre": m,
+        "track": MANOEUVRES[m],
+        "speed_kmh": res.speed_kmh,
+        "signal_dt_s": res.config.signal_dt,
+        "dt_s": res.config.dt,
+        "optimise_config": res.config.as_dict(),
+        "bounds": res.family.bounds.__dict__,
+        "cells": [{"no": c.no, "freeplay_rad": c.freeplay_rad, "friction_nm": c.friction_nm,
+                   "params": res.family.describe(p),
+                   "own_jw": fmt_jw(t.jw[k, k], 9),
+                   "own_terms": dict(zip(TERM_NAMES, (float(v) for v in t.terms[k, k]),
+                                         strict=True)),
+                   "own_a_y_max_mps2": float(t.a_y_max[k, k]),
+                   "own_d_min_m": float(res.runs[k].d_min)}
+                  for k, (c, p) in enumerate(zip(res.cells, res.params, strict=True))],
+        "jw_signal_by_model": [[fmt_jw(v, 9) for v in row] for row in t.jw],
+        "stages": [{k: v for k, v in st.items() if k != "cells"} for st in res.stages],
+        "pattern": pattern_stats(res),
+        "wall_s": res.wall_s,
+    }
+    paths.append(atomic_write_json(out / f"fig12_{m}.json", data))
+    return paths
+
+
+# --- Fig. 10 -------------------------------------------------------------------------------------
+@dataclass
+class Fig10Point:
+    corridor_m: float
+    speed_kmh: float
+    params: NDArray[np.float64]
+    jw: float
+    terms: dict[str, float]
+    a_y_max: float
+    feasible: bool
+
+
+def run_fig10(
+    out_dir: str | Path,
+    corridors_m: Sequence[float] = FIG10_CORRIDORS_M,
+    speeds_kmh: Sequence[float] = FIG10_SPEEDS_KMH,
+    seed: int = 0,
+    config: OptimiseConfig = FIG10_CONFIG,
+    progress: bool = False,
+    force: bool = False,
+    log: Callable[[str], None] = print,
+) -> tuple[list[Fig10Point], float]:
+    """Optimal two-pulse signals for overtaking on the nominal model over corridor L x speed V.
+
+    Checkpointed per point; missing points are optimised concurrently. Returns the points
+    (corridor-major) and the wall time [s].
+    """
+    t0 = time.perf_counter()
+    cfg = OptimiseConfig(**{**config.as_dict(), "seed": seed})
+    ck_path = Path(out_dir) / "cache" / "fig10.json"
+    key = settings_key(part="fig10", seed=seed, config=cfg.as_dict())
+    ck = None if force else _load_checkpoint(ck_path, key)
+    points: dict[str, Any] = {} if ck is None else ck["points"]
+    grid = [(float(L), float(V)) for L in corridors_m for V in speeds_kmh]
+    todo = [(L, V) for L, V in grid if f"{L:g}@{V:g}" not in points]
+    if todo:
+        problems = []
+        for k, (L, V) in enumerate(todo):
+            spec = make_spec(overtaking(corridor_m=L), V)
+            problems.append(Problem(spec=spec, family=TwoPulseFamily(SignalBounds.for_spec(spec)),
+                                    seed=seed * 1000 + 500 + int(L) * 7 + int(V) + k * 0,
+                                    label=f"L {L:g} m, V {V:g} km/h"))
+        res = optimise_many(problems, cfg, progress="fig10" if progress else False,
+                            resimulate=False)
+        for (L, V), r in zip(todo, res, strict=True):
+            points[f"{L:g}@{V:g}"] = {"corridor_m": L, "speed_kmh": V,
+                                      "params": [float(v) for v in r.params],
+                                      "jw": fmt_jw(r.jw, 9), "terms": r.terms,
+                                      "a_y_max": r.a_y_max, "feasible": r.feasible}
+        atomic_write_json(ck_path, {"key": key, "points": points,
+                                    "provenance": provenance(seed=seed)})
+        log(f"fig10: optimised {len(todo)} points in {res[0].wall_s:.1f} s")
+    out = []
+    for L, V in grid:
+        p = points[f"{L:g}@{V:g}"]
+        jw = p["jw"]
+        out.append(Fig10Point(L, V, np.asarray(p["params"]),
+                              math.inf if jw == INF_SIGN else float(jw), dict(p["terms"]),
+                              float(p["a_y_max"]), bool(p["feasible"])))
+    return out, time.perf_counter() - t0
+
+
+def write_fig10(points: Sequence[Fig10Point], out_dir: str | Path, command: str,
+                seed: int) -> list[Path]:
+    """fig10.csv and fig10.png: optimal amplitudes and frequencies against L and V."""
+    out = Path(out_dir)
+    rows: list[list[Any]] = [["corridor_m", "speed_kmh", "t1_s", "a1_rad", "f1_hz", "t2_s",
+                              "a2_rad", "f2_hz", "jw", *TERM_NAMES, "a_y_max_mps2", "feasible"]]
+    for p in points:
+        rows.append([f"{p.corridor_m:g}", f"{p.speed_kmh:g}"] + [f"{v:.6f}" for v in p.params]
+                    + [fmt_jw(p.jw, 6)] + [f"{p.terms[n]:.6f}" for n in TERM_NAMES]
+                    + [f"{p.a_y_max:.4f}", p.feasible])
+    csv_path = atomic_write_text(out / "fig10.csv", _csv_text(
+        _csv_header(command, seed, "overtaking, nominal model: optimal two-pulse parameters"),
+        rows))
+    plt = _plt()
+    fig, axes = plt.subplots(2, 2, figsize=(11, 8))
+    Ls = sorted({p.corridor_m for p in points})
+    Vs = sorted({p.speed_kmh for p in points})
+    for V in Vs:
+        pts = [p for p in points if p.speed_kmh == V and p.feasible]
+        if not pts:
+            continue
+        L = [p.corridor_m for p in pts]
+        axes[0][0].plot(L, [p.params[1] for p in pts], "o-", label=f"V {V:g} km/h")
+        axes[1][0].plot(L, [p.params[2] for p in pts], "o-", label=f"V {V:g} km/h")
+    for Lc in Ls:
+        pts = [p for p in points if p.corridor_m == Lc and p.feasible]
+        if not pts:
+            continue
+        V = [p.speed_kmh for p in pts]
+        axes[0][1].plot(V, [p.params[1] for p in pts], "s-", label=f"L {Lc:g} m")
+        axes[1][1].plot(V, [p.params[2] for p in pts], "s-", label=f"L {Lc:g} m")
+    axes[0][0].set(ylabel="A1 [rad]", title="amplitude vs corridor length")
+    axes[1][0].set(ylabel="f1 [Hz]", xlabel="corridor L [m]", title="frequency vs corridor length")
+    axes[0][1].set(ylabel="A1 [rad]", title="amplitude vs speed")
+    axes[1][1].set(ylabel="f1 [Hz]", xlabel="speed V [km/h]", title="frequency vs speed")
+    for row in axes:
+        for ax in row:
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7)
+    fig.suptitle("Fig. 10: optimal first-pulse amplitude and frequency, overtaking, nominal "
+                 "model (infeasible points left out)", fontsize=10)
+    fig.tight_layout(rect=(0, 0.02, 1, 1))
+    _footer(fig, command)
+    return [csv_path, _savefig(fig, out / "fig10.png", command)]
+
+
+# --- default speeds -------------------------------------------------------------------------------
+def run_speed_check(
+    out_dir: str | Path,
+    speeds_kmh: Sequence[float] = SPEED_CHECK_KMH,
+    seed: int = 0,
+    config: OptimiseConfig = FIG12_CONFIG,
+    progress: bool = False,
+    force: bool = False,
+    log: Callable[[str], None] = print,
+) -> tuple[list[dict[str, Any]], float]:
+    """Is avoiding (ISO 3888-2) feasible on the nominal model at each speed? (checkpointed)"""
+    t0 = time.perf_counter()
+    cfg = OptimiseConfig(**{**config.as_dict(), "seed": seed})
+    ck_path = Path(out_dir) / "cache" / "speeds.json"
+    key = settings_key(part="speeds", seed=seed, config=cfg.as_dict())
+    ck = None if force else _load_checkpoint(ck_path, key)
+    points: dict[str, Any] = {} if ck is None else ck["points"]
+    todo = [float(v) for v in speeds_kmh if f"{float(v):g}" not in points]
+    if todo:
+        problems = []
+        for v in todo:
+            spec = manoeuvre_spec("avoiding", None, v)
+            problems.append(Problem(spec=spec, family=TwoPulseFamily(SignalBounds.for_spec(spec)),
+                                    seed=seed * 1000 + 900 + int(v), label=f"{v:g} km/h"))
+        res = optimise_many(problems, cfg, progress="speeds" if progress else False,
+                            resimulate=False)
+        for v, r in zip(todo, res, strict=True):
+            points[f"{v:g}"] = {"speed_kmh": v, "jw": fmt_jw(r.jw, 9), "feasible": r.feasible,
+                                "failure": r.failure, "miss": r.miss, "a_y_max": r.a_y_max,
+                                "terms": r.terms, "params": [float(a) for a in r.params]}
+        atomic_write_json(ck_path, {"key": key, "points": points,
+                                    "provenance": provenance(seed=seed)})
+        log(f"speeds: optimised {len(todo)} speeds in {res[0].wall_s:.1f} s")
+    return [points[f"{float(v):g}"] for v in speeds_kmh], time.perf_counter() - t0
+
+
+def write_speed_check(rows_in: Sequence[dict[str, Any]], out_dir: str | Path, command: str,
+                      seed: int) -> Path:
+    rows: list[list[Any]] = [["track", "speed_kmh", "best_jw", "feasible", "failure", "miss",
+                              "a_y_max_mps2"]]
+    for p in rows_in:
+        rows.append(["iso3888-2", f"{p['speed_kmh']:g}", p["jw"], p["feasible"],
+                     p["failure"] or "", f"{p['miss']:.6g}", f"{p['a_y_max']:.4f}"])
+    return atomic_write_text(Path(out_dir) / "speeds.csv", _csv_text(
+        _csv_header(command, seed, "avoiding: best Jw found on the nominal model per speed"),
+        rows))

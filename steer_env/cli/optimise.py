@@ -1,0 +1,95 @@
+"""``steer-env optimise``: CMA-ES over the two-pulse steering signal on one model."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "optimise",
+        help="optimise a two-pulse steering signal for minimal Jw (CMA-ES)",
+        description="Minimise Jw over the two-pulse steering-wheel signal (t1, A1, f1, t2, A2, "
+        "f2) under the constraints (no gate or road edge touched, a_ymax <= limit) with CMA-ES, "
+        "the whole population simulated in one batched kernel call. Writes a JSON of the "
+        "result (parameters, Jw and its three terms, provenance) and a plot of the optimal "
+        "signal and path.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--track", default="iso3888-2",
+                   choices=["iso3888-1", "iso3888-2", "overtaking"])
+    p.add_argument("--speed-kmh", type=float, default=None,
+                   help="forward speed (default: the track's default)")
+    p.add_argument("--corridor-m", type=float, default=200.0,
+                   help="overtaking only: corridor length L")
+    p.add_argument("--freeplay-rad", type=float, default=0.0)
+    p.add_argument("--friction-nm", type=float, default=0.0, help="kinetic king-pin friction")
+    p.add_argument("--friction-static-nm", type=float, default=None,
+                   help="static king-pin friction (default: = kinetic)")
+    p.add_argument("--a-y-limit", type=float, default=4.0, help="a_ymax constraint [m/s^2]")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--popsize", type=int, default=None, help="CMA-ES population per instance")
+    p.add_argument("--starts", type=int, default=None,
+                   help="concurrent CMA-ES instances (restarted when they stagnate)")
+    p.add_argument("--generations", type=int, default=None, help="generation budget")
+    p.add_argument("--screen", type=int, default=None,
+                   help="random points screened for the starting points")
+    p.add_argument("--out-dir", default="results/optimise")
+    p.add_argument("--name", default=None,
+                   help="file stem (default: track_speed_freeplay_friction)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from baselines.optimise import OptimiseConfig, optimise
+    from steer_env import CriterionParams, SteeringParams
+    from steer_env.io import atomic_write_json
+    from steer_env.plotting import plot_runs
+    from steer_env.provenance import provenance
+    from steer_env.tracks import get_track, overtaking
+
+    command = "steer-env " + shlex.join(sys.argv[1:]) if sys.argv[1:2] == ["optimise"] \
+        else "steer-env optimise (called from Python)"
+    base = OptimiseConfig()
+    over = {k: v for k, v in (("popsize", args.popsize), ("n_starts", args.starts),
+                              ("max_generations", args.generations),
+                              ("n_screen", args.screen)) if v is not None}
+    cfg = OptimiseConfig(**{**base.as_dict(), **over, "seed": args.seed})
+    steering = SteeringParams(freeplay_rad=args.freeplay_rad,
+                              friction_kinetic_nm=args.friction_nm,
+                              friction_static_nm=args.friction_static_nm)
+    track = overtaking(corridor_m=args.corridor_m) if args.track == "overtaking" \
+        else get_track(args.track)
+    r = optimise(track, args.speed_kmh, steering=steering,
+                 criterion=CriterionParams(a_y_limit_mps2=args.a_y_limit), config=cfg,
+                 progress=False if args.no_progress else f"optimise {args.track}")
+    assert r.run is not None
+    speed = r.spec.speed_kmh
+    stem = args.name or (f"{args.track}_{speed:g}kmh_fp{args.freeplay_rad:g}_"
+                         f"fr{args.friction_nm:g}")
+    out = Path(args.out_dir)
+    run = r.run
+    data = {
+        "provenance": provenance(command, args.seed),
+        "result": r.summary(),
+        "config": cfg.as_dict(),
+        "trajectory": {"t_s": run.t, "psi_rad": run.psi, "phi_rad": run.phi, "x_m": run.x,
+                       "y_m": run.y, "a_y_mps2": run.a_y},
+    }
+    jpath = atomic_write_json(out / f"{stem}.json", data)
+    title = (f"{command}\noptimal two-pulse signal: {args.track} at {speed:g} km/h, freeplay "
+             f"{args.freeplay_rad:g} rad, friction {args.friction_nm:g} Nm")
+    ppath = plot_runs([run], out / f"{stem}.png", labels=["optimal"], title=title)
+    jw = "inf (nothing feasible found)" if not r.feasible else f"{r.jw:.4f}"
+    params = ", ".join(f"{k} {v:.4f}" for k, v in r.param_dict.items())
+    print(f"{args.track} at {speed:g} km/h, freeplay {args.freeplay_rad:g} rad, friction "
+          f"{args.friction_nm:g} Nm: Jw = {jw} (steering {r.terms['steering']:.4f}, precision "
+          f"{r.terms['precision']:.4f}, comfort {r.terms['comfort']:.4f}); a_ymax "
+          f"{r.a_y_max:.3f} m/s^2; {params}; {r.evaluations} simulations in {r.wall_s:.2f} s; "
+          f"wrote {jpath} and {ppath}")
+    return 0
