@@ -16,6 +16,8 @@ from collections.abc import Sequence
 COMMAND_MODULES = (
     "steer_env.cli.simulate",
     "steer_env.cli.render",
+    "steer_env.cli.optimise",
+    "steer_env.cli.reproduce",
 )
 
 
