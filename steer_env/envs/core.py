@@ -327,6 +327,11 @@ class EpisodeParams:
     friction_static_nm: float
     speed_kmh: float
 
+    def as_info(self) -> dict[str, float]:
+        return {"freeplay_rad": self.freeplay_rad,
+                "friction_kinetic_nm": self.friction_kinetic_nm,
+                "friction_static_nm": self.friction_static_nm, "speed_kmh": self.speed_kmh}
+
 
 def check_options(options: Mapping[str, Any] | None, extra: Sequence[str] = ()) -> dict[str, Any]:
     """Validate the keys of ``reset(options=...)``; unknown keys are a ValueError."""
@@ -382,8 +387,13 @@ _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 # make the per-step dispatch cheaper).
 C_MODE, C_SCALE, C_PSI_MAX, C_CONTROL_DT, C_PEN_BASE, C_PEN_EXTRA, C_PRIVILEGED = range(7)
 NC = 7
-# Columns of the per-row step output ``OUT`` (B, 3) float64.
+# Columns of the per-row step output ``OUT`` (B, NO) float64: reward, flags (1.0 / 0.0), then
+# the state part of ``info`` (O_INFO.. in the order of INFO_STATE_KEYS) and the failure code.
 O_REWARD, O_TERMINATED, O_TRUNCATED = 0, 1, 2
+O_INFO = 3
+INFO_STATE_KEYS = INFO_FLOAT_KEYS[:8]  # jw_so_far .. t_s
+O_FAIL = O_INFO + len(INFO_STATE_KEYS)
+NO = O_FAIL + 1
 
 
 @njit(**_JIT)
@@ -461,11 +471,29 @@ def observe_row(st, pr, seg, nseg, preview, privileged, bounds, out):
 
 
 @njit(**_JIT)
-def observe(S, P, SEG, NSEG, rows, preview, C, bounds, OBS):
-    """Observations of the rows where ``rows`` is True into OBS (B, obs_dim) float32."""
+def _info_row(st, terms, out):
+    """The state part of the info (INFO_STATE_KEYS) and the failure code into ``out``."""
+    out[O_INFO] = terms[0] + terms[1] + terms[2]
+    out[O_INFO + 1] = terms[0]
+    out[O_INFO + 2] = terms[1]
+    out[O_INFO + 3] = terms[2]
+    out[O_INFO + 4] = st[K.S_D]
+    out[O_INFO + 5] = st[K.S_AY]
+    out[O_INFO + 6] = st[K.S_PROGRESS]
+    out[O_INFO + 7] = st[K.S_T]
+    out[O_FAIL] = st[K.S_FAIL]
+
+
+@njit(**_JIT)
+def observe_reset(S, P, SEG, NSEG, rows, preview, C, bounds, TERMS, OBS, OUT):
+    """After a reset of the rows where ``rows`` is True: TERMS and OUT's reward / flags <- 0,
+    OUT's info part and the observations OBS (B, obs_dim) float32."""
     privileged = C[C_PRIVILEGED] != 0.0
     for b in range(S.shape[0]):
         if rows[b]:
+            TERMS[b, :] = 0.0
+            OUT[b, :] = 0.0
+            _info_row(S[b], TERMS[b], OUT[b])
             observe_row(S[b], P[b], SEG[b], NSEG[b], preview, privileged, bounds, OBS[b])
 
 
@@ -474,11 +502,12 @@ def post_step(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, preview, C, bounds, OBS, OU
     """After the kernel step: Jw terms, reward, episode-end flags and observation per row.
 
     ``W`` (B, 3) weights, ``TN`` (B,) nominal times T [s]. ``TERMS`` (B, 3) holds the terms
-    after the previous step (0 after a reset) and is updated. ``OUT`` (B, 3) <- reward,
-    terminated, truncated (1.0 / 0.0). Reward: ``-(J_k - J_{k-1})`` with ``J = sum(TERMS)``; on
-    the step that ends in a violation (boundary, a_y, heading) the precision increment is
-    replaced by the penalty ``pen_base + pen_extra * (1 - progress)``. Rows not ACTIVE
-    (already done before the step) get reward 0.
+    after the previous step (0 after a reset) and is updated. ``OUT`` (B, NO) <- reward,
+    terminated, truncated (1.0 / 0.0), and the info part (``_info_row``). Reward:
+    ``-(J_k - J_{k-1})`` with ``J = sum(TERMS)``; on the step that ends in a violation
+    (boundary, a_y, heading) the precision increment is replaced by the penalty
+    ``pen_base + pen_extra * (1 - progress)``. Rows not ACTIVE (already done before the step)
+    get reward 0.
     """
     pen_base = C[C_PEN_BASE]
     pen_extra = C[C_PEN_EXTRA]
@@ -504,6 +533,7 @@ def post_step(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, preview, C, bounds, OBS, OU
         TERMS[b, 0] = t0
         TERMS[b, 1] = t1
         TERMS[b, 2] = t2
+        _info_row(st, TERMS[b], OUT[b])
         observe_row(st, P[b], SEG[b], NSEG[b], preview, privileged, bounds, OBS[b])
 
 
@@ -555,12 +585,13 @@ class LaneChangeBatch:
         self.actions = np.zeros(b)
         self.active = np.ones(b, dtype=np.bool_)
         self.obs = np.zeros((b, cfg.obs_dim), dtype=np.float32)
-        self.out = np.zeros((b, 3))
+        self.out = np.zeros((b, NO))
         self.terms = np.zeros((b, 3))
         self.rngs: list[np.random.Generator | None] = [None] * b
         base = EpisodeParams(cfg.steering.freeplay_rad, cfg.steering.friction_kinetic_nm,
                              float(cfg.steering.friction_static_nm), cfg.base_speed_kmh)
         self.episode: list[EpisodeParams] = [base] * b
+        self._episode_info: list[dict[str, float]] = [base.as_info()] * b
 
     # --- parameters and resets -------------------------------------------------------------------
     def set_row_params(self, i: int, ep: EpisodeParams) -> None:
@@ -582,6 +613,7 @@ class LaneChangeBatch:
         else:
             kb.set_spec(i, self.spec_for(ep))
         self.episode[i] = ep
+        self._episode_info[i] = ep.as_info()
 
     def spec_for(self, ep: EpisodeParams) -> RunSpec:
         """The full RunSpec of an episode (for ``simulate`` comparisons and the slow path)."""
@@ -611,9 +643,8 @@ class LaneChangeBatch:
             self.set_row_params(int(i), draw_episode(rng, self.cfg, opts))
         kb = self.kb
         K.init_serial(kb.S, kb.P, kb.SEG, kb.NSEG, mask)
-        self.terms[idx] = 0.0
-        self.out[idx] = 0.0
-        observe(kb.S, kb.P, kb.SEG, kb.NSEG, mask, self._preview, self._C, self._bounds, self.obs)
+        observe_reset(kb.S, kb.P, kb.SEG, kb.NSEG, mask, self._preview, self._C, self._bounds,
+                      self.terms, self.obs, self.out)
 
     # --- stepping --------------------------------------------------------------------------------
     def set_actions(self, actions: Any) -> None:
@@ -662,80 +693,38 @@ class LaneChangeBatch:
 
     # --- info ------------------------------------------------------------------------------------
     def info_arrays(self) -> dict[str, NDArray[Any]]:
-        """Per-row info as arrays (B,): the INFO_FLOAT_KEYS, ``failure`` (object: None or the
-        failure's name), ``failure_code`` (int64), ``is_success`` (bool)."""
-        S = self.kb.S
-        ep = self.episode
-        out: dict[str, NDArray[Any]] = {
-            "jw_so_far": self.terms[:, 0] + self.terms[:, 1] + self.terms[:, 2],
-            "jw_steering": self.terms[:, 0].copy(),
-            "jw_precision": self.terms[:, 1].copy(),
-            "jw_comfort": self.terms[:, 2].copy(),
-            "d_m": S[:, K.S_D].copy(),
-            "a_y_mps2": S[:, K.S_AY].copy(),
-            "progress": S[:, K.S_PROGRESS].copy(),
-            "t_s": S[:, K.S_T].copy(),
-            "freeplay_rad": np.array([e.freeplay_rad for e in ep]),
-            "friction_kinetic_nm": np.array([e.friction_kinetic_nm for e in ep]),
-            "friction_static_nm": np.array([e.friction_static_nm for e in ep]),
-            "speed_kmh": np.array([e.speed_kmh for e in ep]),
+        """Per-row info as arrays (B,): the INFO_FLOAT_KEYS (float64), ``failure`` (object: None
+        or the failure's name), ``failure_code`` (int64), ``is_success`` (bool)."""
+        out = self.out
+        arrays: dict[str, NDArray[Any]] = {
+            k: out[:, O_INFO + j].copy() for j, k in enumerate(INFO_STATE_KEYS)
         }
-        codes = S[:, K.S_FAIL].astype(np.int64)
-        out["failure"] = np.array([K.FAILURE_NAMES[int(c)] for c in codes], dtype=object)
-        out["failure_code"] = codes
-        out["is_success"] = (S[:, K.S_DONE] != 0.0) & (codes == K.FAIL_NONE)
-        return out
+        ep = self.episode
+        arrays["freeplay_rad"] = np.array([e.freeplay_rad for e in ep])
+        arrays["friction_kinetic_nm"] = np.array([e.friction_kinetic_nm for e in ep])
+        arrays["friction_static_nm"] = np.array([e.friction_static_nm for e in ep])
+        arrays["speed_kmh"] = np.array([e.speed_kmh for e in ep])
+        codes = out[:, O_FAIL].astype(np.int64)
+        arrays["failure"] = np.array([K.FAILURE_NAMES[c] for c in codes.tolist()], dtype=object)
+        arrays["failure_code"] = codes
+        arrays["is_success"] = (out[:, O_TERMINATED] != 0.0) & (codes == K.FAIL_NONE)
+        return arrays
 
     def info_row(self, i: int) -> dict[str, Any]:
-        """Row i's info as a dict of Python scalars (the single env's ``info``)."""
-        st = self.kb.S[i].tolist()
-        t0, t1, t2 = self.terms[i].tolist()
-        ep = self.episode[i]
-        code = int(st[K.S_FAIL])
-        return {
-            "jw_so_far": t0 + t1 + t2,
-            "jw_steering": t0,
-            "jw_precision": t1,
-            "jw_comfort": t2,
-            "d_m": st[K.S_D],
-            "a_y_mps2": st[K.S_AY],
-            "progress": st[K.S_PROGRESS],
-            "t_s": st[K.S_T],
-            "freeplay_rad": ep.freeplay_rad,
-            "friction_kinetic_nm": ep.friction_kinetic_nm,
-            "friction_static_nm": ep.friction_static_nm,
-            "speed_kmh": ep.speed_kmh,
-            "failure": K.FAILURE_NAMES[code],
-            "failure_code": code,
-            "is_success": st[K.S_DONE] != 0.0 and code == K.FAIL_NONE,
-        }
+        """Row i's info as a dict of Python scalars (the single env's ``info``), same keys and
+        values as ``info_arrays``."""
+        v = self.out[i].tolist()
+        info = dict(zip(INFO_STATE_KEYS, v[O_INFO:O_FAIL], strict=True))
+        info.update(self._episode_info[i])
+        code = int(v[O_FAIL])
+        info["failure"] = K.FAILURE_NAMES[code]
+        info["failure_code"] = code
+        info["is_success"] = v[O_TERMINATED] != 0.0 and code == K.FAIL_NONE
+        return info
 
     def info_rows(self, idx: Sequence[int] | NDArray[np.int64]) -> list[dict[str, Any]]:
-        """``info_row(i)`` for every i in ``idx``, built column-wise (fast for big batches)."""
-        idx = np.asarray(idx, dtype=np.int64)
-        S = self.kb.S[idx]
-        t = self.terms[idx]
-        codes = S[:, K.S_FAIL].astype(np.int64)
-        eps = [self.episode[i] for i in idx]
-        cols = {
-            "jw_so_far": (t[:, 0] + t[:, 1] + t[:, 2]).tolist(),
-            "jw_steering": t[:, 0].tolist(),
-            "jw_precision": t[:, 1].tolist(),
-            "jw_comfort": t[:, 2].tolist(),
-            "d_m": S[:, K.S_D].tolist(),
-            "a_y_mps2": S[:, K.S_AY].tolist(),
-            "progress": S[:, K.S_PROGRESS].tolist(),
-            "t_s": S[:, K.S_T].tolist(),
-            "freeplay_rad": [e.freeplay_rad for e in eps],
-            "friction_kinetic_nm": [e.friction_kinetic_nm for e in eps],
-            "friction_static_nm": [e.friction_static_nm for e in eps],
-            "speed_kmh": [e.speed_kmh for e in eps],
-            "failure": [K.FAILURE_NAMES[c] for c in codes.tolist()],
-            "failure_code": codes.tolist(),
-            "is_success": ((S[:, K.S_DONE] != 0.0) & (codes == K.FAIL_NONE)).tolist(),
-        }
-        keys = list(cols)
-        return [dict(zip(keys, row, strict=True)) for row in zip(*cols.values(), strict=True)]
+        """``info_row(i)`` for every i in ``idx``."""
+        return [self.info_row(int(i)) for i in idx]
 
     def render_frame_args(self, i: int) -> dict[str, Any]:
         """Row i's state as the keyword arguments of ``steer_env.rendering.RenderFrame``."""

@@ -186,9 +186,12 @@ class LaneChangeEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         if self._ended:
             logger.warn("step() called after the episode ended (terminated or truncated); the "
                         "car stays frozen and rewards are 0 until reset()")
-        core.set_actions(action)
+        if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind == "f":
+            core.actions[0] = action[0]  # the fast path of core.set_actions
+        else:
+            core.set_actions(action)
         core.step()
-        reward, term, trunc = core.out[0].tolist()
+        reward, term, trunc = core.out[0, :3].tolist()
         self._ended = term != 0.0 or trunc != 0.0
         if self.render_mode == "human":
             self.render()
