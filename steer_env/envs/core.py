@@ -592,6 +592,10 @@ class LaneChangeBatch:
                              float(cfg.steering.friction_static_nm), cfg.base_speed_kmh)
         self.episode: list[EpisodeParams] = [base] * b
         self._episode_info: list[dict[str, float]] = [base.as_info()] * b
+        # the same numbers as arrays (B, 4): freeplay, friction kinetic / static, speed
+        self._episode_arr = np.tile(list(base.as_info().values()), (b, 1))
+        self._failure_names = np.array([K.FAILURE_NAMES[c] for c in sorted(K.FAILURE_NAMES)],
+                                       dtype=object)
 
     # --- parameters and resets -------------------------------------------------------------------
     def set_row_params(self, i: int, ep: EpisodeParams) -> None:
@@ -613,7 +617,8 @@ class LaneChangeBatch:
         else:
             kb.set_spec(i, self.spec_for(ep))
         self.episode[i] = ep
-        self._episode_info[i] = ep.as_info()
+        self._episode_info[i] = info = ep.as_info()
+        self._episode_arr[i] = list(info.values())
 
     def spec_for(self, ep: EpisodeParams) -> RunSpec:
         """The full RunSpec of an episode (for ``simulate`` comparisons and the slow path)."""
@@ -699,13 +704,10 @@ class LaneChangeBatch:
         arrays: dict[str, NDArray[Any]] = {
             k: out[:, O_INFO + j].copy() for j, k in enumerate(INFO_STATE_KEYS)
         }
-        ep = self.episode
-        arrays["freeplay_rad"] = np.array([e.freeplay_rad for e in ep])
-        arrays["friction_kinetic_nm"] = np.array([e.friction_kinetic_nm for e in ep])
-        arrays["friction_static_nm"] = np.array([e.friction_static_nm for e in ep])
-        arrays["speed_kmh"] = np.array([e.speed_kmh for e in ep])
+        for j, k in enumerate(EpisodeParams.__dataclass_fields__):
+            arrays[k] = self._episode_arr[:, j].copy()
         codes = out[:, O_FAIL].astype(np.int64)
-        arrays["failure"] = np.array([K.FAILURE_NAMES[c] for c in codes.tolist()], dtype=object)
+        arrays["failure"] = self._failure_names[codes]
         arrays["failure_code"] = codes
         arrays["is_success"] = (out[:, O_TERMINATED] != 0.0) & (codes == K.FAIL_NONE)
         return arrays

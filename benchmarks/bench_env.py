@@ -1,0 +1,155 @@
+"""Environment throughput, side by side in one run: env steps per second.
+
+- ``steer_env/ISO3888-2-v0`` through ``gymnasium.make`` (one env, default randomisation, rate
+  actions; 20 Hz control = 50 substeps of 1 ms per step);
+- highway-env ``lane-keeping-v0`` and Gymnasium ``Pendulum-v1`` through ``gymnasium.make``;
+- the native vector env (``gymnasium.make_vec``, ``--num-envs`` sub-envs, threaded kernel) and
+  the stable-baselines3 adapter over the same kernel.
+
+Every env gets uniform random actions drawn in advance (before the clock starts) and is reset
+whenever an episode ends (the resets are inside the timing). Each env is warmed up first (the
+numba kernel compiles or loads its cache), then the measurements are interleaved over
+``--rounds`` rounds and the best round of each is reported, which is the fairest figure on a
+shared machine.
+
+    python benchmarks/bench_env.py
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+from collections.abc import Callable
+
+import gymnasium as gym
+import numpy as np
+
+import steer_env  # noqa: F401  (registers the steer_env ids)
+
+STEER_ID = "steer_env/ISO3888-2-v0"
+
+
+def single_runner(make: Callable[[], gym.Env], n: int, seed: int) -> Callable[[], float]:
+    env = make()
+    space = env.action_space
+    lo, hi = space.low, space.high
+    actions = np.random.default_rng(seed).uniform(lo, hi, (n, *space.shape)).astype(space.dtype)
+    env.reset(seed=seed)
+    for a in actions[: min(n, 200)]:  # warm-up
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset()
+
+    def run() -> float:
+        env.reset(seed=seed)
+        t0 = time.perf_counter()
+        for a in actions:
+            _, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                env.reset()
+        return n / (time.perf_counter() - t0)
+
+    return run
+
+
+def vector_runner(num_envs: int, n: int, seed: int) -> Callable[[], float]:
+    venv = gym.make_vec(STEER_ID, num_envs=num_envs)
+    actions = np.random.default_rng(seed).uniform(-1, 1, (n, num_envs, 1)).astype(np.float32)
+    venv.reset(seed=seed)
+    for a in actions[:5]:
+        venv.step(a)
+
+    def run() -> float:
+        venv.reset(seed=seed)
+        t0 = time.perf_counter()
+        for a in actions:
+            venv.step(a)
+        return n * num_envs / (time.perf_counter() - t0)
+
+    return run
+
+
+def sb3_runner(num_envs: int, n: int, seed: int) -> Callable[[], float]:
+    from steer_env.envs.sb3 import make_sb3_vec_env
+
+    venv = make_sb3_vec_env(STEER_ID, n_envs=num_envs, seed=seed)
+    actions = np.random.default_rng(seed).uniform(-1, 1, (n, num_envs, 1)).astype(np.float32)
+    venv.reset()
+    for a in actions[:5]:
+        venv.step(a)
+
+    def run() -> float:
+        venv.seed(seed)
+        venv.reset()
+        t0 = time.perf_counter()
+        for a in actions:
+            venv.step(a)
+        return n * num_envs / (time.perf_counter() - t0)
+
+    return run
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--steps", type=int, default=50_000, help="steps of each single env")
+    p.add_argument("--lane-keeping-steps", type=int, default=5_000,
+                   help="steps of lane-keeping-v0 (about 100x slower)")
+    p.add_argument("--num-envs", type=int, default=1024, help="sub-envs of the vector envs")
+    p.add_argument("--vec-steps", type=int, default=100, help="steps of the vector envs")
+    p.add_argument("--rounds", type=int, default=3, help="interleaved rounds (best reported)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-highway", action="store_true", help="skip lane-keeping-v0")
+    p.add_argument("--no-sb3", action="store_true", help="skip the SB3 adapter")
+    args = p.parse_args(argv)
+
+    runners: dict[str, tuple[Callable[[], float], int]] = {}
+    runners[f"{STEER_ID} (gymnasium.make)"] = (single_runner(
+        lambda: gym.make(STEER_ID), args.steps, args.seed), 1)
+    if not args.no_highway:
+        import highway_env
+
+        gym.register_envs(highway_env)
+        runners["highway-env lane-keeping-v0 (gymnasium.make)"] = (single_runner(
+            lambda: gym.make("lane-keeping-v0"), args.lane_keeping_steps, args.seed), 1)
+    runners["Pendulum-v1 (gymnasium.make)"] = (single_runner(
+        lambda: gym.make("Pendulum-v1"), args.steps, args.seed), 1)
+    runners[f"{STEER_ID} native VectorEnv (make_vec)"] = (vector_runner(
+        args.num_envs, args.vec_steps, args.seed), args.num_envs)
+    if not args.no_sb3:
+        runners[f"{STEER_ID} SB3 VecEnv adapter"] = (sb3_runner(
+            args.num_envs, args.vec_steps, args.seed), args.num_envs)
+
+    best = dict.fromkeys(runners, 0.0)
+    for _ in range(args.rounds):
+        for name, (run, _) in runners.items():
+            best[name] = max(best[name], run())
+
+    lk = best.get("highway-env lane-keeping-v0 (gymnasium.make)")
+    pend = best["Pendulum-v1 (gymnasium.make)"]
+    print(f"# env steps/s, best of {args.rounds} interleaved rounds; {os.cpu_count()} cores, "
+          f"numba threads {os.environ.get('NUMBA_NUM_THREADS', 'default')}, "
+          f"{platform.processor() or platform.machine()}")
+    print("| env | envs | env steps/s | x lane-keeping-v0 | x Pendulum-v1 |")
+    print("|-----|-----:|------------:|------------------:|--------------:|")
+    for name, (_, n) in runners.items():
+        v = best[name]
+        x_lk = f"{v / lk:.1f}" if lk else "-"
+        print(f"| {name} | {n} | {v:,.0f} | {x_lk} | {v / pend:.2f} |")
+    single = best[f"{STEER_ID} (gymnasium.make)"]
+    vec = best[f"{STEER_ID} native VectorEnv (make_vec)"]
+    print()
+    if lk:
+        print(f"target single >= 20x lane-keeping-v0: {single / lk:.1f}x "
+              f"({'met' if single >= 20 * lk else 'NOT met'})")
+    print(f"target single faster than Pendulum-v1: {single / pend:.2f}x "
+          f"({'met' if single > pend else 'NOT met'})")
+    print(f"target vector >= 500k env steps/s: {vec:,.0f} "
+          f"({'met' if vec >= 5e5 else 'NOT met'})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
