@@ -223,6 +223,33 @@ def _edge_distance(cy, yr, yl):
 
 @njit(**_JIT)
 def boundary_distance(x, y, c, s, xp, yp, cp, sp, half_len, half_w, seg, nseg):
+    """Signed distance of the body corners to the bounds in force (> 0 inside) [m].
+
+    Fast path of ``boundary_distance_corners`` (same result): when the body's x-extent, now
+    and at the previous substep, lies inside one segment, no corner crosses a segment end and
+    the distance follows from the extreme corner y values; when it touches no segment, all
+    distances are inf. Returns (d_all, d_gate, min_corner_x).
+    """
+    ext = half_len * abs(c) + half_w * abs(s)
+    ext_p = half_len * abs(cp) + half_w * abs(sp)
+    lo = min(x - ext, xp - ext_p)
+    hi = max(x + ext, xp + ext_p)
+    for j in range(nseg):
+        if seg[j, 1] < lo:
+            continue
+        if seg[j, 0] > hi:
+            break
+        if seg[j, 0] < lo and hi < seg[j, 1]:
+            ey = half_len * abs(s) + half_w * abs(c)
+            dd = min((y - ey) - seg[j, 2], seg[j, 3] - (y + ey))
+            return dd, (dd if seg[j, 4] > 0.5 else np.inf), x - ext
+        return boundary_distance_corners(x, y, c, s, xp, yp, cp, sp, half_len, half_w, seg,
+                                         nseg)
+    return np.inf, np.inf, x - ext
+
+
+@njit(**_JIT)
+def boundary_distance_corners(x, y, c, s, xp, yp, cp, sp, half_len, half_w, seg, nseg):
     """Signed distance of the body corners to the bounds in force (> 0 inside) [m], over the
     substep from the previous pose (xp, yp, cp, sp) to the current one (x, y, c, s).
 
@@ -232,6 +259,8 @@ def boundary_distance(x, y, c, s, xp, yp, cp, sp, half_len, half_w, seg, nseg):
     Returns (d_all, d_gate, min_corner_x): d_all over corners in any bounded segment, d_gate
     over gates only (inf when no corner is in one).
     """
+    # a bound on how far any corner moved along x in the substep
+    reach = abs(x - xp) + half_len * abs(c - cp) + half_w * abs(s - sp)
     d_all = np.inf
     d_gate = np.inf
     min_cx = np.inf
@@ -240,30 +269,30 @@ def boundary_distance(x, y, c, s, xp, yp, cp, sp, half_len, half_w, seg, nseg):
         sl = half_w if (k % 2) == 0 else -half_w
         cx = x + fl * c - sl * s
         cy = y + fl * s + sl * c
-        px = xp + fl * cp - sl * sp
-        py = yp + fl * sp + sl * cp
         if cx < min_cx:
             min_cx = cx
-        lo = min(px, cx)
-        hi = max(px, cx)
         for j in range(nseg):
             x0 = seg[j, 0]
             x1 = seg[j, 1]
-            if x0 > hi:
+            if x0 > cx + reach:
                 break
-            if x1 < lo:
+            if x1 < cx - reach:
                 continue
             dd = np.inf
             if x0 <= cx <= x1:
                 dd = _edge_distance(cy, seg[j, 2], seg[j, 3])
-            if cx != px:
-                # crossings of the segment's ends during the substep
-                for xe in (x0, x1):
-                    if lo < xe < hi or (xe == cx and cx != px):
-                        lam = (xe - px) / (cx - px)
-                        de = _edge_distance(py + lam * (cy - py), seg[j, 2], seg[j, 3])
-                        if de < dd:
-                            dd = de
+            if abs(cx - x0) <= reach or abs(cx - x1) <= reach:
+                px = xp + fl * cp - sl * sp
+                if px != cx:
+                    py = yp + fl * sp + sl * cp
+                    lo = min(px, cx)
+                    hi = max(px, cx)
+                    for xe in (x0, x1):
+                        if lo < xe < hi or xe == cx:
+                            lam = (xe - px) / (cx - px)
+                            de = _edge_distance(py + lam * (cy - py), seg[j, 2], seg[j, 3])
+                            if de < dd:
+                                dd = de
             if dd < d_all:
                 d_all = dd
             if seg[j, 4] > 0.5 and dd < d_gate:
