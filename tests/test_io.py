@@ -1,0 +1,34 @@
+"""Atomic output: a failed write leaves the old file and no temporary behind."""
+
+import os
+import stat
+
+import pytest
+
+from steer_env.io import atomic_write, atomic_write_json, atomic_write_text
+
+
+def test_replaces_atomically_and_keeps_old_file_on_failure(tmp_path):
+    target = tmp_path / "out" / "table.md"
+    atomic_write_text(target, "first\n")
+    assert target.read_text() == "first\n"
+
+    def broken(tmp: str) -> None:
+        with open(tmp, "w") as fh:
+            fh.write("half")
+        raise RuntimeError("killed mid-write")
+
+    with pytest.raises(RuntimeError):
+        atomic_write(target, broken)
+    assert target.read_text() == "first\n"
+    assert sorted(p.name for p in target.parent.iterdir()) == ["table.md"]
+
+
+def test_permissions_follow_umask(tmp_path):
+    umask = os.umask(0o022)
+    try:
+        p = atomic_write_json(tmp_path / "r.json", {"a": 1})
+    finally:
+        os.umask(umask)
+    assert stat.S_IMODE(p.stat().st_mode) == 0o644
+    assert p.read_text().strip().startswith("{")
