@@ -94,3 +94,22 @@ def test_unknown_track_is_an_error():
         se.tracks.iso3888_2(width_m=5.0)
     with pytest.raises(ValueError, match="corridor_m"):
         se.tracks.overtaking(corridor_m=-1.0)
+
+
+def test_fast_path_equals_the_corner_by_corner_distance():
+    """boundary_distance's shortcut (body inside one segment) agrees with the general path."""
+    from steer_env import kernel as K
+
+    rng = np.random.default_rng(0)
+    for name in ("iso3888-1", "iso3888-2", "overtaking"):
+        seg = get_track(name).segments_array
+        for _ in range(3000):
+            x = rng.uniform(-5, seg[-1, 1] + 5)
+            y = rng.uniform(-3, 6)
+            yaw = rng.uniform(-0.4, 0.4)
+            dx, dyaw = rng.uniform(0.005, 0.04), rng.uniform(-1e-3, 1e-3)
+            args = (x, y, np.cos(yaw), np.sin(yaw), x - dx, y - 0.01, np.cos(yaw - dyaw),
+                    np.sin(yaw - dyaw), 2.3, 0.9, seg, seg.shape[0])
+            fast = K.boundary_distance(*args)
+            full = K.boundary_distance_corners(*args)
+            np.testing.assert_allclose(fast, full, rtol=0, atol=1e-12)
