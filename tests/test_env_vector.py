@@ -235,3 +235,19 @@ def test_random_steps_at_range_ends_stay_finite(mode):
         total += acts.shape[0] * acts.shape[1]
         assert np.isfinite(venv.batch.kb.S).sum() >= venv.batch.kb.S.size - 8 * 2  # d may be inf
     assert total * 3 >= 1e5
+
+
+def test_module_id_form_in_subprocess_vector_env_matches_native():
+    """``"steer_env:<id>"`` imports steer_env in every worker process (AsyncVectorEnv)."""
+    sub = gym.make_vec("steer_env:steer_env/Overtaking-v0", num_envs=2,
+                       vectorization_mode="async")
+    native = gym.make_vec("steer_env/Overtaking-v0", num_envs=2)
+    try:
+        a = action_stream(2, 20, seed=4)
+        assert np.array_equal(sub.reset(seed=3)[0], native.reset(seed=3)[0])
+        for k in range(20):
+            o1, r1, *_ = sub.step(a[:, k])
+            o2, r2, *_ = native.step(a[:, k])
+            assert np.array_equal(o1, o2) and np.array_equal(r1, r2)
+    finally:
+        sub.close()
