@@ -139,6 +139,9 @@ def test_default_speed_is_feasible_and_return_equals_minus_jw(track):
     assert infos[-1]["jw_steering"] == pytest.approx(res.terms["steering"], rel=1e-9)
     assert infos[-1]["jw_precision"] == pytest.approx(res.terms["precision"], rel=1e-9)
     assert infos[-1]["jw_comfort"] == pytest.approx(res.terms["comfort"], rel=1e-9)
+    kb_terms = env.batch.kb.terms()[0]  # the batch's own definition of the three terms
+    assert [infos[-1][k] for k in ("jw_steering", "jw_precision", "jw_comfort")] == \
+        pytest.approx(kb_terms.tolist(), rel=1e-14)
     assert env.unwrapped.episode_params["speed_kmh"] == steer_env.tracks.DEFAULT_SPEED_KMH[track]
 
 

@@ -604,7 +604,8 @@ class LaneChangeBatch:
         Same speed as the base spec: the base parameter row with the freeplay and friction
         columns replaced (the fast path; a test checks it equals ``pack_params``). Another
         speed: ``KernelBatch.set_spec`` with a full RunSpec (speed changes T, w3, the time
-        limit and V).
+        limit and V). The fast path leaves ``kb.specs[i]`` at the base spec; the episode's full
+        spec is ``spec_for(episode[i])``.
         """
         kb = self.kb
         if ep.speed_kmh == self.base_spec.speed_kmh:

@@ -31,10 +31,11 @@ class LaneChangeEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     precision kappa = 1/d with d the smallest distance of a body corner to its gate edge, and
     comfort), under the constraints: no body corner outside the bounds, |a_y| <= 4 m/s^2.
 
-    The default speeds are ones where a feasible run exists under a_y <= 4 m/s^2: the CMA-ES
-    optimised two-pulse signals of ``steer_env.cli.simulate.DEFAULT_SIGNALS`` pass with
-    Jw ≈ 76 (ISO 3888-2, 40 km/h), 29 (ISO 3888-1, 60 km/h) and 2 (overtaking, 80 km/h) on the
-    model without freeplay and friction (checked by ``tests/test_env_single.py``).
+    The default speeds are ones where a feasible run exists under a_y <= 4 m/s^2: CMA-ES found
+    two-pulse signals with Jw ≈ 76 (ISO 3888-2, 40 km/h), 29 (ISO 3888-1, 60 km/h) and 2
+    (overtaking, 80 km/h) on the model without freeplay and friction; the stored signals
+    (``steer_env.cli.simulate.DEFAULT_SIGNALS``), sampled at 20 Hz in angle mode, finish this
+    env without a violation (checked by ``tests/test_env_single.py``).
 
     ## Action space
 
