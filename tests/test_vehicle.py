@@ -70,3 +70,18 @@ def test_static_friction_leaves_a_residual_angle():
                           steering=se.SteeringParams(centring_stiffness_nm_per_rad=2000.0),
                           vehicle=se.VehicleParams(trail_m=0.0))
     assert abs(centred.phi[-1]) < 1e-6
+
+
+@pytest.mark.parametrize("freeplay, friction, trail", [(0.05, 8.1, 0.04), (0.0, 8.1, 0.04),
+                                                       (0.1, 4.05, 0.04), (0.05, 8.1, 0.0)])
+def test_no_chatter_with_the_aligning_moment(freeplay, friction, trail):
+    """Full model, sine steer: one stick phase at the start and one per reversal of psi,
+    none of them a single substep long."""
+    sp = se.SteeringParams(freeplay_rad=freeplay, friction_kinetic_nm=friction)
+    r = se.simulate(lambda t: np.sin(np.pi * np.asarray(t)), track=None, speed_kmh=60.0,
+                    steering=sp, vehicle=se.VehicleParams(trail_m=trail), duration_s=6.0)
+    stuck = (r.phi_dot == 0.0).astype(int)
+    edges = np.flatnonzero(np.diff(np.r_[0, stuck, 0]))
+    lengths = edges[1::2] - edges[::2]
+    assert len(lengths) == 1 + 6
+    assert lengths.min() > 1
