@@ -467,10 +467,10 @@ def optimise_many(
 def _screen(problems: list[Problem], cfg: OptimiseConfig, evals: NDArray[np.int64],
             best_val: NDArray[np.float64], best_u: list[NDArray[np.float64] | None],
             history: list[list[float]]) -> list[list[tuple[NDArray[np.float64], float]]]:
-    """Starting points of each problem's instances: its given ``x0`` rows (step
-    ``problem.sigma0`` or the config's), then the best of ``n_screen`` uniform random points
-    (step ``screen_sigma0``). The x0 rows and the random points are evaluated first, in one
-    kernel call for all problems, so the result is never worse than a given x0.
+    """Starting points of each problem's instances: alternately its given ``x0`` rows, best
+    first (step ``problem.sigma0`` or the config's), and the best of ``n_screen`` uniform
+    random points (step ``screen_sigma0``). The x0 rows and the random points are evaluated
+    first, in one kernel call for all problems, so the result is never worse than a given x0.
     """
     rows: list[NDArray[np.float64]] = []
     n_given: list[int] = []
@@ -503,9 +503,13 @@ def _screen(problems: list[Problem], cfg: OptimiseConfig, evals: NDArray[np.int6
         best_u[ip] = rows[ip][i].copy()
         history[ip].append(best_val[ip])
         sig_given = pr.sigma0 if pr.sigma0 is not None else cfg.sigma0
-        starts[ip] = [(rows[ip][k], sig_given) for k in range(n_given[ip])]
+        given = [(rows[ip][k], sig_given) for k in np.argsort(f[:n_given[ip]], kind="stable")]
         order = n_given[ip] + np.argsort(f[n_given[ip]:], kind="stable")
-        starts[ip] += [(rows[ip][k], cfg.screen_sigma0) for k in order]
+        rnd = [(rows[ip][k], cfg.screen_sigma0) for k in order]
+        # alternately the best given and the best random points, then the rest of either
+        k = min(len(given), len(rnd))
+        starts[ip] = [pt for pair in zip(given[:k], rnd[:k], strict=True) for pt in pair]
+        starts[ip] += given[k:] + rnd[k:]
     return starts
 
 

@@ -12,9 +12,14 @@ Our choices where the paper is silent (documented in results/paper/README.md too
   model with the largest dead zone), so their optima are comparable points of one cube;
 - the nine optimisations run concurrently (one kernel call per generation for all of them);
 - consistency polish: the optimum on model m must be at least as good as any signal we know on m.
-  Where the cross table shows another psi beating model m's own optimum (the optimiser missed),
-  m is re-optimised briefly from the better signal(s) and the table is recomputed
-  (``polish_rounds`` times at most). The count of polished cells is reported.
+  The first polish round re-optimises every model briefly (local CMA-ES), starting from the
+  best on it of the nine optima and of their freeplay-compensated copies
+  (``transfer_candidates``); later rounds (``polish_rounds`` in all) retry, with the full
+  budget and fresh random points besides those candidates, the models whose own optimum
+  another psi beats on them, or which are infeasible or an outlier (> ``OUTLIER_FACTOR`` x the
+  grid's median).
+  A polished cell keeps its new signal only if it is better on its own model; the cells
+  improved so are reported.
 
 Resumable: each stage of each part (optimised cells, each polish round, the Fig. 10 points, the
 speed check) is checkpointed atomically in ``<out>/cache/*.json`` under a key of the settings;
@@ -63,11 +68,18 @@ MANOEUVRES = {"avoiding": "iso3888-2", "overtaking": "overtaking"}
 PAPER_NOMINAL_JW = {"avoiding": 32.466, "overtaking": 4.659}
 INF_SIGN = "∞"
 
-# Budgets: a manoeuvre's nine optimisations together must stay well under a minute.
-FIG12_CONFIG = OptimiseConfig(popsize=12, n_starts=2, max_generations=120, n_screen=192,
-                              screen_sigma0=0.15, patience=15)
-POLISH_CONFIG = OptimiseConfig(popsize=10, n_starts=2, max_generations=40, n_screen=0,
-                               sigma0=0.04, patience=12, min_restart_generations=100)
+# Budgets: both manoeuvres' nine optimisations together should take about a minute on 2 cores
+# (an overtaking run simulates ~19 s of driving, an avoiding run ~6 s).
+FIG12_CONFIGS = {
+    "avoiding": OptimiseConfig(popsize=12, n_starts=2, max_generations=100, n_screen=128,
+                               screen_sigma0=0.15, patience=15),
+    "overtaking": OptimiseConfig(popsize=12, n_starts=2, max_generations=80, n_screen=128,
+                                 screen_sigma0=0.15, patience=15),
+}
+POLISH_CONFIG = OptimiseConfig(popsize=10, n_starts=2, max_generations=30, n_screen=0,
+                               sigma0=0.06, patience=10, min_restart_generations=100)
+# A cell whose own optimum is this many times the grid's median is re-optimised (polish).
+OUTLIER_FACTOR = 1.25
 FIG10_CONFIG = OptimiseConfig(popsize=12, n_starts=2, max_generations=100, n_screen=192,
                               screen_sigma0=0.15, patience=15)
 FIG10_CORRIDORS_M = (100.0, 150.0, 200.0, 300.0)
@@ -192,15 +204,20 @@ def run_fig12(
     out_dir: str | Path,
     seed: int = 0,
     speed_kmh: float | None = None,
-    config: OptimiseConfig = FIG12_CONFIG,
+    config: OptimiseConfig | None = None,
     polish: OptimiseConfig = POLISH_CONFIG,
-    polish_rounds: int = 2,
+    polish_rounds: int = 3,
     progress: bool = False,
     force: bool = False,
     log: Callable[[str], None] = print,
 ) -> Fig12Result:
-    """Optimise psi_ij on the nine models, polish, and cross-evaluate (checkpointed)."""
+    """Optimise psi_ij on the nine models, polish, and cross-evaluate (checkpointed).
+
+    ``config``: the budget of the nine optimisations (default ``FIG12_CONFIGS[manoeuvre]``);
+    ``polish``: that of each polish round.
+    """
     t0 = time.perf_counter()
+    config = config or FIG12_CONFIGS[manoeuvre]
     cells = grid_cells()
     spec0 = manoeuvre_spec(manoeuvre, None, speed_kmh)
     speed = spec0.speed_kmh
@@ -231,34 +248,40 @@ def run_fig12(
         log(f"{manoeuvre}: optimised 9 models in {res[0].wall_s:.1f} s")
     params = [np.asarray(c["params"], dtype=np.float64) for c in stages[-1]["cells"]]
     table = cross_evaluate(params, specs, fam, cfg.signal_dt, cfg.dt)
-    polished: list[int] = sorted({n for st in stages[1:] for n in st.get("polished", [])})
+    polished: list[int] = sorted({n for st in stages[1:] for n in st.get("improved", [])})
     done_rounds = len(stages) - 1
     while done_rounds < polish_rounds:
-        need = _cells_to_polish(table)
+        # round 1 polishes every cell locally (transfer between models); later rounds retry
+        # the misses with the full budget, from the transfer candidates and fresh random points
+        need = list(range(len(cells))) if done_rounds == 0 else _cells_to_polish(table)
         if not need:
             break
         done_rounds += 1
-        pcfg = OptimiseConfig(**{**polish.as_dict(), "seed": seed})
-        problems = []
-        for m in need:
-            order = np.argsort(np.where(np.isfinite(table.jw[:, m]), table.jw[:, m], np.inf),
-                               kind="stable")
-            x0 = [fam.encode(params[s][None, :])[0] for s in order[:2]]
-            problems.append(Problem(spec=specs[m], family=fam,
-                                    seed=seed * 1000 + 100 * done_rounds + cells[m].no,
-                                    label=cells[m].label, x0=np.array(x0)))
+        pcfg = OptimiseConfig(**{**(polish if done_rounds == 1 else config).as_dict(),
+                                 "seed": seed})
+        problems = [Problem(spec=specs[m], family=fam,
+                            seed=seed * 1000 + 100 * done_rounds + cells[m].no,
+                            label=cells[m].label,
+                            x0=fam.encode(transfer_candidates(params, cells, cells[m])))
+                    for m in need]
         res = optimise_many(problems, pcfg, progress=f"{manoeuvre}: polish {done_rounds}"
                             if progress else False, resimulate=False)
         new_cells = [dict(c) for c in stages[-1]["cells"]]
+        improved = []
         for m, r in zip(need, res, strict=True):
-            if r.jw < table.jw[m, m] or not np.isfinite(table.jw[m, m]):
+            # (1e-9: the own signal, re-encoded, may come back with a last-bit difference)
+            better = r.jw < table.jw[m, m] * (1.0 - 1e-9) or (
+                not np.isfinite(table.jw[m, m]) and r.miss < table.miss[m, m] * (1.0 - 1e-9))
+            if better:
                 new_cells[m] = _cell_record(cells[m], r.params, r.evaluations, r.restarts)
+                improved.append(cells[m].no)
         stages.append({"stage": f"polish {done_rounds}", "wall_s": res[0].wall_s,
-                       "polished": [cells[m].no for m in need], "cells": new_cells})
+                       "polished": [cells[m].no for m in need], "improved": improved,
+                       "cells": new_cells})
         save()
         log(f"{manoeuvre}: polish round {done_rounds} on cells "
-            f"{[cells[m].no for m in need]} in {res[0].wall_s:.1f} s")
-        polished = sorted(set(polished) | {cells[m].no for m in need})
+            f"{[cells[m].no for m in need]} in {res[0].wall_s:.1f} s, improved {improved}")
+        polished = sorted(set(polished) | set(improved))
         params = [np.asarray(c["params"], dtype=np.float64) for c in new_cells]
         table = cross_evaluate(params, specs, fam, cfg.signal_dt, cfg.dt)
     runs = [simulate_signal(fam.signal(p), s, cfg.signal_dt, cfg.dt)
@@ -271,6 +294,23 @@ def run_fig12(
                        time.perf_counter() - t0, polished)
 
 
+def transfer_candidates(params: Sequence[NDArray[np.float64]], cells: Sequence[GridCell],
+                        target: GridCell) -> NDArray[np.float64]:
+    """Starting signals for ``target``: every cell's optimum as it is, and with both
+    amplitudes shifted by the freeplay difference (a dead zone of e0 eats about e0 of a
+    pulse's amplitude: the optima found grow by about that much). Shape (2 n, 6)."""
+    out = []
+    for p, c in zip(params, cells, strict=True):
+        p = np.asarray(p, dtype=np.float64)
+        out.append(p)
+        q = p.copy()
+        shift = target.freeplay_rad - c.freeplay_rad
+        q[1] = max(q[1] + shift, 1e-3)
+        q[4] = max(q[4] + shift, 1e-3)
+        out.append(q)
+    return np.array(out)
+
+
 def _cell_record(cell: GridCell, params: NDArray[np.float64], evaluations: int,
                  restarts: int) -> dict[str, Any]:
     return {"no": cell.no, "freeplay_rad": cell.freeplay_rad, "friction_nm": cell.friction_nm,
@@ -279,13 +319,17 @@ def _cell_record(cell: GridCell, params: NDArray[np.float64], evaluations: int,
 
 
 def _cells_to_polish(table: CrossTable, rel: float = 1e-9) -> list[int]:
-    """Models whose own optimum is beaten by another signal (or infeasible while another is not)."""
+    """Models whose own optimum the optimiser evidently missed: beaten on that model by another
+    cell's signal, infeasible, or more than ``OUTLIER_FACTOR`` times the median own Jw."""
+    own = table.own
+    fin = own[np.isfinite(own)]
+    med = float(np.median(fin)) if fin.size else math.inf
     out = []
     for m in range(table.jw.shape[1]):
-        col = table.jw[:, m]
-        best = float(np.min(col))
-        own = float(col[m])
-        if math.isfinite(best) and (not math.isfinite(own) or best < own * (1.0 - rel)):
+        best = float(np.min(table.jw[:, m]))
+        o = float(own[m])
+        beaten = math.isfinite(best) and best < o * (1.0 - rel)
+        if beaten or not math.isfinite(o) or o > OUTLIER_FACTOR * med:
             out.append(m)
     return out
 
@@ -647,7 +691,7 @@ def run_speed_check(
     out_dir: str | Path,
     speeds_kmh: Sequence[float] = SPEED_CHECK_KMH,
     seed: int = 0,
-    config: OptimiseConfig = FIG12_CONFIG,
+    config: OptimiseConfig = FIG12_CONFIGS["avoiding"],
     progress: bool = False,
     force: bool = False,
     log: Callable[[str], None] = print,
@@ -688,3 +732,213 @@ def write_speed_check(rows_in: Sequence[dict[str, Any]], out_dir: str | Path, co
     return atomic_write_text(Path(out_dir) / "speeds.csv", _csv_text(
         _csv_header(command, seed, "avoiding: best Jw found on the nominal model per speed"),
         rows))
+
+
+# --- README --------------------------------------------------------------------------------------
+# The paper's Fig. 12, nominal signal (No 1) row: friction 0 across freeplay 0 / 0.05 / 0.10, and
+# freeplay 0 across friction 0 / 4.05 / 8.10 (its own car and 12-DOF model).
+PAPER_NOMINAL_SIGNAL = {
+    "overtaking": {"freeplay": (4.659, 6.569, 32.148), "friction": (4.659, 4.659, 4.562)},
+    "avoiding": {"freeplay": (32.466, 32.506, 32.656), "friction": (32.466, 32.466, 32.469)},
+}
+
+
+def neighbour_effects(table: CrossTable) -> dict[str, dict[str, float]]:
+    """How Jw changes between grid neighbours, for all nine signals.
+
+    Pairs of models that differ in one step of freeplay (same friction), or one step of friction
+    (same freeplay): 6 pairs per signal, 54 per parameter. ``flips``: pairs where feasibility
+    changes; ``median_rel_change``: median |dJw| / Jw over pairs feasible on both sides.
+    """
+    out: dict[str, dict[str, float]] = {}
+    for name, pairs in (
+        ("freeplay", [(_model_index(i, j), _model_index(i + 1, j))
+                      for i in range(2) for j in range(3)]),
+        ("friction", [(_model_index(i, j), _model_index(i, j + 1))
+                      for i in range(3) for j in range(2)]),
+    ):
+        flips = 0
+        rel = []
+        for s in range(table.jw.shape[0]):
+            for a, b in pairs:
+                fa, fb = table.feasible[s, a], table.feasible[s, b]
+                if fa != fb:
+                    flips += 1
+                elif fa and fb:
+                    ja, jb = table.jw[s, a], table.jw[s, b]
+                    rel.append(abs(jb - ja) / min(ja, jb))
+        out[name] = {"pairs": float(len(pairs) * table.jw.shape[0]), "flips": float(flips),
+                     "both_feasible": float(len(rel)),
+                     "median_rel_change": float(np.median(rel)) if rel else math.nan}
+    return out
+
+
+def _pct(v: float) -> str:
+    return "n/a" if not math.isfinite(v) else f"{100 * v:.2f} %"
+
+
+def readme_text(
+    fig12: dict[str, Fig12Result],
+    fig10: Sequence[Fig10Point],
+    speeds: Sequence[dict[str, Any]],
+    walls: dict[str, float],
+    command: str,
+    seed: int,
+) -> str:
+    """results/paper/README.md: every number below comes from the tables written beside it."""
+    prov = provenance(command, seed)
+    L: list[str] = []
+    add = L.append
+    add("# The paper's Fig. 12 and Fig. 10, reproduced with steer-env")
+    add("")
+    add(f"Written by `{command}` (seed {seed}, commit `{prov['commit']}`, "
+        f"{prov['created_utc']}; " + ", ".join(f"{k} {v}" for k, v in prov["versions"].items())
+        + "). Every number here is read from the tables in this folder, which the same command "
+        "wrote; rerunning it reproduces them (deterministic for a seed; finished stages are "
+        "cached in `cache/`, `--force` recomputes).")
+    add("")
+    add("## What was run")
+    add("")
+    any_res = next(iter(fig12.values()))
+    cfg = any_res.config
+    add("- Car and steering: the default single-track car with Magic Formula axles and the "
+        "steering system of eq. (13)-(15) (DESIGN.md 2.2-2.3); the grid freeplay "
+        f"{list(GRID_FREEPLAY_RAD)} rad x friction {list(GRID_FRICTION_NM)} Nm, static = "
+        "kinetic as in the paper; no self-centring torque (k_sc = 0).")
+    for m, res in fig12.items():
+        add(f"- {m}: `{MANOEUVRES[m]}` at **{res.speed_kmh:g} km/h** (the manoeuvre's default "
+            "speed), constraints: no gate or road edge touched, a_ymax <= 4 m/s^2.")
+    add(f"- Signal: the two-pulse family (t1, A1, f1, t2, A2, f2) sampled every "
+        f"{cfg.signal_dt:g} s (linear in between), physics step {cfg.dt:g} s. Optimiser: "
+        f"CMA-ES, {cfg.n_screen} random screening points, {cfg.n_starts} concurrent instances "
+        f"of population {cfg.popsize}, at most {cfg.max_generations} generations each "
+        f"(restarts on stagnation); the nine models of a manoeuvre optimised concurrently. "
+        "Then the consistency polish (baselines/paper.py): a model whose own optimum is beaten "
+        "on it by another cell's signal is re-optimised briefly from that signal.")
+    add("")
+    add("Files: `fig12_<manoeuvre>.md` / `.csv` (Fig. 12's layout), `fig12_<manoeuvre>_long.csv` "
+        "(every signal on every model with the three terms, failure and miss), "
+        "`fig12_<manoeuvre>.json`, `fig11_<manoeuvre>.png` (the nine optimal signals), "
+        "`paths_<manoeuvre>.png`, `fig10.csv` / `fig10.png`, `speeds.csv`.")
+    add("")
+    add("## Default speeds")
+    add("")
+    add("| avoiding (ISO 3888-2) speed [km/h] | best Jw found, nominal model | failure | "
+        "a_ymax [m/s^2] |")
+    add("|---:|---:|---|---:|")
+    for p in speeds:
+        add(f"| {p['speed_kmh']:g} | {p['jw']} | {p['failure'] or '-'} | {p['a_y_max']:.3f} |")
+    add("")
+    feas_speeds = [p["speed_kmh"] for p in speeds if p["feasible"]]
+    add(f"A feasible avoiding manoeuvre was found at {feas_speeds} km/h"
+        + (f" (none above {max(feas_speeds):g} km/h in this check)" if feas_speeds else "")
+        + f"; the default {fig12['avoiding'].speed_kmh:g} km/h is used. Overtaking at "
+        f"{fig12['overtaking'].speed_kmh:g} km/h (L = 200 m); its feasibility at other speeds "
+        "and corridor lengths is in `fig10.csv`.")
+    add("")
+    add("## Optimal Jw on the nominal model")
+    add("")
+    add("| manoeuvre | Jw (ours) | steering | precision | comfort | a_ymax [m/s^2] | d_min [m] | "
+        "Jw (paper, its own car) |")
+    add("|---|---:|---:|---:|---:|---:|---:|---:|")
+    for m, res in fig12.items():
+        r = res.runs[0]
+        t = res.table.terms[0, 0]
+        add(f"| {m} | {fmt_jw(res.table.jw[0, 0])} | {t[0]:.3f} | {t[1]:.3f} | {t[2]:.3f} | "
+            f"{r.a_y_max:.3f} | {r.d_min:.3f} | {PAPER_NOMINAL_JW[m]} |")
+    add("")
+    add("## The Fig. 12 pattern, ours beside the paper's")
+    add("")
+    for m, res in fig12.items():
+        st = pattern_stats(res)
+        ne = neighbour_effects(res.table)
+        pap = PAPER_NOMINAL_SIGNAL[m]
+        add(f"### {m}")
+        add("")
+        add("| nominal signal No 1 on | ours | paper |")
+        add("|---|---|---|")
+        add("| freeplay 0 / 0.05 / 0.10 rad (friction 0) | "
+            + " / ".join(fmt_jw(v) for v in st["freeplay_effect_nominal_signal"]) + " | "
+            + " / ".join(f"{v}" for v in pap["freeplay"]) + " |")
+        add("| friction 0 / 4.05 / 8.10 Nm (freeplay 0) | "
+            + " / ".join(fmt_jw(v) for v in st["friction_effect_nominal_signal"]) + " | "
+            + " / ".join(f"{v}" for v in pap["friction"]) + " |")
+        add("")
+        fe, fr = ne["freeplay"], ne["friction"]
+        add(f"- Over all nine signals, one step of **freeplay** flips feasibility in "
+            f"{fe['flips']:.0f} of {fe['pairs']:.0f} neighbour pairs (median |dJw|/Jw where both "
+            f"are feasible: {_pct(fe['median_rel_change'])}); one step of **friction** in "
+            f"{fr['flips']:.0f} of {fr['pairs']:.0f} ({_pct(fr['median_rel_change'])}).")
+        own = st["own_jw"]
+        add("- Own optimum Jw by model No: " + ", ".join(f"{k}: {fmt_jw(v)}"
+                                                     for k, v in own.items()) + ".")
+        fc = st["feasible_models_per_signal"]
+        add("- Models on which each signal is feasible (of 9): " + ", ".join(
+            f"No {k}: {v}" for k, v in fc.items()) + f". Signals optimised at zero freeplay "
+            f"(No 1-3): {st['zero_freeplay_signals_feasible']} of 27 evaluations feasible; the "
+            f"other six: {st['other_signals_feasible']} of 54.")
+        worst = res.table.a_y_max[np.arange(9), np.arange(9)]
+        add(f"- a_ymax of the optima on their own models: {np.min(worst):.4f} to "
+            f"{np.max(worst):.4f} m/s^2 (the limit is 4).")
+        if st["polished_cells"]:
+            add(f"- The polish rounds improved cells {st['polished_cells']}.")
+        add("")
+    add("### Fig. 10")
+    add("")
+    feas10 = [p for p in fig10 if p.feasible]
+    add(f"{len(feas10)} of {len(fig10)} (L, V) points have a feasible optimum; see `fig10.csv` "
+        "and `fig10.png` for A1, f1 against L and V.")
+    add("")
+    add(DISCUSSION.strip())
+    add("")
+    add("## Wall times")
+    add("")
+    add("Measured by this run (2 shared cores; other jobs may have been running): "
+        + ", ".join(f"{k} {v:.1f} s" for k, v in walls.items()) + ". A stage read from the "
+        "cache costs almost nothing; `python benchmarks/bench_optimise.py` measures from "
+        "scratch.")
+    add("")
+    return "\n".join(L)
+
+
+# Hand-written discussion (no numbers of ours in it: those are in the generated sections above).
+DISCUSSION = """
+## Discussion: where we agree with the paper, where we differ, and why
+
+**Agreement.** Freeplay matters much more than friction under kinematic (steering-wheel angle)
+excitation: the freeplay rows of the tables above change Jw or feasibility far more often than the
+friction rows. The mechanism is the paper's: with the steering-wheel angle prescribed, friction
+at the king-pins only adds a gap of M_T0S/(p K_psiphi) = 8.1/(18 x 115) = 0.004 rad of
+steering-wheel angle (eq. 12), 25 times less than the largest freeplay, while a freeplay of
+0.05-0.10 rad removes that much of every steering-wheel movement and delays each reversal.
+
+**Difference 1: the level of Jw.** Our optimal Jw is not the paper's (32.5 avoiding, 4.66
+overtaking). Both are dominated by the precision term w2/d_min^2, which depends on the gates, the
+car's width and how closely the car's dynamics let it follow the ideal line: the paper's car and
+12-DOF model (roll, load transfer, its own tyres) are not public, ours is a single-track model of a
+1.8 m wide car (DESIGN.md 2.3). Same order of magnitude, not the same numbers.
+
+**Difference 2: knife-edge feasibility.** At our optima the a_ymax <= 4 m/s^2 constraint is active
+(see the a_ymax line above): the optimiser trades precision against lateral acceleration until
+the limit. A signal that is optimal on one model therefore becomes infeasible on any model that
+turns slightly more sharply (less freeplay, or for some cells a little more friction, which
+stiffens the steering path), by thousandths of a m/s^2 (see `fig12_*_long.csv`, columns failure,
+miss and a_y_max). On models that turn less sharply it stays feasible but loses precision. That
+makes our Fig. 12 far more diagonal than the paper's avoiding table, where every signal stayed
+feasible on every model with Jw within 1 %: the paper's avoiding optimum evidently had margin to
+the a_y limit (its car, not its method). This is the main reason our pattern differs; a robust
+variant (optimising with a margin on a_ymax or on the worst case over the grid) is the obvious
+next step and is not part of the paper's protocol.
+
+**Difference 3: the recommendation 'optimise on zero freeplay'.** The paper found the zero-
+freeplay optima (No 1-3) the most robust, because on its models more freeplay only made them
+less precise. In ours a zero-freeplay optimum loses so much steering on a 0.10 rad freeplay
+model (the overtaking amplitudes are of the order of the freeplay itself) that it leaves its
+corridor; the counts above say how far the recommendation holds here.
+
+**Friction with stick-slip.** With static friction and no self-centring torque (k_sc = 0), the
+wheels can stick at a small residual angle after the steering wheel returns to zero, and the car
+then drifts; over the long overtaking manoeuvre that alone can move an open-loop signal's path
+(DESIGN.md 2.2). This is physics, not a numerical artefact, and it is why the friction rows of
+the overtaking table are not all equal.
+"""
