@@ -1,8 +1,8 @@
 """``steer-env``: the command-line front end (the application layer).
 
-Each subcommand lives in its own module with ``add_parser(subparsers)`` that registers it and
-sets ``func``; modules are imported only when listed here, and each imports its heavy
-dependencies (matplotlib, SB3, the baselines) inside its handler, so ``--help`` stays fast.
+Each module registers its subcommand(s) with ``add_parser(subparsers)``, setting ``func``;
+modules are imported only when listed here, and each imports its heavy dependencies
+(matplotlib, SB3, the baselines) inside its handler, so ``--help`` stays fast.
 This package is the one part of ``steer_env`` allowed to use ``baselines`` and ``agents``.
 """
 
@@ -18,6 +18,7 @@ COMMAND_MODULES = (
     "steer_env.cli.render",
     "steer_env.cli.optimise",
     "steer_env.cli.reproduce",
+    "steer_env.cli.rl",
 )
 
 

@@ -1,0 +1,14 @@
+# TD3 hyperparameters per env id ("default" for the rest); see ppo.yml for the keys.
+default:
+  n_envs: 4
+  policy: MlpPolicy
+  n_timesteps: 300000
+  normalize: true
+  learning_rate: 0.001
+  buffer_size: 300000
+  batch_size: 256
+  gamma: 0.99
+  learning_starts: 5000
+  train_freq: 1
+  gradient_steps: 1
+  policy_kwargs: {net_arch: [256, 256]}
