@@ -352,17 +352,20 @@ def draw_episode(
     """Draw one episode's parameters from ``rng`` (three uniforms, always consumed in the same
     order, so the stream does not depend on which values are fixed), then apply the
     constructor's fixed values and ``options`` (already key-checked) on top."""
-    u = rng.random(3)
+    u0, u1, u2 = rng.random(3).tolist()
     opts = options or {}
     lo, hi = cfg.freeplay_range_rad
-    freeplay = lo + (hi - lo) * float(u[0]) if cfg.freeplay_rad is None else cfg.freeplay_rad
+    freeplay = lo + (hi - lo) * u0 if cfg.freeplay_rad is None else cfg.freeplay_rad
     lo, hi = cfg.friction_range_nm
-    friction = lo + (hi - lo) * float(u[1]) if cfg.friction_nm is None else cfg.friction_nm
+    friction = lo + (hi - lo) * u1 if cfg.friction_nm is None else cfg.friction_nm
     if cfg.speed_range_kmh is not None:
         lo, hi = cfg.speed_range_kmh
-        speed = lo + (hi - lo) * float(u[2])
+        speed = lo + (hi - lo) * u2
     else:
         speed = cfg.base_speed_kmh
+    if not opts:
+        static = min(friction * cfg.friction_static_ratio, FRICTION_LIMITS_NM[1])
+        return EpisodeParams(freeplay, friction, static, speed)
     if opts.get("freeplay_rad") is not None:
         freeplay = check_range("reset options", "freeplay_rad", opts["freeplay_rad"],
                                *FREEPLAY_LIMITS_RAD)
@@ -599,27 +602,37 @@ class LaneChangeBatch:
 
     # --- parameters and resets -------------------------------------------------------------------
     def set_row_params(self, i: int, ep: EpisodeParams) -> None:
-        """Row i's kernel parameters for ``ep`` (effective at its next reset).
+        """Row i's kernel parameters for ``ep`` (effective at its next reset)."""
+        self.set_rows_params(np.array([i], dtype=np.int64), [ep])
 
-        Same speed as the base spec: the base parameter row with the freeplay and friction
-        columns replaced (the fast path; a test checks it equals ``pack_params``). Another
-        speed: ``KernelBatch.set_spec`` with a full RunSpec (speed changes T, w3, the time
-        limit and V). The fast path leaves ``kb.specs[i]`` at the base spec; the episode's full
-        spec is ``spec_for(episode[i])``.
+    def set_rows_params(self, idx: NDArray[np.int64], eps: Sequence[EpisodeParams]) -> None:
+        """Rows ``idx``'s kernel parameters for the episodes ``eps`` (effective at their next
+        reset).
+
+        Rows at the base spec's speed: the base parameter row with the freeplay and friction
+        columns replaced (the fast path, vectorised over rows; a test checks it equals
+        ``pack_params``). Another speed: ``KernelBatch.set_spec`` with a full RunSpec (speed
+        changes T, w3, the time limit and V). The fast path leaves ``kb.specs[i]`` at the base
+        spec; the episode's full spec is ``spec_for(episode[i])``.
         """
         kb = self.kb
-        if ep.speed_kmh == self.base_spec.speed_kmh:
-            kb.P[i] = self._template_p
-            kb.P[i, K.P_FREEPLAY] = ep.freeplay_rad
-            kb.P[i, K.P_MK] = ep.friction_kinetic_nm
-            kb.P[i, K.P_MS] = ep.friction_static_nm
-            kb.W[i] = self._template_w
-            kb.T_nominal[i] = self._template_tn
-        else:
-            kb.set_spec(i, self.spec_for(ep))
-        self.episode[i] = ep
-        self._episode_info[i] = info = ep.as_info()
-        self._episode_arr[i] = list(info.values())
+        vals = np.array([(e.freeplay_rad, e.friction_kinetic_nm, e.friction_static_nm,
+                          e.speed_kmh) for e in eps], dtype=np.float64).reshape(-1, 4)
+        fast = vals[:, 3] == self.base_spec.speed_kmh
+        rows = idx[fast]
+        if rows.size:
+            kb.P[rows] = self._template_p
+            kb.P[rows, K.P_FREEPLAY] = vals[fast, 0]
+            kb.P[rows, K.P_MK] = vals[fast, 1]
+            kb.P[rows, K.P_MS] = vals[fast, 2]
+            kb.W[rows] = self._template_w
+            kb.T_nominal[rows] = self._template_tn
+        for j in np.flatnonzero(~fast).tolist():
+            kb.set_spec(int(idx[j]), self.spec_for(eps[j]))
+        self._episode_arr[idx] = vals
+        for i, ep in zip(idx.tolist(), eps, strict=True):
+            self.episode[i] = ep
+            self._episode_info[i] = ep.as_info()
 
     def spec_for(self, ep: EpisodeParams) -> RunSpec:
         """The full RunSpec of an episode (for ``simulate`` comparisons and the slow path)."""
@@ -641,12 +654,13 @@ class LaneChangeBatch:
         ``rngs[i]`` (with ``options[i]`` applied), reinitialise the kernel rows, zero the Jw
         bookkeeping and write their observations."""
         idx = np.flatnonzero(mask)
-        for i in idx:
+        eps = []
+        for i in idx.tolist():
             rng = self.rngs[i]
             if rng is None:
                 raise RuntimeError(f"row {i} has no random generator; seed it first")
-            opts = None if options is None else options[i]
-            self.set_row_params(int(i), draw_episode(rng, self.cfg, opts))
+            eps.append(draw_episode(rng, self.cfg, None if options is None else options[i]))
+        self.set_rows_params(idx, eps)
         kb = self.kb
         K.init_serial(kb.S, kb.P, kb.SEG, kb.NSEG, mask)
         observe_reset(kb.S, kb.P, kb.SEG, kb.NSEG, mask, self._preview, self._C, self._bounds,
