@@ -24,7 +24,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -329,6 +330,26 @@ class _Slot:
         self.best = math.inf
         self.best_gen = 0
         self.asked: list[NDArray[np.float64]] = []
+        self.rng_state: Any = None
+
+
+@contextmanager
+def _own_rng(slot: _Slot, seed: int | None = None) -> Iterator[None]:
+    """Run cma code with the slot's own state of numpy's global RNG (cma draws from it).
+
+    Without this, instances that ask in turn would share one random stream, and a problem's
+    result would depend on the other problems optimised beside it.
+    """
+    outer = np.random.get_state()  # noqa: NPY002 (cma uses the legacy global RNG)
+    if seed is not None:
+        np.random.seed(seed % (2**32))  # noqa: NPY002 (cma uses the legacy global RNG)
+    elif slot.rng_state is not None:
+        np.random.set_state(slot.rng_state)  # noqa: NPY002 (cma uses the legacy global RNG)
+    try:
+        yield
+    finally:
+        slot.rng_state = np.random.get_state()  # noqa: NPY002 (cma uses the legacy global RNG)
+        np.random.set_state(outer)  # noqa: NPY002 (cma uses the legacy global RNG)
 
 
 def _cma_seed(seed: int, start: int, restart: int) -> int:
@@ -389,7 +410,8 @@ def optimise_many(
             sigma = cfg.sigma0
         opts = {"bounds": [0.0, 1.0], "popsize": pop, "seed": seed, "verbose": -9,
                 "tolfun": 1e-7, "tolx": 1e-7, "tolflatfitness": 10}
-        slot.es = cma.CMAEvolutionStrategy(list(np.clip(x0, 0.01, 0.99)), sigma, opts)
+        with _own_rng(slot, seed):
+            slot.es = cma.CMAEvolutionStrategy(list(np.clip(x0, 0.01, 0.99)), sigma, opts)
         slot.best = math.inf
         slot.best_gen = slot.generations
 
@@ -411,7 +433,8 @@ def optimise_many(
             mask = np.zeros(len(specs), dtype=np.bool_)
             psi0 = np.zeros(len(specs))
             for sl in active:
-                sl.asked = [np.asarray(a, dtype=np.float64) for a in sl.es.ask()]
+                with _own_rng(sl):
+                    sl.asked = [np.asarray(a, dtype=np.float64) for a in sl.es.ask()]
                 x = problems[sl.p].family.decode(np.array(sl.asked))
                 vals = problems[sl.p].family.samples(x, t_knots)
                 mask[sl.rows] = True
@@ -424,7 +447,8 @@ def optimise_many(
             rank = ev.rank_value
             for sl in active:
                 f = rank[sl.rows]
-                sl.es.tell(sl.asked, list(f))
+                with _own_rng(sl):
+                    sl.es.tell(sl.asked, list(f))
                 sl.generations += 1
                 evals[sl.p] += len(f)
                 i = int(np.argmin(f))

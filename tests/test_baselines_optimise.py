@@ -21,7 +21,7 @@ from baselines.optimise import (
     sample_rows,
 )
 from baselines.sinusoid import TwoPulse
-from steer_env import SteeringParams, simulate
+from steer_env import CriterionParams, SteeringParams, simulate
 
 TINY = OptimiseConfig(popsize=6, n_starts=2, max_generations=4, n_screen=12, patience=3,
                       min_restart_generations=2)
@@ -109,15 +109,14 @@ def test_given_start_is_never_lost(iso_opt) -> None:
 
 
 def test_nothing_feasible_is_reported_as_inf() -> None:
-    spec = make_spec("iso3888-2")
-    # a hopeless model: a 0.4 rad freeplay eats the small amplitudes of the tiny search
-    r = optimise("iso3888-2", steering=SteeringParams(freeplay_rad=0.4),
-                 config=OptimiseConfig(popsize=4, n_starts=1, max_generations=1, n_screen=4))
-    assert spec.track is not None
-    if not r.feasible:
-        assert r.jw == math.inf and r.miss > 0.0 and r.failure is not None
-        assert r.summary()["jw"] == "inf"
-        assert math.isfinite(r.terms["steering"])
+    # a_y <= 0.5 m/s^2 cannot carry the car 2.8 m sideways within ISO 3888-2's 20 m
+    r = optimise("iso3888-2", criterion=CriterionParams(a_y_limit_mps2=0.5),
+                 config=OptimiseConfig(popsize=4, n_starts=1, max_generations=2, n_screen=8))
+    assert not r.feasible
+    assert r.jw == math.inf and r.miss > 0.0 and r.failure is not None
+    assert r.summary()["jw"] == "inf"
+    assert all(math.isfinite(v) for v in r.terms.values())
+    assert r.run is not None and r.run.jw == math.inf
 
 
 def test_config_validation() -> None:
