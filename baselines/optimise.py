@@ -73,8 +73,8 @@ class OptimiseConfig:
     """
 
     popsize: int = 12
-    n_starts: int = 2
-    max_generations: int = 150
+    n_starts: int = 3
+    max_generations: int = 120
     sigma0: float = 0.25
     patience: int = 15
     rel_tol: float = 1e-5
