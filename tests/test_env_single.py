@@ -90,6 +90,23 @@ def test_spaces_and_obs_layout():
     assert names["stuck"] == 1.0 and names["freeplay_rad"] == 0.0
 
 
+def test_info_keys_single_and_vector_agree():
+    from steer_env.envs.core import INFO_FLOAT_KEYS
+    from steer_env.envs.vector import LaneChangeVectorEnv
+
+    keys = [*INFO_FLOAT_KEYS, "failure", "failure_code", "is_success"]
+    env = LaneChangeEnv()
+    _, info = env.reset(seed=0)
+    assert list(info) == keys
+    _, _, _, _, info = env.step(np.zeros(1, dtype=np.float32))
+    assert list(info) == keys
+    venv = LaneChangeVectorEnv(num_envs=2)
+    _, vinfo = venv.reset(seed=0)
+    assert [k for k in vinfo if not k.startswith("_")] == keys
+    for k in keys:
+        assert vinfo[k][0] == env.reset(seed=0)[1][k], k
+
+
 def test_observation_stays_in_bounds_and_finite_over_episodes():
     env = LaneChangeEnv(track="iso3888-1", privileged=True)
     rng = np.random.default_rng(0)

@@ -382,6 +382,9 @@ def draw_episode(
     return EpisodeParams(float(freeplay), float(friction), float(static), float(speed))
 
 
+_FAILURE_NAMES = K.FAILURE_NAMES
+
+
 # --- numba: actions, reward, observation ---------------------------------------------------------
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 
@@ -594,7 +597,6 @@ class LaneChangeBatch:
         base = EpisodeParams(cfg.steering.freeplay_rad, cfg.steering.friction_kinetic_nm,
                              float(cfg.steering.friction_static_nm), cfg.base_speed_kmh)
         self.episode: list[EpisodeParams] = [base] * b
-        self._episode_info: list[dict[str, float]] = [base.as_info()] * b
         # the same numbers as arrays (B, 4): freeplay, friction kinetic / static, speed
         self._episode_arr = np.tile(list(base.as_info().values()), (b, 1))
         self._failure_names = np.array([K.FAILURE_NAMES[c] for c in sorted(K.FAILURE_NAMES)],
@@ -632,7 +634,6 @@ class LaneChangeBatch:
         self._episode_arr[idx] = vals
         for i, ep in zip(idx.tolist(), eps, strict=True):
             self.episode[i] = ep
-            self._episode_info[i] = ep.as_info()
 
     def spec_for(self, ep: EpisodeParams) -> RunSpec:
         """The full RunSpec of an episode (for ``simulate`` comparisons and the slow path)."""
@@ -729,15 +730,27 @@ class LaneChangeBatch:
 
     def info_row(self, i: int) -> dict[str, Any]:
         """Row i's info as a dict of Python scalars (the single env's ``info``), same keys and
-        values as ``info_arrays``."""
+        values as ``info_arrays`` (a dict literal: this runs every step of the single env)."""
         v = self.out[i].tolist()
-        info = dict(zip(INFO_STATE_KEYS, v[O_INFO:O_FAIL], strict=True))
-        info.update(self._episode_info[i])
+        ep = self.episode[i]
         code = int(v[O_FAIL])
-        info["failure"] = K.FAILURE_NAMES[code]
-        info["failure_code"] = code
-        info["is_success"] = v[O_TERMINATED] != 0.0 and code == K.FAIL_NONE
-        return info
+        return {
+            "jw_so_far": v[O_INFO],
+            "jw_steering": v[O_INFO + 1],
+            "jw_precision": v[O_INFO + 2],
+            "jw_comfort": v[O_INFO + 3],
+            "d_m": v[O_INFO + 4],
+            "a_y_mps2": v[O_INFO + 5],
+            "progress": v[O_INFO + 6],
+            "t_s": v[O_INFO + 7],
+            "freeplay_rad": ep.freeplay_rad,
+            "friction_kinetic_nm": ep.friction_kinetic_nm,
+            "friction_static_nm": ep.friction_static_nm,
+            "speed_kmh": ep.speed_kmh,
+            "failure": _FAILURE_NAMES[code],
+            "failure_code": code,
+            "is_success": v[O_TERMINATED] != 0.0 and code == K.FAIL_NONE,
+        }
 
     def info_rows(self, idx: Sequence[int] | NDArray[np.int64]) -> list[dict[str, Any]]:
         """``info_row(i)`` for every i in ``idx``."""
