@@ -728,10 +728,12 @@ class LaneChangeBatch:
         arrays["is_success"] = (out[:, O_TERMINATED] != 0.0) & (codes == K.FAIL_NONE)
         return arrays
 
-    def info_row(self, i: int) -> dict[str, Any]:
+    def info_row(self, i: int, v: list[float] | None = None) -> dict[str, Any]:
         """Row i's info as a dict of Python scalars (the single env's ``info``), same keys and
-        values as ``info_arrays`` (a dict literal: this runs every step of the single env)."""
-        v = self.out[i].tolist()
+        values as ``info_arrays`` (a dict literal: this runs every step of the single env).
+        ``v``: ``out[i].tolist()`` if the caller has it already."""
+        if v is None:
+            v = self.out[i].tolist()
         ep = self.episode[i]
         code = int(v[O_FAIL])
         return {

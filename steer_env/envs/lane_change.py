@@ -9,7 +9,14 @@ import numpy as np
 from gymnasium import logger
 from numpy.typing import NDArray
 
-from steer_env.envs.core import EnvConfig, LaneChangeBatch, check_options
+from steer_env.envs.core import (
+    O_REWARD,
+    O_TERMINATED,
+    O_TRUNCATED,
+    EnvConfig,
+    LaneChangeBatch,
+    check_options,
+)
 
 RENDER_MODES = ("rgb_array", "human")
 
@@ -195,11 +202,13 @@ class LaneChangeEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         else:
             core.set_actions(action)
         core.step()
-        reward, term, trunc = core.out[0, :3].tolist()
-        self._ended = term != 0.0 or trunc != 0.0
+        v = core.out[0].tolist()
+        terminated = v[O_TERMINATED] != 0.0
+        truncated = v[O_TRUNCATED] != 0.0
+        self._ended = terminated or truncated
         if self.render_mode == "human":
             self.render()
-        return core.obs[0].copy(), reward, term != 0.0, trunc != 0.0, core.info_row(0)
+        return core.obs[0].copy(), v[O_REWARD], terminated, truncated, core.info_row(0, v)
 
     def render(self) -> NDArray[np.uint8] | None:
         """A top-down frame (``"rgb_array"``: (H, W, 3) uint8) or a window update
