@@ -24,6 +24,8 @@ from steer_env.tracks import Track, get_track
 
 Signal = Union[Callable[[float], float], ArrayLike]  # noqa: UP007 (a runtime alias)
 TERM_NAMES = ("steering", "precision", "comfort")
+# simulate_batch(record=True) refuses trajectories larger than this
+MAX_RECORD_BYTES = 2 * 2**30
 
 
 @dataclass(frozen=True)
@@ -89,6 +91,7 @@ class BatchResult:
     progress: NDArray[np.float64]
     rec: NDArray[np.float64] | None
     specs: list[RunSpec]
+    failure_time_s: NDArray[np.float64]
     d_min: NDArray[np.float64] | None = None
 
     def __len__(self) -> int:
@@ -132,6 +135,7 @@ def _summarise(batch: KernelBatch, rec: NDArray[np.float64] | None) -> BatchResu
         progress=S[:, K.S_PROGRESS].copy(),
         rec=rec,
         specs=list(batch.specs),
+        failure_time_s=np.where(S[:, K.S_FAIL] != K.FAIL_NONE, S[:, K.S_FAIL_T], np.nan),
         d_min=d_min,
     )
 
@@ -163,7 +167,7 @@ def _row_result(br: BatchResult, i: int) -> SimResult:
         terms={k: float(v[i]) for k, v in br.terms.items()},
         feasible=bool(br.feasible[i]),
         failure=br.failure[i],
-        failure_time_s=float("nan") if br.failure[i] is None else float(t[-1]),
+        failure_time_s=float("nan") if br.failure[i] is None else float(br.failure_time_s[i]),
         violation=float(br.violation[i]),
         penetration_ms=float(br.penetration_ms[i]),
         a_y_excess_mps=float(br.a_y_excess_mps[i]),
@@ -293,17 +297,26 @@ def simulate_batch(
         _make_spec(it, track, sp, criterion, excitation, stop_on_violation, duration_s)
         for it, sp in zip(items, speeds, strict=True)
     ]
-    batch = KernelBatch(specs, dt=dt)
     t_end = max(s.time_limit_s for s in specs)
     n_seg = max(1, math.ceil(t_end / h - 1e-9))
+    rec_bytes = b * (n_seg + 1) * K.NREC * 8
+    if record and rec_bytes > MAX_RECORD_BYTES:
+        raise ValueError(
+            f"record=True would need {rec_bytes / 2**30:.1f} GiB for {b} runs of {n_seg + 1} "
+            f"samples (allowed up to {MAX_RECORD_BYTES / 2**30:.0f} GiB): pass record=False "
+            "(scalars only) or a coarser signal_dt"
+        )
     u = np.empty((b, n_seg))
+    psi0 = np.zeros(b)
     for i, (sig, spec) in enumerate(zip(sig_list, specs, strict=True)):
         vals = _sample_signal(sig, n_seg + 1, h, "signal")
         if spec.excitation == "angle":
-            batch.S[i, K.S_PSI] = vals[0]
+            psi0[i] = vals[0]
             u[i] = vals[1:]
         else:
             u[i] = vals[:-1]
+    batch = KernelBatch(specs, dt=dt)
+    batch.S[:, K.S_PSI] = psi0
     rec = np.zeros((b, n_seg + 1, K.NREC)) if record else None
     batch.step(u, n_sub, rec)
     return _summarise(batch, rec)

@@ -106,3 +106,16 @@ def test_substep_convergence(track, freeplay, friction, signal):
     assert abs(a - b) / b < 0.005
     for key in ("steering", "precision", "comfort"):
         assert abs(runs[0].terms[key] - runs[1].terms[key]) <= 0.005 * b
+
+
+def test_failure_time_is_the_first_violation():
+    straight = se.simulate(lambda t: 0.0 * np.asarray(t), track="iso3888-2", speed_kmh=40.0)
+    # the car runs straight at y = 0: its left corners hit gate 3 (right edge 2.115 m) at once
+    assert straight.failure == "boundary"
+    assert straight.failure_time_s == pytest.approx((25.5 - 4.6) / (40 / 3.6), abs=2e-3)
+    assert straight.t[-1] > straight.failure_time_s  # simulated on after the breach
+
+
+def test_oversized_records_are_refused():
+    with pytest.raises(ValueError, match="record=False"):
+        se.simulate_batch(np.zeros((20000, 10)), None, track="overtaking", record=True)
