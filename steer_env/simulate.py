@@ -9,6 +9,7 @@ exact for the sampled signal); a torque is held.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -202,6 +203,16 @@ def _sample_signal(signal: Signal, n_knots: int, h: float, name: str) -> NDArray
     return vals
 
 
+@functools.lru_cache(maxsize=64)
+def _cached_track_by_name(name: str, width_m: float) -> Track:
+    return get_track(name, width_m=width_m)
+
+
+def _cached_track(track: str | Track, width_m: float) -> Track:
+    """Tracks by name are built once per (name, width), not once per run of a batch."""
+    return track if isinstance(track, Track) else _cached_track_by_name(str(track), width_m)
+
+
 def _make_spec(
     item: Any,
     track: str | Track | None,
@@ -226,7 +237,7 @@ def _make_spec(
             "params must be SteeringParams, VehicleParams, (SteeringParams, VehicleParams), "
             f"RunSpec or None; got {type(item).__name__}"
         )
-    trk = None if track is None else get_track(track, width_m=vehicle.width_m)
+    trk = None if track is None else _cached_track(track, vehicle.width_m)
     if speed_kmh is None:
         if trk is None:
             raise ValueError("speed_kmh is required on open ground (track=None)")
