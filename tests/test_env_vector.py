@@ -194,6 +194,20 @@ def test_every_sub_env_has_its_own_parameters_and_options():
     assert single.reset(seed=103)[1]["freeplay_rad"] == info["freeplay_rad"][3]
 
 
+@pytest.mark.parametrize("n", [3, 12])  # the few-rows and the vectorised parameter writes
+def test_vector_parameter_rows_equal_pack_params(n):
+    venv = LaneChangeVectorEnv(num_envs=n, track="iso3888-1", action_mode="torque",
+                               friction_static_ratio=1.5)
+    speeds = [None, 55.0] * (n // 2) + [None] * (n % 2)  # mixed fast and slow paths
+    for seed in (0, 1):
+        venv.reset(seed=seed, options={"speed_kmh": speeds})
+        core = venv.batch
+        for i in range(n):
+            assert np.array_equal(core.kb.P[i], core.packed_params(i))
+            assert core.kb.T_nominal[i] == core.spec_for(core.episode[i]).nominal_time_s
+            assert np.array_equal(core.kb.W[i], core.spec_for(core.episode[i]).weights)
+
+
 def test_vector_errors():
     venv = LaneChangeVectorEnv(num_envs=3)
     venv.reset(seed=0)

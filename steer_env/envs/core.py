@@ -618,9 +618,26 @@ class LaneChangeBatch:
         spec; the episode's full spec is ``spec_for(episode[i])``.
         """
         kb = self.kb
+        base_speed = self.base_spec.speed_kmh
+        if len(eps) <= 4:  # few rows (the single env): basic indexing is faster
+            for i, ep in zip(idx.tolist(), eps, strict=True):
+                if ep.speed_kmh == base_speed:
+                    p = kb.P[i]
+                    p[:] = self._template_p
+                    p[K.P_FREEPLAY] = ep.freeplay_rad
+                    p[K.P_MK] = ep.friction_kinetic_nm
+                    p[K.P_MS] = ep.friction_static_nm
+                    kb.W[i] = self._template_w
+                    kb.T_nominal[i] = self._template_tn
+                else:
+                    kb.set_spec(i, self.spec_for(ep))
+                self._episode_arr[i] = (ep.freeplay_rad, ep.friction_kinetic_nm,
+                                        ep.friction_static_nm, ep.speed_kmh)
+                self.episode[i] = ep
+            return
         vals = np.array([(e.freeplay_rad, e.friction_kinetic_nm, e.friction_static_nm,
                           e.speed_kmh) for e in eps], dtype=np.float64).reshape(-1, 4)
-        fast = vals[:, 3] == self.base_spec.speed_kmh
+        fast = vals[:, 3] == base_speed
         rows = idx[fast]
         if rows.size:
             kb.P[rows] = self._template_p
