@@ -10,14 +10,16 @@ Our choices where the paper is silent (documented in results/paper/README.md too
 
 - all nine models of a manoeuvre share one signal family with one set of bounds (those of the
   model with the largest dead zone), so their optima are comparable points of one cube;
-- the nine optimisations run concurrently (one kernel call per generation for all of them);
+- the nine optimisations run concurrently (one kernel call per generation for all of them), each
+  twice: over the full two-pulse family and over its symmetric subfamily (A2 = A1, f2 = f1;
+  4-D, a faster search), the better result being the cell's optimum;
 - consistency polish: the optimum on model m must be at least as good as any signal we know on m.
   The first polish round re-optimises every model briefly (local CMA-ES), starting from the
   best on it of the nine optima and of their freeplay-compensated copies
   (``transfer_candidates``); later rounds (``polish_rounds`` in all) retry, with the full
-  budget and fresh random points besides those candidates, the models whose own optimum
-  another psi beats on them, or which are infeasible or an outlier (> ``OUTLIER_FACTOR`` x the
-  grid's median).
+  budget, both families and fresh random points besides those candidates, the models whose
+  own optimum another psi beats on them, or which are infeasible or an outlier
+  (> ``OUTLIER_FACTOR`` x the grid's median).
   A polished cell keeps its new signal only if it is better on its own model; the cells
   improved so are reported.
 
@@ -43,6 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.optimise import (
+    MISS_OFFSET,
     OptimiseConfig,
     Problem,
     evaluate,
@@ -53,7 +56,7 @@ from baselines.optimise import (
     sample_rows,
     simulate_signal,
 )
-from baselines.sinusoid import SignalBounds, TwoPulseFamily
+from baselines.sinusoid import SignalBounds, SymmetricTwoPulseFamily, TwoPulseFamily
 from steer_env.batch import RunSpec
 from steer_env.io import atomic_savefig, atomic_write_json, atomic_write_text
 from steer_env.params import SteeringParams
@@ -73,11 +76,13 @@ INF_SIGN = "∞"
 FIG12_CONFIGS = {
     "avoiding": OptimiseConfig(popsize=12, n_starts=2, max_generations=100, n_screen=128,
                                screen_sigma0=0.15, patience=15),
-    "overtaking": OptimiseConfig(popsize=12, n_starts=2, max_generations=80, n_screen=128,
+    "overtaking": OptimiseConfig(popsize=12, n_starts=2, max_generations=60, n_screen=128,
                                  screen_sigma0=0.15, patience=15),
 }
 POLISH_CONFIG = OptimiseConfig(popsize=10, n_starts=2, max_generations=30, n_screen=0,
                                sigma0=0.06, patience=10, min_restart_generations=100)
+# Bumped when the protocol changes in a way the settings do not show (invalidates checkpoints).
+PROTOCOL_VERSION = 4
 # A cell whose own optimum is this many times the grid's median is re-optimised (polish).
 OUTLIER_FACTOR = 1.25
 FIG10_CONFIG = OptimiseConfig(popsize=12, n_starts=2, max_generations=100, n_screen=192,
@@ -223,8 +228,8 @@ def run_fig12(
     speed = spec0.speed_kmh
     specs = [manoeuvre_spec(manoeuvre, c, speed) for c in cells]
     fam = grid_family(manoeuvre, speed)
-    key = settings_key(part="fig12", manoeuvre=manoeuvre, speed=speed, seed=seed,
-                       config=config.as_dict(), polish=polish.as_dict(),
+    key = settings_key(part="fig12", version=PROTOCOL_VERSION, manoeuvre=manoeuvre,
+                       speed=speed, seed=seed, config=config.as_dict(), polish=polish.as_dict(),
                        polish_rounds=polish_rounds, bounds=fam.bounds.__dict__,
                        models=[model_dict(s) for s in specs])
     ck_path = Path(out_dir) / "cache" / f"fig12_{manoeuvre}.json"
@@ -237,13 +242,20 @@ def run_fig12(
 
     cfg = OptimiseConfig(**{**config.as_dict(), "seed": seed})
     if not stages:
-        problems = [Problem(spec=s, family=fam, seed=seed * 1000 + c.no, label=c.label)
-                    for s, c in zip(specs, cells, strict=True)]
+        # each model twice, concurrently: the full 6-D family and the symmetric 4-D one (a
+        # faster search that finds the narrow optima of the overtaking models with freeplay
+        # and friction); the better of the two is the cell's optimum
+        sym = SymmetricTwoPulseFamily(fam.bounds)
+        problems = [Problem(spec=s, family=f, seed=seed * 1000 + k * 50 + c.no, label=c.label)
+                    for k, f in enumerate((fam, sym)) for s, c in zip(specs, cells, strict=True)]
         res = optimise_many(problems, cfg, progress=f"{manoeuvre}: 9 models" if progress
                             else False, resimulate=False)
+        best = [min((res[i], res[i + len(cells)]), key=_rank) for i in range(len(cells))]
         stages.append({"stage": "optimised", "wall_s": res[0].wall_s,
+                       "symmetric_won": [c.no for i, c in enumerate(cells)
+                                         if best[i] is res[i + len(cells)]],
                        "cells": [_cell_record(c, r.params, r.evaluations, r.restarts)
-                                 for c, r in zip(cells, res, strict=True)]})
+                                 for c, r in zip(cells, best, strict=True)]})
         save()
         log(f"{manoeuvre}: optimised 9 models in {res[0].wall_s:.1f} s")
     params = [np.asarray(c["params"], dtype=np.float64) for c in stages[-1]["cells"]]
@@ -259,13 +271,20 @@ def run_fig12(
         done_rounds += 1
         pcfg = OptimiseConfig(**{**(polish if done_rounds == 1 else config).as_dict(),
                                  "seed": seed})
-        problems = [Problem(spec=specs[m], family=fam,
-                            seed=seed * 1000 + 100 * done_rounds + cells[m].no,
-                            label=cells[m].label,
-                            x0=fam.encode(transfer_candidates(params, cells, cells[m])))
-                    for m in need]
-        res = optimise_many(problems, pcfg, progress=f"{manoeuvre}: polish {done_rounds}"
-                            if progress else False, resimulate=False)
+        fams = (fam,) if done_rounds == 1 else (fam, SymmetricTwoPulseFamily(fam.bounds))
+        problems = []
+        for k, f in enumerate(fams):
+            for m in need:
+                u0 = fam.encode(transfer_candidates(params, cells, cells[m]))
+                if k == 1:  # the symmetric family's (t1, A, f, gap): the first pulse's
+                    u0 = u0[:, :4]
+                problems.append(Problem(spec=specs[m], family=f,
+                                        seed=seed * 1000 + 100 * done_rounds + 50 * k
+                                        + cells[m].no, label=cells[m].label, x0=u0))
+        res_all = optimise_many(problems, pcfg, progress=f"{manoeuvre}: polish {done_rounds}"
+                                if progress else False, resimulate=False)
+        n = len(need)
+        res = [min(res_all[i::n], key=_rank) for i in range(n)]
         new_cells = [dict(c) for c in stages[-1]["cells"]]
         improved = []
         for m, r in zip(need, res, strict=True):
@@ -296,19 +315,30 @@ def run_fig12(
 
 def transfer_candidates(params: Sequence[NDArray[np.float64]], cells: Sequence[GridCell],
                         target: GridCell) -> NDArray[np.float64]:
-    """Starting signals for ``target``: every cell's optimum as it is, and with both
-    amplitudes shifted by the freeplay difference (a dead zone of e0 eats about e0 of a
-    pulse's amplitude: the optima found grow by about that much). Shape (2 n, 6)."""
+    """Starting signals for ``target``: every cell's optimum as it is; with both amplitudes
+    shifted by the freeplay difference (a dead zone of e0 eats about e0 of a pulse's amplitude:
+    the optima found grow by about that much); and the parameter-wise midpoint of every pair
+    of optima (a model between two others often has its optimum between theirs).
+    Shape (2 n + n (n - 1) / 2, 6).
+    """
     out = []
-    for p, c in zip(params, cells, strict=True):
-        p = np.asarray(p, dtype=np.float64)
+    ps = [np.asarray(p, dtype=np.float64) for p in params]
+    for p, c in zip(ps, cells, strict=True):
         out.append(p)
         q = p.copy()
         shift = target.freeplay_rad - c.freeplay_rad
         q[1] = max(q[1] + shift, 1e-3)
         q[4] = max(q[4] + shift, 1e-3)
         out.append(q)
+    for a in range(len(ps)):
+        for b in range(a + 1, len(ps)):
+            out.append(0.5 * (ps[a] + ps[b]))
     return np.array(out)
+
+
+def _rank(r: Any) -> float:
+    """An OptimResult's ranking value: Jw if feasible, else behind all feasible by its miss."""
+    return float(r.jw) if r.feasible else MISS_OFFSET * (1.0 + float(r.miss))
 
 
 def _cell_record(cell: GridCell, params: NDArray[np.float64], evaluations: int,

@@ -434,3 +434,36 @@ class SequenceFamily:
     def describe(self, x: ArrayLike) -> dict[str, float]:
         v = np.asarray(x, dtype=np.float64).reshape(-1)
         return {n: float(a) for n, a in zip(self.names, v, strict=True)}
+
+
+class SymmetricTwoPulseFamily:
+    """The two-pulse form with equal pulses (A2 = A1, f2 = f1): u = (t1, A, f, gap), 4-D.
+
+    Decodes to the same six ``TwoPulse`` parameters as ``TwoPulseFamily`` (whose bounds it
+    shares), so its optima are points of the full family; a cheaper first search where the best
+    signal is nearly symmetric (overtaking: the lane change out and back are alike).
+    """
+
+    dim = 4
+    names = ("t1_s", "a_rad", "f_hz", "t2_s")
+
+    def __init__(self, bounds: SignalBounds) -> None:
+        self.bounds = bounds
+        self._full = TwoPulseFamily(bounds)
+
+    def decode(self, u: ArrayLike) -> NDArray[np.float64]:
+        """(B, 4) unit-cube points -> (B, 6) TwoPulse parameters."""
+        u = np.atleast_2d(np.asarray(u, dtype=np.float64))
+        if u.shape[1] != 4:
+            raise ValueError(f"u must have 4 columns, got {u.shape}")
+        return self._full.decode(np.stack([u[:, 0], u[:, 1], u[:, 2], u[:, 3], u[:, 1],
+                                           u[:, 2]], axis=1))
+
+    def samples(self, x: ArrayLike, t: ArrayLike) -> NDArray[np.float64]:
+        return two_pulse_samples(x, t)
+
+    def signal(self, x: ArrayLike) -> TwoPulse:
+        return TwoPulse.from_array(x)
+
+    def describe(self, x: ArrayLike) -> dict[str, float]:
+        return TwoPulse.from_array(x).as_dict()

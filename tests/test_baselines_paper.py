@@ -139,12 +139,14 @@ def test_transfer_candidates_compensate_freeplay() -> None:
     cells = paper.grid_cells()
     params = [np.array([0.5, 1.0 + k, 0.4, 3.0, 2.0 + k, 0.4]) for k in range(9)]
     cand = paper.transfer_candidates(params, cells, cells[6])  # target freeplay 0.10
-    assert cand.shape == (18, 6)
+    assert cand.shape == (18 + 36, 6)
     np.testing.assert_array_equal(cand[0], params[0])
     assert cand[1][1] == pytest.approx(params[0][1] + 0.10)
     assert cand[1][4] == pytest.approx(params[0][4] + 0.10)
     assert cand[7][1] == pytest.approx(params[3][1] + 0.05)  # from freeplay 0.05
     np.testing.assert_array_equal(cand[13], params[6])        # same freeplay: unchanged
+    np.testing.assert_allclose(cand[18], 0.5 * (params[0] + params[1]))
+    np.testing.assert_allclose(cand[-1], 0.5 * (params[7] + params[8]))
 
 
 def test_fmt_and_neighbour_effects(fig12) -> None:
