@@ -113,3 +113,37 @@ def test_fast_path_equals_the_corner_by_corner_distance():
             fast = K.boundary_distance(*args)
             full = K.boundary_distance_corners(*args)
             np.testing.assert_allclose(fast, full, rtol=0, atol=1e-12)
+
+
+def test_boundary_distance_brackets_a_finely_sampled_path():
+    """Random substeps: the kernel's d (current corners plus segment-end crossings) lies
+    between the minimum over a fine sampling of the corner paths and the current-only value."""
+    from steer_env import kernel as K
+
+    rng = np.random.default_rng(0)
+    half_len, half_w = 2.3, 0.9
+    lam = np.linspace(0.0, 1.0, 2001)[:, None]
+    for name in ("iso3888-1", "iso3888-2", "overtaking"):
+        seg = get_track(name).segments_array
+        for _ in range(1000):
+            x, y = rng.uniform(-5, seg[-1, 1] + 5), rng.uniform(-3, 6)
+            yaw, dx, dyaw = rng.uniform(-0.4, 0.4), rng.uniform(0.005, 0.04), rng.uniform(
+                -1e-3, 1e-3)
+            pose = (x, y, np.cos(yaw), np.sin(yaw))
+            prev = (x - dx, y - 0.01, np.cos(yaw - dyaw), np.sin(yaw - dyaw))
+            d_all, _, _ = K.boundary_distance(*pose, *prev, half_len, half_w, seg, len(seg))
+            fine, now = np.inf, np.inf
+            for fl, sl in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+                def corner(p, fl=fl, sl=sl):
+                    return (p[0] + fl * half_len * p[2] - sl * half_w * p[3],
+                            p[1] + fl * half_len * p[3] + sl * half_w * p[2])
+                (cx, cy), (px, py) = corner(pose), corner(prev)
+                xs, ys = px + lam * (cx - px), py + lam * (cy - py)
+                for x0, x1, yr, yl, _g in seg:
+                    inside = (xs >= x0) & (xs <= x1)
+                    if inside.any():
+                        fine = min(fine, np.min(np.minimum(ys - yr, yl - ys)[inside]))
+                    if x0 <= cx <= x1:
+                        now = min(now, cy - yr, yl - cy)
+            # the sampling misses the exact crossing by up to ~1e-5 m
+            assert fine - 1e-4 <= d_all <= now + 1e-12
