@@ -645,10 +645,10 @@ def run_fig10(
     todo = [(L, V) for L, V in grid if f"{L:g}@{V:g}" not in points]
     if todo:
         problems = []
-        for k, (L, V) in enumerate(todo):
+        for L, V in todo:
             spec = make_spec(overtaking(corridor_m=L), V)
             problems.append(Problem(spec=spec, family=TwoPulseFamily(SignalBounds.for_spec(spec)),
-                                    seed=seed * 1000 + 500 + int(L) * 7 + int(V) + k * 0,
+                                    seed=seed * 1000 + 500 + int(L) * 7 + int(V),
                                     label=f"L {L:g} m, V {V:g} km/h"))
         res = optimise_many(problems, cfg, progress="fig10" if progress else False,
                             resimulate=False)
@@ -657,7 +657,7 @@ def run_fig10(
                                       "params": [float(v) for v in r.params],
                                       "jw": fmt_jw(r.jw, 9), "terms": r.terms,
                                       "a_y_max": r.a_y_max, "feasible": r.feasible}
-        atomic_write_json(ck_path, {"key": key, "points": points,
+        atomic_write_json(ck_path, {"key": key, "points": points, "wall_s": res[0].wall_s,
                                     "provenance": provenance(seed=seed)})
         log(f"fig10: optimised {len(todo)} points in {res[0].wall_s:.1f} s")
     out = []
@@ -746,7 +746,7 @@ def run_speed_check(
             points[f"{v:g}"] = {"speed_kmh": v, "jw": fmt_jw(r.jw, 9), "feasible": r.feasible,
                                 "failure": r.failure, "miss": r.miss, "a_y_max": r.a_y_max,
                                 "terms": r.terms, "params": [float(a) for a in r.params]}
-        atomic_write_json(ck_path, {"key": key, "points": points,
+        atomic_write_json(ck_path, {"key": key, "points": points, "wall_s": res[0].wall_s,
                                     "provenance": provenance(seed=seed)})
         log(f"speeds: optimised {len(todo)} speeds in {res[0].wall_s:.1f} s")
     return [points[f"{float(v):g}"] for v in speeds_kmh], time.perf_counter() - t0
@@ -807,6 +807,28 @@ def _pct(v: float) -> str:
     return "n/a" if not math.isfinite(v) else f"{100 * v:.2f} %"
 
 
+def _jw_text(v: str) -> str:
+    """A checkpoint's Jw string to one decimal (the infinity sign kept)."""
+    return v if v == INF_SIGN else f"{float(v):.1f}"
+
+
+def failure_counts(table: CrossTable) -> dict[str, int]:
+    """Off-diagonal evaluations (a signal on another model) by outcome."""
+    out: dict[str, int] = {"feasible": 0}
+    n = table.jw.shape[0]
+    for s in range(n):
+        for m in range(n):
+            if s == m:
+                continue
+            key = "feasible" if table.feasible[s, m] else str(table.failure[s][m])
+            out[key] = out.get(key, 0) + 1
+    return out
+
+
+def _stage_walls(res: Fig12Result) -> str:
+    return " + ".join(f"{st['stage']} {st['wall_s']:.1f} s" for st in res.stages)
+
+
 def readme_text(
     fig12: dict[str, Fig12Result],
     fig10: Sequence[Fig10Point],
@@ -814,8 +836,13 @@ def readme_text(
     walls: dict[str, float],
     command: str,
     seed: int,
+    compute_walls: dict[str, float] | None = None,
 ) -> str:
-    """results/paper/README.md: every number below comes from the tables written beside it."""
+    """results/paper/README.md: every number below comes from the tables written beside it.
+
+    ``walls``: wall times of this invocation [s]; ``compute_walls``: those recorded when each
+    cached part was computed [s].
+    """
     prov = provenance(command, seed)
     L: list[str] = []
     add = L.append
@@ -825,31 +852,35 @@ def readme_text(
         f"{prov['created_utc']}; " + ", ".join(f"{k} {v}" for k, v in prov["versions"].items())
         + "). Every number here is read from the tables in this folder, which the same command "
         "wrote; rerunning it reproduces them (deterministic for a seed; finished stages are "
-        "cached in `cache/`, `--force` recomputes).")
+        "cached in `cache/`, `--force` recomputes). The hand-written discussion at the end "
+        "quotes no number of ours that is not in a generated line above it.")
     add("")
     add("## What was run")
     add("")
-    any_res = next(iter(fig12.values()))
-    cfg = any_res.config
     add("- Car and steering: the default single-track car with Magic Formula axles and the "
         "steering system of eq. (13)-(15) (DESIGN.md 2.2-2.3); the grid freeplay "
         f"{list(GRID_FREEPLAY_RAD)} rad x friction {list(GRID_FRICTION_NM)} Nm, static = "
         "kinetic as in the paper; no self-centring torque (k_sc = 0).")
     for m, res in fig12.items():
+        c = res.config
         add(f"- {m}: `{MANOEUVRES[m]}` at **{res.speed_kmh:g} km/h** (the manoeuvre's default "
-            "speed), constraints: no gate or road edge touched, a_ymax <= 4 m/s^2.")
+            "speed); constraints: no gate or road edge touched, a_ymax <= 4 m/s^2. Budget per "
+            f"model: {c.n_screen} random screening points, then {c.n_starts} CMA-ES instances "
+            f"of population {c.popsize} for at most {c.max_generations} generations, over the "
+            "full two-pulse family and, concurrently, over its symmetric subfamily.")
+    c0 = next(iter(fig12.values())).config
     add(f"- Signal: the two-pulse family (t1, A1, f1, t2, A2, f2) sampled every "
-        f"{cfg.signal_dt:g} s (linear in between), physics step {cfg.dt:g} s. Optimiser: "
-        f"CMA-ES, {cfg.n_screen} random screening points, {cfg.n_starts} concurrent instances "
-        f"of population {cfg.popsize}, at most {cfg.max_generations} generations each "
-        f"(restarts on stagnation); the nine models of a manoeuvre optimised concurrently. "
-        "Then the consistency polish (baselines/paper.py): a model whose own optimum is beaten "
-        "on it by another cell's signal is re-optimised briefly from that signal.")
+        f"{c0.signal_dt:g} s (linear in between), physics step {c0.dt:g} s; all nine models of "
+        "a manoeuvre share one set of bounds and are optimised concurrently (one kernel call "
+        "per generation). Then polish rounds (`baselines/paper.py`): every model is re-optimised "
+        "locally from the best on it of the nine optima, their freeplay-compensated copies and "
+        "pairwise midpoints; models still beaten by another cell's signal, infeasible or "
+        f"outliers (> {OUTLIER_FACTOR} x the median) are retried with the full budget.")
     add("")
     add("Files: `fig12_<manoeuvre>.md` / `.csv` (Fig. 12's layout), `fig12_<manoeuvre>_long.csv` "
         "(every signal on every model with the three terms, failure and miss), "
-        "`fig12_<manoeuvre>.json`, `fig11_<manoeuvre>.png` (the nine optimal signals), "
-        "`paths_<manoeuvre>.png`, `fig10.csv` / `fig10.png`, `speeds.csv`.")
+        "`fig12_<manoeuvre>.json`, `fig11_<manoeuvre>.png` (the nine optimal signals, Fig. 11 "
+        "style), `paths_<manoeuvre>.png`, `fig10.csv` / `fig10.png`, `speeds.csv`.")
     add("")
     add("## Default speeds")
     add("")
@@ -857,14 +888,15 @@ def readme_text(
         "a_ymax [m/s^2] |")
     add("|---:|---:|---|---:|")
     for p in speeds:
-        add(f"| {p['speed_kmh']:g} | {p['jw']} | {p['failure'] or '-'} | {p['a_y_max']:.3f} |")
+        jw = p["jw"] if p["jw"] == INF_SIGN else f"{float(p['jw']):.3f}"
+        add(f"| {p['speed_kmh']:g} | {jw} | {p['failure'] or '-'} | {p['a_y_max']:.3f} |")
     add("")
-    feas_speeds = [p["speed_kmh"] for p in speeds if p["feasible"]]
-    add(f"A feasible avoiding manoeuvre was found at {feas_speeds} km/h"
-        + (f" (none above {max(feas_speeds):g} km/h in this check)" if feas_speeds else "")
-        + f"; the default {fig12['avoiding'].speed_kmh:g} km/h is used. Overtaking at "
-        f"{fig12['overtaking'].speed_kmh:g} km/h (L = 200 m); its feasibility at other speeds "
-        "and corridor lengths is in `fig10.csv`.")
+    feas_speeds = [f"{p['speed_kmh']:g}" for p in speeds if p["feasible"]]
+    add(f"A feasible avoiding manoeuvre was found at {', '.join(feas_speeds) or 'no speed'} "
+        f"km/h in this check; the default {fig12['avoiding'].speed_kmh:g} km/h is used "
+        f"(DESIGN.md 3). Overtaking runs at {fig12['overtaking'].speed_kmh:g} km/h with "
+        "L = 200 m; its optimum at other speeds and corridor lengths is in `fig10.csv` (all "
+        f"{sum(p.feasible for p in fig10)} of {len(fig10)} points feasible).")
     add("")
     add("## Optimal Jw on the nominal model")
     add("")
@@ -879,10 +911,14 @@ def readme_text(
     add("")
     add("## The Fig. 12 pattern, ours beside the paper's")
     add("")
+    summary: dict[str, dict[str, Any]] = {}
     for m, res in fig12.items():
         st = pattern_stats(res)
         ne = neighbour_effects(res.table)
+        fc = failure_counts(res.table)
         pap = PAPER_NOMINAL_SIGNAL[m]
+        own_ay = res.table.a_y_max[np.arange(9), np.arange(9)]
+        summary[m] = {"ne": ne, "fc": fc, "st": st, "own_ay": own_ay}
         add(f"### {m}")
         add("")
         add("| nominal signal No 1 on | ours | paper |")
@@ -896,79 +932,160 @@ def readme_text(
         add("")
         fe, fr = ne["freeplay"], ne["friction"]
         add(f"- Over all nine signals, one step of **freeplay** flips feasibility in "
-            f"{fe['flips']:.0f} of {fe['pairs']:.0f} neighbour pairs (median |dJw|/Jw where both "
-            f"are feasible: {_pct(fe['median_rel_change'])}); one step of **friction** in "
-            f"{fr['flips']:.0f} of {fr['pairs']:.0f} ({_pct(fr['median_rel_change'])}).")
-        own = st["own_jw"]
-        add("- Own optimum Jw by model No: " + ", ".join(f"{k}: {fmt_jw(v)}"
-                                                     for k, v in own.items()) + ".")
-        fc = st["feasible_models_per_signal"]
+            f"{fe['flips']:.0f} of {fe['pairs']:.0f} neighbour pairs (median |dJw|/Jw over the "
+            f"{fe['both_feasible']:.0f} pairs feasible on both sides: "
+            f"{_pct(fe['median_rel_change'])}); one step of **friction** in {fr['flips']:.0f} "
+            f"of {fr['pairs']:.0f} ({fr['both_feasible']:.0f} pairs: "
+            f"{_pct(fr['median_rel_change'])}).")
+        add("- Own optimum Jw by model No: " + ", ".join(
+            f"{k}: {fmt_jw(v)}" for k, v in st["own_jw"].items()) + ".")
         add("- Models on which each signal is feasible (of 9): " + ", ".join(
-            f"No {k}: {v}" for k, v in fc.items()) + f". Signals optimised at zero freeplay "
-            f"(No 1-3): {st['zero_freeplay_signals_feasible']} of 27 evaluations feasible; the "
-            f"other six: {st['other_signals_feasible']} of 54.")
-        worst = res.table.a_y_max[np.arange(9), np.arange(9)]
-        add(f"- a_ymax of the optima on their own models: {np.min(worst):.4f} to "
-            f"{np.max(worst):.4f} m/s^2 (the limit is 4).")
+            f"No {k}: {v}" for k, v in st["feasible_models_per_signal"].items())
+            + f". Signals optimised at zero freeplay (No 1-3): "
+            f"{st['zero_freeplay_signals_feasible']} of 27 evaluations feasible; the other "
+            f"six: {st['other_signals_feasible']} of 54.")
+        add("- The 72 off-diagonal evaluations (a signal on another model): " + ", ".join(
+            f"{k} {v}" for k, v in sorted(fc.items())) + ".")
+        add(f"- a_ymax of the optima on their own models: {np.min(own_ay):.4f} to "
+            f"{np.max(own_ay):.4f} m/s^2 (limit 4); within 0.01 of the limit: "
+            f"{int(np.sum(own_ay > 3.99))} of 9.")
+        a1 = [float(res.params[_model_index(i, 0)][1]) for i in range(3)]
+        add("- A1 of the optima at friction 0, freeplay 0 / 0.05 / 0.10 rad: "
+            + " / ".join(f"{v:.3f}" for v in a1) + " rad.")
+        zf = res.table.feasible[:3]
+        summary[m]["zero_same"] = int(zf[:, :3].sum())
+        summary[m]["zero_other"] = int(zf[:, 3:].sum())
+        summary[m]["a_range"] = (min(float(p[1]) for p in res.params),
+                                 max(float(p[1]) for p in res.params))
+        add(f"- Zero-freeplay signals (No 1-3) on zero-freeplay models: "
+            f"{summary[m]['zero_same']} of 9 feasible; on models with freeplay: "
+            f"{summary[m]['zero_other']} of 18.")
         if st["polished_cells"]:
             add(f"- The polish rounds improved cells {st['polished_cells']}.")
         add("")
-    add("### Fig. 10")
+    add("## Fig. 10: the optimal overtaking signal against corridor length L and speed V")
     add("")
-    feas10 = [p for p in fig10 if p.feasible]
-    add(f"{len(feas10)} of {len(fig10)} (L, V) points have a feasible optimum; see `fig10.csv` "
-        "and `fig10.png` for A1, f1 against L and V.")
+    add("| V [km/h] | A1 [rad] over L | f1 [Hz] over L | Jw over L | t2 - L/V [s] over L |")
+    add("|---:|---|---|---|---|")
+    for V in sorted({p.speed_kmh for p in fig10}):
+        pts = sorted((p for p in fig10 if p.speed_kmh == V and p.feasible),
+                     key=lambda p: p.corridor_m)
+        if not pts:
+            add(f"| {V:g} | - | - | {INF_SIGN} | - |")
+            continue
+
+        def rng(vals: list[float], d: int = 3) -> str:
+            return f"{min(vals):.{d}f} - {max(vals):.{d}f}"
+
+        add(f"| {V:g} | {rng([p.params[1] for p in pts])} | {rng([p.params[2] for p in pts])} "
+            f"| {rng([p.jw for p in pts])} | "
+            f"{rng([p.params[3] - p.corridor_m / (V / 3.6) for p in pts], 2)} |")
+    Ls = sorted({p.corridor_m for p in fig10})
     add("")
-    add(DISCUSSION.strip())
+    add(f"L = {', '.join(f'{x:g}' for x in Ls)} m. Our overtaking track keeps the two "
+        "transitions at 80 m whatever L, so the pulses themselves hardly depend on L: L only "
+        "moves the second pulse later by L/V (last column nearly constant per speed). The "
+        "paper's Fig. 10 curves are not public in numbers, so only this structure is compared.")
+    add("")
+    add("## Discussion: where we agree with the paper, where we differ, and why")
+    add("")
+    av, ot = summary["avoiding"], summary["overtaking"]
+    add(f"**Freeplay strong.** As in the paper, freeplay changes the outcome of a signal much "
+        f"more than friction does in avoiding ({av['ne']['freeplay']['flips']:.0f} vs "
+        f"{av['ne']['friction']['flips']:.0f} feasibility flips between grid neighbours) and "
+        f"also in overtaking ({ot['ne']['freeplay']['flips']:.0f} vs "
+        f"{ot['ne']['friction']['flips']:.0f}). Under kinematic excitation a freeplay e0 removes "
+        "about e0 of every steering-wheel movement and delays each reversal; friction at the "
+        "king-pins only adds a gap of M_T0S/(p K_psiphi) = 8.1/(18 x 115) = 0.004 rad of "
+        "steering-wheel angle (eq. 12), 25 times less than the largest freeplay. The optima "
+        "compensate by steering more (the A1 lines above).")
+    add("")
+    weak = ot["ne"]["friction"]["flips"] <= 0.25 * ot["ne"]["freeplay"]["flips"]
+    add("**Friction weak?** In avoiding, yes, as the paper says. In overtaking "
+        + ("also, by the flip count above." if weak else
+           "less so than in the paper: a friction step flips feasibility in "
+           f"{ot['ne']['friction']['flips']:.0f} neighbour pairs. ")
+        + "The reason is stick-slip with no self-centring torque (k_sc = 0): after a pulse the "
+        "wheels stick wherever the aligning moment falls below M_T0S, and with freeplay the gear "
+        "does not pull them back, so the car keeps a small yaw rate and drifts across the 200 m "
+        "corridor; an open-loop signal tuned on one friction level then meets the lane edge on "
+        "another (DESIGN.md 2.2). The paper's overtaking table shows friction effects of the "
+        "same kind but much smaller; its model's friction and aligning torques are not public.")
+    add("")
+    add("**Knife-edge feasibility, and why our Fig. 12 is more diagonal than the paper's.** "
+        f"In avoiding the a_ymax constraint is active at {int(np.sum(av['own_ay'] > 3.99))} of "
+        "the 9 optima: the optimiser trades precision against lateral acceleration up to the "
+        "limit, so a model that turns slightly more sharply (less freeplay; more friction, "
+        "which resists the aligning moment that lets the wheels back off) pushes a_ymax past "
+        "4 m/s^2 by thousandths (`fig12_avoiding_long.csv`: failure, a_y_max), while a model that "
+        "turns less loses precision fast. Off-diagonal outcomes in avoiding: "
+        + ", ".join(f"{k} {v}" for k, v in sorted(av["fc"].items()))
+        + ". In overtaking a_ymax is far from the limit at most optima and the misses are "
+        "boundary contacts (" + ", ".join(f"{k} {v}" for k, v in sorted(ot["fc"].items()))
+        + f"): the optimal amplitudes ({ot['a_range'][0]:.2f}-{ot['a_range'][1]:.2f} rad) are "
+        "of the order of the freeplay, so a freeplay step changes the lateral shift by a large "
+        "fraction. The paper's avoiding "
+        "signals stayed feasible on every model with Jw within 1 %, which suggests its optima "
+        "had margin to the constraints on its car. A robust variant (optimising with margins, "
+        "or the worst case over the grid) is the obvious next step; it is not the paper's "
+        "protocol, so it is not done here.")
+    add("")
+    z = av["st"]["zero_freeplay_signals_feasible"], ot["st"]["zero_freeplay_signals_feasible"]
+    o = av["st"]["other_signals_feasible"], ot["st"]["other_signals_feasible"]
+    add("**'Optimise on zero freeplay for robustness'.** The paper found the zero-freeplay "
+        "optima the most robust. Here the zero-freeplay signals are feasible in "
+        f"{z[0]} of 27 (avoiding) and {z[1]} of 27 (overtaking) evaluations, the others in "
+        f"{o[0]} and {o[1]} of 54: per signal that is "
+        f"{z[0] / 27:.0%} / {z[1] / 27:.0%} against {o[0] / 54:.0%} / {o[1] / 54:.0%}. "
+        f"On zero-freeplay models they are feasible in {av['zero_same']} and {ot['zero_same']} "
+        f"of 9, on models with freeplay in {av['zero_other']} and {ot['zero_other']} of 18: "
+        "with freeplay they steer too little, and are feasible at best with much less "
+        "precision, else they meet a cone or the lane edge. "
+        + ("So the recommendation holds in the sense that these signals are feasible more "
+           "often than the others, " if z[0] / 27 > o[0] / 54 and z[1] / 27 > o[1] / 54 else
+           "So the recommendation does not clearly hold here, ")
+        + "but not in the paper's sense of staying feasible across the grid: with the "
+        "constraints active at the optimum, robustness would have to come from margins rather "
+        "than from the choice of the reference model.")
+    add("")
+    add("**The level of Jw.** Our optimal Jw is not the paper's. Both are dominated by the "
+        "precision term w2/d_min^2, set by the gates, the car's width and how closely the car's "
+        "dynamics let it follow the ideal line; the paper's car and 12-DOF model (roll, load "
+        "transfer, its tyres) are not public, ours is a 1.8 m wide single-track model. Same "
+        "order of magnitude, not the same numbers. For scale, our nominal avoiding optimum "
+        "by speed (the table above): " + ", ".join(
+            f"{p['speed_kmh']:g} km/h {_jw_text(p['jw'])}" for p in speeds)
+        + f", against the paper's {PAPER_NOMINAL_JW['avoiding']}.")
+    add("")
+    add("**Optimiser limits.** The overtaking models with both freeplay and friction have narrow "
+        "optima (the drift above makes Jw a rugged function of the signal): budget-limited "
+        "searches found different local optima for them in trial runs, which is why the "
+        "symmetric subfamily, the transfer starts and the retry rounds exist. A cell's Jw is the "
+        "best found, an upper bound on its true optimum; where the grid's own optima are "
+        "outliers (see 'Own optimum' above) the optimiser, not the physics, may be the cause.")
     add("")
     add("## Wall times")
     add("")
-    add("Measured by this run (2 shared cores; other jobs may have been running): "
-        + ", ".join(f"{k} {v:.1f} s" for k, v in walls.items()) + ". A stage read from the "
-        "cache costs almost nothing; `python benchmarks/bench_optimise.py` measures from "
-        "scratch.")
+    for m, res in fig12.items():
+        add(f"- Fig. 12 {m}, when computed: {_stage_walls(res)}.")
+    if compute_walls:
+        add("- When computed: " + ", ".join(f"{k} {v:.1f} s" for k, v in compute_walls.items())
+            + ".")
+    add("- This invocation (cached stages cost almost nothing): "
+        + ", ".join(f"{k} {v:.1f} s" for k, v in walls.items()) + ".")
+    add("- On 2 cores shared with other jobs; `python benchmarks/bench_optimise.py` measures "
+        "from scratch.")
     add("")
     return "\n".join(L)
 
 
-# Hand-written discussion (no numbers of ours in it: those are in the generated sections above).
-DISCUSSION = """
-## Discussion: where we agree with the paper, where we differ, and why
-
-**Agreement.** Freeplay matters much more than friction under kinematic (steering-wheel angle)
-excitation: the freeplay rows of the tables above change Jw or feasibility far more often than the
-friction rows. The mechanism is the paper's: with the steering-wheel angle prescribed, friction
-at the king-pins only adds a gap of M_T0S/(p K_psiphi) = 8.1/(18 x 115) = 0.004 rad of
-steering-wheel angle (eq. 12), 25 times less than the largest freeplay, while a freeplay of
-0.05-0.10 rad removes that much of every steering-wheel movement and delays each reversal.
-
-**Difference 1: the level of Jw.** Our optimal Jw is not the paper's (32.5 avoiding, 4.66
-overtaking). Both are dominated by the precision term w2/d_min^2, which depends on the gates, the
-car's width and how closely the car's dynamics let it follow the ideal line: the paper's car and
-12-DOF model (roll, load transfer, its own tyres) are not public, ours is a single-track model of a
-1.8 m wide car (DESIGN.md 2.3). Same order of magnitude, not the same numbers.
-
-**Difference 2: knife-edge feasibility.** At our optima the a_ymax <= 4 m/s^2 constraint is active
-(see the a_ymax line above): the optimiser trades precision against lateral acceleration until
-the limit. A signal that is optimal on one model therefore becomes infeasible on any model that
-turns slightly more sharply (less freeplay, or for some cells a little more friction, which
-stiffens the steering path), by thousandths of a m/s^2 (see `fig12_*_long.csv`, columns failure,
-miss and a_y_max). On models that turn less sharply it stays feasible but loses precision. That
-makes our Fig. 12 far more diagonal than the paper's avoiding table, where every signal stayed
-feasible on every model with Jw within 1 %: the paper's avoiding optimum evidently had margin to
-the a_y limit (its car, not its method). This is the main reason our pattern differs; a robust
-variant (optimising with a margin on a_ymax or on the worst case over the grid) is the obvious
-next step and is not part of the paper's protocol.
-
-**Difference 3: the recommendation 'optimise on zero freeplay'.** The paper found the zero-
-freeplay optima (No 1-3) the most robust, because on its models more freeplay only made them
-less precise. In ours a zero-freeplay optimum loses so much steering on a 0.10 rad freeplay
-model (the overtaking amplitudes are of the order of the freeplay itself) that it leaves its
-corridor; the counts above say how far the recommendation holds here.
-
-**Friction with stick-slip.** With static friction and no self-centring torque (k_sc = 0), the
-wheels can stick at a small residual angle after the steering wheel returns to zero, and the car
-then drifts; over the long overtaking manoeuvre that alone can move an open-loop signal's path
-(DESIGN.md 2.2). This is physics, not a numerical artefact, and it is why the friction rows of
-the overtaking table are not all equal.
-"""
+def compute_walls(out_dir: str | Path) -> dict[str, float]:
+    """Wall times [s] recorded in the fig10 / speeds checkpoints when they were computed."""
+    out = {}
+    for name in ("fig10", "speeds"):
+        p = Path(out_dir) / "cache" / f"{name}.json"
+        if p.exists():
+            w = json.loads(p.read_text(encoding="utf-8")).get("wall_s")
+            if w is not None:
+                out[name] = float(w)
+    return out

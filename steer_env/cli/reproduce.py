@@ -66,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
                                                         force=args.force)
         print(f"wrote {paper.write_speed_check(speeds, out, command, args.seed)}")
     if set(fig12) == set(paper.MANOEUVRES) and fig10 is not None and speeds is not None:
-        text = paper.readme_text(fig12, fig10, speeds, walls, command, args.seed)
+        text = paper.readme_text(fig12, fig10, speeds, walls, command, args.seed,
+                                 paper.compute_walls(out))
         print(f"wrote {atomic_write_text(out / 'README.md', text)}")
     else:
         print("README.md not written: it needs all parts and both manoeuvres")
