@@ -17,9 +17,9 @@ Our choices where the paper is silent (documented in results/paper/README.md too
   The first polish round re-optimises every model briefly (local CMA-ES), starting from the
   best on it of the nine optima and of their freeplay-compensated copies
   (``transfer_candidates``); later rounds (``polish_rounds`` in all) retry, with the full
-  budget, both families and fresh random points besides those candidates, the models whose
-  own optimum another psi beats on them, or which are infeasible or an outlier
-  (> ``OUTLIER_FACTOR`` x the grid's median).
+  budget plus one instance and twice the screening, both families and fresh random points
+  besides those candidates, the models whose own optimum another psi beats on them, or which
+  are infeasible or an outlier (> ``OUTLIER_FACTOR`` x the grid's median).
   A polished cell keeps its new signal only if it is better on its own model; the cells
   improved so are reported.
 
@@ -82,7 +82,7 @@ FIG12_CONFIGS = {
 POLISH_CONFIG = OptimiseConfig(popsize=10, n_starts=2, max_generations=30, n_screen=0,
                                sigma0=0.06, patience=10, min_restart_generations=100)
 # Bumped when the protocol changes in a way the settings do not show (invalidates checkpoints).
-PROTOCOL_VERSION = 4
+PROTOCOL_VERSION = 5
 # A cell whose own optimum is this many times the grid's median is re-optimised (polish).
 OUTLIER_FACTOR = 1.25
 FIG10_CONFIG = OptimiseConfig(popsize=12, n_starts=2, max_generations=100, n_screen=192,
@@ -269,7 +269,9 @@ def run_fig12(
         if not need:
             break
         done_rounds += 1
-        pcfg = OptimiseConfig(**{**(polish if done_rounds == 1 else config).as_dict(),
+        retry = {**config.as_dict(), "n_starts": config.n_starts + 1,
+                 "n_screen": 2 * config.n_screen}
+        pcfg = OptimiseConfig(**{**(polish.as_dict() if done_rounds == 1 else retry),
                                  "seed": seed})
         fams = (fam,) if done_rounds == 1 else (fam, SymmetricTwoPulseFamily(fam.bounds))
         problems = []
@@ -875,7 +877,8 @@ def readme_text(
         "per generation). Then polish rounds (`baselines/paper.py`): every model is re-optimised "
         "locally from the best on it of the nine optima, their freeplay-compensated copies and "
         "pairwise midpoints; models still beaten by another cell's signal, infeasible or "
-        f"outliers (> {OUTLIER_FACTOR} x the median) are retried with the full budget.")
+        f"outliers (> {OUTLIER_FACTOR} x the median) are retried with the full budget, one more "
+        "instance and twice the screening.")
     add("")
     add("Files: `fig12_<manoeuvre>.md` / `.csv` (Fig. 12's layout), `fig12_<manoeuvre>_long.csv` "
         "(every signal on every model with the three terms, failure and miss), "
