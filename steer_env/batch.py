@@ -6,6 +6,7 @@ optimiser are thin layers over it. Every row has its own steering, vehicle, spee
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -32,7 +33,11 @@ EXCITATIONS = ("angle", "torque")
 
 @dataclass(frozen=True)
 class RunSpec:
-    """Everything that defines one row of a batch except its input signal."""
+    """Everything that defines one row of a batch except its input signal.
+
+    ``psi_max_rad``: the steering lock, an inelastic end stop of the steering wheel in torque
+    excitation (in angle excitation psi is prescribed by the signal).
+    """
 
     steering: SteeringParams = field(default_factory=SteeringParams)
     vehicle: VehicleParams = field(default_factory=VehicleParams)
@@ -42,6 +47,7 @@ class RunSpec:
     excitation: str = "angle"
     stop_on_violation: bool = False
     duration_s: float | None = None
+    psi_max_rad: float = math.inf
 
     def __post_init__(self) -> None:
         if not isinstance(self.steering, SteeringParams):
@@ -56,6 +62,9 @@ class RunSpec:
         if self.track is None:
             if self.duration_s is None:
                 raise ValueError("duration_s is required when track is None (open ground)")
+        if not self.psi_max_rad > 0:
+            raise ValueError(f"psi_max_rad = {self.psi_max_rad!r} is out of range: allowed "
+                             "(0, inf]")
         if self.duration_s is not None:
             object.__setattr__(
                 self, "duration_s", check_range("simulate", "duration_s", self.duration_s, 0.0,
@@ -81,6 +90,9 @@ class RunSpec:
 
     @property
     def time_limit_s(self) -> float:
+        if not self.psi_max_rad > 0:
+            raise ValueError(f"psi_max_rad = {self.psi_max_rad!r} is out of range: allowed "
+                             "(0, inf]")
         if self.duration_s is not None:
             return self.duration_s
         return TIME_LIMIT_FACTOR * self.nominal_time_s
@@ -122,6 +134,7 @@ def pack_params(spec: RunSpec) -> NDArray[np.float64]:
     row[K.P_TMAX] = spec.time_limit_s
     row[K.P_TORQUE_MODE] = 1.0 if spec.excitation == "torque" else 0.0
     row[K.P_STOP_ON_VIOLATION] = 1.0 if spec.stop_on_violation else 0.0
+    row[K.P_PSI_MAX] = spec.psi_max_rad
     if spec.track is None:
         row[K.P_X_FINISH] = np.inf
         row[K.P_X0] = 0.0

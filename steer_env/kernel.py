@@ -103,7 +103,8 @@ P_STOP_ON_VIOLATION = 31
 P_X_FINISH = 32
 P_X0 = 33
 P_Y0 = 34
-NP = 35
+P_PSI_MAX = 35
+NP = 36
 
 # --- record columns ------------------------------------------------------------------------------
 R_T = 0
@@ -401,6 +402,7 @@ def run_row(st, pr, seg, nseg, u, n_sub, dt, rec, record):
     inv_mass = 1.0 / mass
     inv_iz = 1.0 / iz
     torque_mode = pr[P_TORQUE_MODE] > 0.5
+    psi_max = pr[P_PSI_MAX]
     if record:
         _record(st, rec[0])
     seg_time = n_sub * dt
@@ -472,6 +474,13 @@ def run_row(st, pr, seg, nseg, u, n_sub, dt, rec, record):
                     psid = ((ipsi - 0.5 * dt * cpsi) * psid + dt * (md - m_psi)) / (
                         ipsi + 0.5 * dt * cpsi)
                     psi = psi + dt * psid
+                    # steering lock: an inelastic end stop at +-psi_max
+                    if psi > psi_max:
+                        psi = psi_max
+                        psid = 0.0
+                    elif psi < -psi_max:
+                        psi = -psi_max
+                        psid = 0.0
                 else:
                     psi = psi0 + (i + 1) * dt * psid
                 # steered wheels

@@ -85,3 +85,20 @@ def test_no_chatter_with_the_aligning_moment(freeplay, friction, trail):
     lengths = edges[1::2] - edges[::2]
     assert len(lengths) == 1 + 6
     assert lengths.min() > 1
+
+
+def test_torque_mode_steering_lock_is_an_end_stop():
+    """A large driver torque drives the steering wheel onto the lock, which holds it there."""
+    from steer_env import kernel as K
+    from steer_env.batch import KernelBatch, RunSpec
+
+    spec = RunSpec(track=None, speed_kmh=40.0, duration_s=2.0, excitation="torque",
+                   psi_max_rad=1.0)
+    kb = KernelBatch([spec])
+    rec = np.zeros((1, 41, K.NREC))
+    kb.step(np.full((1, 40), 15.0), 50, rec)
+    psi = rec[0, :, K.R_PSI]
+    assert psi.max() == 1.0 and np.all(psi <= 1.0)
+    assert np.count_nonzero(psi == 1.0) > 10  # held at the stop, not bouncing
+    with pytest.raises(ValueError, match="psi_max_rad"):
+        RunSpec(track=None, speed_kmh=40.0, duration_s=1.0, psi_max_rad=0.0)

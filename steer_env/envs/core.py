@@ -294,7 +294,7 @@ class EnvConfig:
     def observation_bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(low, high) of the observation Box; observations are clipped into it."""
         if self.action_mode == "torque":
-            psi_b, psid_b = 4 * math.pi, 50.0
+            psi_b, psid_b = self.psi_max_rad, 50.0
         elif self.action_mode == "rate":
             psi_b, psid_b = self.psi_max_rad, self.psi_dot_max_rad_s
         else:
@@ -567,6 +567,7 @@ class LaneChangeBatch:
             criterion=CriterionParams(a_y_limit_mps2=cfg.a_y_limit_mps2),
             excitation="torque" if cfg.action_mode == "torque" else "angle",
             stop_on_violation=True,
+            psi_max_rad=cfg.psi_max_rad,
         )
         self.kb = KernelBatch([self.base_spec] * b, dt=cfg.dt)
         self._template_p = self.kb.P[0].copy()

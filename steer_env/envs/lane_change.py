@@ -55,9 +55,9 @@ class LaneChangeEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     | ``"torque"`` | driver torque ``torque_max_nm`` (15 Nm) | held (wheel inertia, damping) |
 
     Finite actions outside [-1, 1] saturate; NaN / inf or a wrong shape raise ``ValueError``.
-    Steering lock (rate and angle modes): |psi| <= ``psi_max_rad``; in rate mode a rate that
-    would pass the lock stops psi at it (psi_dot = 0 against the stop). In torque mode the
-    kernel has no lock; psi is only observed (clipped) within ±4π.
+    Steering lock: |psi| <= ``psi_max_rad``; in rate mode a rate that would pass the lock
+    stops psi at it (psi_dot = 0 against the stop); in torque mode the kernel's end stop holds
+    the steering wheel there (inelastic: its rate drops to 0).
 
     ## Observation space
 
@@ -67,7 +67,7 @@ class LaneChangeEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     | index | observation | unit | bounds |
     |-------|-------------|------|--------|
-    | 0 | steering-wheel angle psi | rad | ±psi_max (±4π torque mode) |
+    | 0 | steering-wheel angle psi | rad | ±psi_max |
     | 1 | steering-wheel rate psi_dot | rad/s | see below |
     | 2 | yaw rate r | rad/s | ±3 |
     | 3 | lateral acceleration a_y | m/s^2 | ±20 |
