@@ -4,8 +4,9 @@ Each grid cell runs ``episodes`` episodes (seeds ``seed + k``) with the determin
 the model's env id, with freeplay and friction fixed to the cell's values. With those fixed the
 env is deterministic (unless the training run randomised the speed), so one episode per cell is
 the default. Reported per cell:
-success rate, mean return, mean Jw over the successful episodes (= -return), and the failure
-causes. Results are written as Markdown, CSV and JSON, atomically.
+success rate, mean return, mean Jw over the successful episodes (the env's exact criterion,
+= -return up to the float32 rewards), and the failure causes. Results are written as
+Markdown, CSV and JSON, atomically.
 """
 
 from __future__ import annotations
@@ -41,8 +42,10 @@ class CellResult:
 
 
 def run_episodes(model: Any, env_id: str, env_kwargs: dict[str, Any], episodes: int, seed: int,
-                 norm_path: Path | None) -> tuple[np.ndarray, np.ndarray, list[str | None]]:
-    """One episode per sub-env, all in one SB3 VecEnv; returns (returns, success, failures)."""
+                 norm_path: Path | None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str | None]]:
+    """One episode per sub-env, all in one SB3 VecEnv; returns (returns, success, Jw, failures)
+    with Jw the env's exact running criterion at the episode's end (inf if infeasible)."""
     from stable_baselines3.common.vec_env import VecNormalize
 
     from steer_env.envs.sb3 import make_sb3_vec_env
@@ -57,6 +60,7 @@ def run_episodes(model: Any, env_id: str, env_kwargs: dict[str, Any], episodes: 
     returns = np.zeros(episodes)
     finished = np.zeros(episodes, dtype=bool)
     success = np.zeros(episodes, dtype=bool)
+    jw = np.full(episodes, np.inf)
     failures: list[str | None] = [None] * episodes
     while not finished.all():
         action, _ = model.predict(obs, deterministic=True)
@@ -67,8 +71,10 @@ def run_episodes(model: Any, env_id: str, env_kwargs: dict[str, Any], episodes: 
             finished[i] = True
             success[i] = bool(infos[i].get("is_success", False))
             failures[i] = infos[i].get("failure")
+            if success[i]:
+                jw[i] = float(infos[i]["jw_so_far"])
     venv.close()
-    return returns, success, failures
+    return returns, success, jw, failures
 
 
 def evaluate(
@@ -96,11 +102,12 @@ def evaluate(
     for fp in freeplay_grid:
         for fr in friction_grid:
             kw = {**base, "freeplay_rad": fp, "friction_nm": fr}
-            ret, ok, fails = run_episodes(model, meta["env_id"], kw, episodes, seed, run / NORM)
+            ret, ok, jw, fails = run_episodes(model, meta["env_id"], kw, episodes, seed,
+                                              run / NORM)
             cells.append(CellResult(
                 freeplay_rad=fp, friction_nm=fr, episodes=episodes,
                 success_rate=float(ok.mean()), mean_return=float(ret.mean()),
-                mean_jw_success=float(-ret[ok].mean()) if ok.any() else float("inf"),
+                mean_jw_success=float(jw[ok].mean()) if ok.any() else float("inf"),
                 failures=dict(Counter(f for f in fails if f is not None)),
             ))
     out = Path(out_dir) if out_dir is not None else run
