@@ -10,9 +10,9 @@ Our choices where the paper is silent (documented in results/paper/README.md too
 
 - all nine models of a manoeuvre share one signal family with one set of bounds (those of the
   model with the largest dead zone), so their optima are comparable points of one cube;
-- the nine optimisations run concurrently (one kernel call per generation for all of them), each
-  twice: over the full two-pulse family and over its symmetric subfamily (A2 = A1, f2 = f1;
-  4-D, a faster search), the better result being the cell's optimum;
+- the nine optimisations run concurrently (one kernel call per generation for all of them),
+  over the full two-pulse family and/or its symmetric subfamily (A2 = A1, f2 = f1; 4-D, a
+  faster search; ``MAIN_FAMILIES``), the best result being the cell's first optimum;
 - consistency polish: the optimum on model m must be at least as good as any signal we know on m.
   The first polish round re-optimises every model briefly (local CMA-ES), starting from the
   best on it of the nine optima and of their freeplay-compensated copies
@@ -82,7 +82,11 @@ FIG12_CONFIGS = {
 POLISH_CONFIG = OptimiseConfig(popsize=10, n_starts=2, max_generations=30, n_screen=0,
                                sigma0=0.06, patience=10, min_restart_generations=100)
 # Bumped when the protocol changes in a way the settings do not show (invalidates checkpoints).
-PROTOCOL_VERSION = 5
+PROTOCOL_VERSION = 6
+# Families searched in the first stage, per manoeuvre. In trial runs with both, the symmetric
+# subfamily won all nine overtaking cells (then refined in 6-D by the polish) and five of nine
+# avoiding cells, so overtaking's first stage searches the symmetric family only.
+MAIN_FAMILIES = {"avoiding": ("full", "symmetric"), "overtaking": ("symmetric",)}
 # A cell whose own optimum is this many times the grid's median is re-optimised (polish).
 OUTLIER_FACTOR = 1.25
 FIG10_CONFIG = OptimiseConfig(popsize=12, n_starts=2, max_generations=100, n_screen=192,
@@ -211,7 +215,7 @@ def run_fig12(
     speed_kmh: float | None = None,
     config: OptimiseConfig | None = None,
     polish: OptimiseConfig = POLISH_CONFIG,
-    polish_rounds: int = 3,
+    polish_rounds: int = 4,
     progress: bool = False,
     force: bool = False,
     log: Callable[[str], None] = print,
@@ -245,15 +249,19 @@ def run_fig12(
         # each model twice, concurrently: the full 6-D family and the symmetric 4-D one (a
         # faster search that finds the narrow optima of the overtaking models with freeplay
         # and friction); the better of the two is the cell's optimum
-        sym = SymmetricTwoPulseFamily(fam.bounds)
-        problems = [Problem(spec=s, family=f, seed=seed * 1000 + k * 50 + c.no, label=c.label)
-                    for k, f in enumerate((fam, sym)) for s, c in zip(specs, cells, strict=True)]
+        fams = {"full": fam, "symmetric": SymmetricTwoPulseFamily(fam.bounds)}
+        kinds = MAIN_FAMILIES[manoeuvre]
+        problems = [Problem(spec=s, family=fams[kind], seed=seed * 1000 + k * 50 + c.no,
+                            label=c.label)
+                    for k, kind in enumerate(kinds) for s, c in zip(specs, cells, strict=True)]
         res = optimise_many(problems, cfg, progress=f"{manoeuvre}: 9 models" if progress
                             else False, resimulate=False)
-        best = [min((res[i], res[i + len(cells)]), key=_rank) for i in range(len(cells))]
-        stages.append({"stage": "optimised", "wall_s": res[0].wall_s,
-                       "symmetric_won": [c.no for i, c in enumerate(cells)
-                                         if best[i] is res[i + len(cells)]],
+        n = len(cells)
+        best = [min(res[i::n], key=_rank) for i in range(n)]
+        stages.append({"stage": "optimised", "wall_s": res[0].wall_s, "families": list(kinds),
+                       "symmetric_won": [c.no for i, c in enumerate(cells) if "symmetric" in kinds
+                                         and best[i].params[1] == best[i].params[4]
+                                         and best[i].params[2] == best[i].params[5]],
                        "cells": [_cell_record(c, r.params, r.evaluations, r.restarts)
                                  for c, r in zip(cells, best, strict=True)]})
         save()
@@ -868,8 +876,12 @@ def readme_text(
         add(f"- {m}: `{MANOEUVRES[m]}` at **{res.speed_kmh:g} km/h** (the manoeuvre's default "
             "speed); constraints: no gate or road edge touched, a_ymax <= 4 m/s^2. Budget per "
             f"model: {c.n_screen} random screening points, then {c.n_starts} CMA-ES instances "
-            f"of population {c.popsize} for at most {c.max_generations} generations, over the "
-            "full two-pulse family and, concurrently, over its symmetric subfamily.")
+            f"of population {c.popsize} for at most {c.max_generations} generations, over "
+            + " and, concurrently, ".join(
+                {"full": "the full two-pulse family",
+                 "symmetric": "its symmetric subfamily (A2 = A1, f2 = f1)"}[k]
+                for k in res.stages[0].get("families", ("full", "symmetric")))
+            + " (the polish rounds then work in the full family).")
     c0 = next(iter(fig12.values())).config
     add(f"- Signal: the two-pulse family (t1, A1, f1, t2, A2, f2) sampled every "
         f"{c0.signal_dt:g} s (linear in between), physics step {c0.dt:g} s; all nine models of "
