@@ -168,7 +168,7 @@ class OptimResult:
             "failure": self.failure,
             "miss": self.miss,
             "a_y_max_mps2": self.a_y_max,
-            "d_min_m": self.d_min,
+            "d_min_m": self.d_min if math.isfinite(self.d_min) else None,
             "evaluations": self.evaluations,
             "generations": self.generations,
             "restarts": self.restarts,
