@@ -220,29 +220,6 @@ def default_family(spec: RunSpec) -> TwoPulseFamily:
     return TwoPulseFamily(SignalBounds.for_spec(spec))
 
 
-# Rows from which the optimiser steps the batch with the threaded kernel. ``KernelBatch.step``
-# switches at 64 rows; measured here, the threaded kernel is already ~2x faster at 24 rows on
-# 2 idle cores, and a CMA-ES generation of 2 x 12 is exactly that size.
-PARALLEL_ROWS = 8
-
-
-def step_batch(batch: KernelBatch, u: NDArray[np.float64], n_sub: int) -> None:
-    """Advance all rows of ``batch`` by the inputs ``u`` (B, K) without recording.
-
-    Like ``KernelBatch.step(u, n_sub)`` but with the threaded kernel from ``PARALLEL_ROWS``
-    rows on (the rows are independent: serial and threaded give identical numbers).
-    """
-    if batch.size < PARALLEL_ROWS:
-        batch.step(u, n_sub)
-        return
-    u = np.ascontiguousarray(u, dtype=np.float64)
-    if u.ndim != 2 or u.shape[0] != batch.size:
-        raise ValueError(f"u must have shape ({batch.size}, K), got {u.shape}")
-    if not np.all(np.isfinite(u)):
-        raise ValueError("u contains NaN or inf")
-    rec = np.zeros((batch.size, 1, K.NREC))
-    K.run_parallel(batch.S, batch.P, batch.SEG, batch.NSEG, u, int(n_sub), batch.dt, rec, False)
-
 
 # --- evaluation -----------------------------------------------------------------------------------
 def n_segments(specs: Sequence[RunSpec], signal_dt: float) -> int:
@@ -310,8 +287,8 @@ def evaluate(
         pad = np.repeat(sig[:, -1:], n_seg + 1 - sig.shape[1], axis=1)
         sig = np.concatenate([sig, pad], axis=1)
     batch = KernelBatch(specs, dt=dt)
-    batch.S[:, K.S_PSI] = sig[:, 0]
-    step_batch(batch, sig[:, 1:n_seg + 1], round(signal_dt / dt))
+    batch.reset(psi0_rad=sig[:, 0])
+    batch.step(sig[:, 1:n_seg + 1], round(signal_dt / dt))
     return _evaluation(batch, slice(None))
 
 
@@ -440,9 +417,8 @@ def optimise_many(
                 mask[sl.rows] = True
                 psi0[sl.rows] = vals[:, 0]
                 u[sl.rows] = vals[:, 1:]
-            batch.reset(mask)  # rows of idle slots stay done: the kernel skips them
-            batch.S[mask, K.S_PSI] = psi0[mask]
-            step_batch(batch, u, n_sub)
+            batch.reset(mask, psi0_rad=psi0)  # rows of idle slots stay done: skipped
+            batch.step(u, n_sub)
             ev = _evaluation(batch, slice(None))
             rank = ev.rank_value
             for sl in active:

@@ -26,8 +26,9 @@ from steer_env.tracks import Track
 
 # Runs end at the latest after this many nominal manoeuvre times (failure "time_limit").
 TIME_LIMIT_FACTOR = 2.0
-# Below this batch size the serial kernel is faster than the threaded one.
-PARALLEL_MIN_ROWS = 64
+# From this batch size on the threaded kernel is faster (measured on 2 cores: 1.9x at 8 rows
+# for one 50-substep control step); rows are independent, so both give identical numbers.
+PARALLEL_MIN_ROWS = 8
 EXCITATIONS = ("angle", "torque")
 
 
@@ -190,10 +191,17 @@ class KernelBatch:
         self.W[i] = spec.weights
         self.T_nominal[i] = spec.nominal_time_s
 
-    def reset(self, mask: NDArray[np.bool_] | None = None) -> None:
-        if mask is None:
-            mask = np.ones(self.size, dtype=np.bool_)
-        K.init_serial(self.S, self.P, self.SEG, self.NSEG, np.asarray(mask, dtype=np.bool_))
+    def reset(self, mask: NDArray[np.bool_] | None = None,
+              psi0_rad: NDArray[np.float64] | None = None) -> None:
+        """Put the rows where ``mask`` is True (all by default) back at the start; ``psi0_rad``
+        (B,), optional: their initial steering-wheel angle (0 by default)."""
+        mask = np.ones(self.size, dtype=np.bool_) if mask is None else np.asarray(mask, bool)
+        K.init_serial(self.S, self.P, self.SEG, self.NSEG, mask)
+        if psi0_rad is not None:
+            psi0 = np.asarray(psi0_rad, dtype=np.float64)
+            if psi0.shape != (self.size,) or not np.all(np.isfinite(psi0[mask])):
+                raise ValueError(f"psi0_rad must be a finite array of shape ({self.size},)")
+            self.S[mask, K.S_PSI] = psi0[mask]
 
     def step(
         self, u: NDArray[np.float64], n_sub: int, rec: NDArray[np.float64] | None = None

@@ -1,6 +1,7 @@
 """One kernel: batch rows equal single runs bitwise; serial and parallel paths agree."""
 
 import numpy as np
+import pytest
 
 import steer_env as se
 from baselines.sinusoid import TwoPulse
@@ -60,3 +61,16 @@ def test_stepping_in_pieces_equals_one_call():
     for k in range(u.shape[1]):
         pieces.step(u[:, k : k + 1], 50)
     np.testing.assert_array_equal(whole.S, pieces.S)
+
+
+def test_reset_with_initial_steering_angle_equals_simulate():
+    """``KernelBatch.reset(psi0_rad=...)`` starts the ramp where a sampled signal starts."""
+    spec = RunSpec(track=iso3888_2(), speed_kmh=40.0)
+    samples = 0.2 + 1.2 * np.sin(np.pi * np.arange(0, 121) * 0.05)
+    kb = KernelBatch([spec, spec])
+    kb.reset(psi0_rad=np.full(2, samples[0]))
+    kb.step(np.tile(samples[1:], (2, 1)), 50)
+    ref = se.simulate(samples, track="iso3888-2", speed_kmh=40.0, signal_dt=0.05)
+    assert kb.jw_so_far()[0] == ref.jw_raw and kb.S[0, K.S_PSI] == ref.psi[-1]
+    with pytest.raises(ValueError, match="psi0_rad"):
+        kb.reset(psi0_rad=np.zeros(3))

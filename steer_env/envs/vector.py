@@ -16,7 +16,7 @@ from steer_env.envs.core import OPTION_KEYS, EnvConfig, LaneChangeBatch, check_o
 
 class LaneChangeVectorEnv(VectorEnv):
     """``num_envs`` independent :class:`~steer_env.envs.lane_change.LaneChangeEnv` episodes,
-    stepped together by the numba kernel (threaded over rows from 64 envs on).
+    stepped together by the numba kernel (threaded over rows from 8 envs on).
 
     Same keywords, observation, action, reward and info as the single env (one shared
     implementation, ``steer_env.envs.core``); every sub-env draws its own freeplay, friction
