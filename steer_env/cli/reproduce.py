@@ -12,6 +12,7 @@ PARTS = ("fig12", "fig10", "speeds")
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "reproduce-paper",
+        aliases=["reproduce"],
         help="Fig. 12 sensitivity tables (9 optimal signals x 9 models), Fig. 10, speeds",
         description="For avoiding (ISO 3888-2) and overtaking: optimise the two-pulse signal on "
         "each of the 9 models of the grid freeplay {0, 0.05, 0.10} rad x friction {0, 4.05, "
