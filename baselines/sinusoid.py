@@ -459,11 +459,12 @@ class SymmetricTwoPulseFamily:
         return self._full.decode(np.stack([u[:, 0], u[:, 1], u[:, 2], u[:, 3], u[:, 1],
                                            u[:, 2]], axis=1))
 
+    # decoded points are full TwoPulse parameters: the rest is the full family's
     def samples(self, x: ArrayLike, t: ArrayLike) -> NDArray[np.float64]:
-        return two_pulse_samples(x, t)
+        return self._full.samples(x, t)
 
     def signal(self, x: ArrayLike) -> TwoPulse:
-        return TwoPulse.from_array(x)
+        return self._full.signal(x)
 
     def describe(self, x: ArrayLike) -> dict[str, float]:
-        return TwoPulse.from_array(x).as_dict()
+        return self._full.describe(x)
