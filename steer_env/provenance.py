@@ -14,13 +14,18 @@ _PACKAGES = ("steer-env", "numpy", "numba", "gymnasium", "cma", "stable-baseline
 
 
 def git_commit() -> str:
-    """The current commit (with '-dirty' when the tree has changes), or 'unknown'."""
+    """The current commit (with '-dirty' when tracked code outside results/ has changes), or
+    'unknown' outside a git checkout."""
     here = Path(__file__).resolve().parent
     try:
         sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True,
                              text=True, timeout=5, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                               cwd=here, capture_output=True, text=True, timeout=5).stdout
+        top = subprocess.run(["git", "rev-parse", "--show-toplevel"], cwd=here,
+                             capture_output=True, text=True, timeout=5, check=True).stdout.strip()
+        # changed code makes a result "-dirty"; the results being written do not
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--",
+                                ".", ":(exclude)results"], cwd=top, capture_output=True,
+                               text=True, timeout=5).stdout
         return sha + ("-dirty" if dirty.strip() else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
