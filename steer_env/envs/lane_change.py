@@ -39,7 +39,7 @@ class LaneChangeEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     comfort), under the constraints: no body corner outside the bounds, |a_y| <= 4 m/s^2.
 
     The default speeds are ones where a feasible run exists under a_y <= 4 m/s^2: CMA-ES found
-    two-pulse signals with Jw ≈ 76 (ISO 3888-2, 40 km/h), 29 (ISO 3888-1, 60 km/h) and 2
+    two-pulse signals with Jw ≈ 77 (ISO 3888-2, 40 km/h), 29 (ISO 3888-1, 60 km/h) and 1.9
     (overtaking, 80 km/h) on the model without freeplay and friction; the stored signals
     (``steer_env.cli.simulate.DEFAULT_SIGNALS``), sampled at 20 Hz in angle mode, finish this
     env without a violation (checked by ``tests/test_env_single.py``).
