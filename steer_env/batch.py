@@ -18,6 +18,7 @@ from steer_env.params import (
     CriterionParams,
     SteeringParams,
     VehicleParams,
+    DT_RANGE_S,
     check_dt,
     check_range,
     check_speed_kmh,
@@ -68,8 +69,8 @@ class RunSpec:
                              "(0, inf]")
         if self.duration_s is not None:
             object.__setattr__(
-                self, "duration_s", check_range("simulate", "duration_s", self.duration_s, 0.0,
-                                                3600.0)
+                self, "duration_s", check_range("simulate", "duration_s", self.duration_s,
+                                                DT_RANGE_S[0], 3600.0)
             )
 
     @property
@@ -91,12 +92,48 @@ class RunSpec:
 
     @property
     def time_limit_s(self) -> float:
-        if not self.psi_max_rad > 0:
-            raise ValueError(f"psi_max_rad = {self.psi_max_rad!r} is out of range: allowed "
-                             "(0, inf]")
         if self.duration_s is not None:
             return self.duration_s
         return TIME_LIMIT_FACTOR * self.nominal_time_s
+
+
+# The integrator's accuracy limits: omega * dt for the steering modes (leapfrog is stable below
+# 2) and lambda * dt for the vehicle's lateral modes (Adams-Bashforth 2 is stable below 1).
+MAX_OMEGA_DT = 1.0
+MAX_LAMBDA_DT = 0.5
+
+
+def check_stability(spec: RunSpec, dt: float) -> None:
+    """Raise ValueError when ``dt`` is too large for the stiffest mode of ``spec``'s model.
+
+    Steered wheels: omega^2 = (p^2 K + k_sc + trail * C_alpha,f) / I_phi (the aligning moment
+    acts as a stiffness); torque excitation adds the steering wheel, K / I_psi. Vehicle: the
+    lateral and yaw modes decay at most at (C_f + C_r) / (m V) + (l_f^2 C_f + l_r^2 C_r) / (I_z V).
+    """
+    s, v = spec.steering, spec.vehicle
+    k_wheel = (s.wheel_stiffness_nm_per_rad + s.centring_stiffness_nm_per_rad
+               + v.trail_m * v.cornering_stiffness_front_n_per_rad)
+    omega2 = k_wheel / s.inertia_kgm2
+    fields = ("gear_ratio, stiffness_nm_per_rad, centring_stiffness_nm_per_rad, inertia_kgm2, "
+              "trail_m, cornering_stiffness_front_n_per_rad")
+    if spec.excitation == "torque":
+        omega2 += s.stiffness_nm_per_rad / s.steering_wheel_inertia_kgm2
+        fields += ", steering_wheel_inertia_kgm2"
+    omega = math.sqrt(omega2)
+    if omega * dt > MAX_OMEGA_DT:
+        raise ValueError(
+            f"dt = {dt} s is too large for this steering system: its fastest mode ({fields}) "
+            f"has omega = {omega:.4g} rad/s; allowed dt <= {MAX_OMEGA_DT / omega:.3g} s"
+        )
+    cf, cr = v.cornering_stiffness_front_n_per_rad, v.cornering_stiffness_rear_n_per_rad
+    lam = ((cf + cr) / v.mass_kg + (v.l_front_m**2 * cf + v.l_rear_m**2 * cr)
+           / v.yaw_inertia_kgm2) / spec.speed_mps
+    if lam * dt > MAX_LAMBDA_DT:
+        raise ValueError(
+            f"dt = {dt} s is too large for this vehicle at {spec.speed_kmh:g} km/h: its lateral "
+            "modes (cornering stiffnesses, mass_kg, yaw_inertia_kgm2, speed_kmh) decay at "
+            f"{lam:.4g} 1/s; allowed dt <= {MAX_LAMBDA_DT / lam:.3g} s"
+        )
 
 
 def pack_params(spec: RunSpec) -> NDArray[np.float64]:
@@ -177,6 +214,7 @@ class KernelBatch:
 
     def set_spec(self, i: int, spec: RunSpec) -> None:
         """Give row i new parameters (takes effect from its next reset)."""
+        check_stability(spec, self.dt)
         self.specs[i] = spec
         self.P[i] = pack_params(spec)
         self.SEG[i] = 0.0

@@ -18,9 +18,11 @@ Integration per substep ``dt``:
   its ends), viscous terms trapezoidal; for the wheels dry friction is a set-valued force
   solved exactly in the step (a stick branch with w == 0.0 exactly; breakaway only when
   |M| > M_T0S; a rate zero crossing ends in stick unless |M| > M_T0S).
-- vehicle: Adams-Bashforth 2 for v_y and r, trapezoid for yaw, X, Y (second order, one tyre
-  evaluation per substep).
-- criterion: sampled on the state after every substep (and at t0 by ``init_rows``).
+- vehicle: Adams-Bashforth 2 for v_y and r, trapezoid for yaw, X, Y (second order). The tyre
+  forces, a_y and M_phi are evaluated once per substep, on the state after it; the next
+  substep integrates with them.
+- criterion: sampled on the state after every substep (and at t0 by ``init_row``); a body
+  corner that crosses a segment end within a substep is also checked at the crossing point.
 """
 
 from __future__ import annotations
@@ -65,7 +67,9 @@ S_DGATE = 30
 S_MD = 31
 S_PROGRESS = 32
 S_DGATE_MIN = 33
-NS = 34
+S_FVY = 34
+S_FYAW = 35
+NS = 36
 
 # --- parameter columns ---------------------------------------------------------------------------
 P_GEAR = 0
@@ -129,12 +133,15 @@ FAIL_BOUNDARY = 1
 FAIL_LATERAL_ACCELERATION = 2
 FAIL_HEADING = 3
 FAIL_TIME_LIMIT = 4
+FAIL_DIVERGED = 5
+MAX_PHI_RAD = 10.0  # a steered-wheel angle beyond this means the integration diverged
 FAILURE_NAMES = {
     FAIL_NONE: None,
     FAIL_BOUNDARY: "boundary",
     FAIL_LATERAL_ACCELERATION: "lateral_acceleration",
     FAIL_HEADING: "heading",
     FAIL_TIME_LIMIT: "time_limit",
+    FAIL_DIVERGED: "diverged",
 }
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
@@ -160,6 +167,32 @@ def tyre_force(alpha, c_alpha, b, c, d, e, linear):
     if e != 0.0:
         at = math.atan(ba - e * (ba - at))
     return d * math.sin(c * at)
+
+
+@njit(**_JIT)
+def gear_torque(psi, phi, p, k, e0):
+    """M_psi of eq. (15): the torque through the gear with freeplay, steering-wheel side [Nm]."""
+    return k * luz_scalar(psi - p * phi, e0)
+
+
+@njit(**_JIT)
+def wheel_torque(m_psi, m_phi, phi, p, ksc):
+    """M of eq. (14) on the steered wheels [Nm]: the gear's torque times p, the aligning
+    moment, and the optional self-centring torque."""
+    return p * m_psi + m_phi - ksc * phi
+
+
+@njit(**_JIT)
+def vehicle_forces(phi, vy, r, v, inv_v, lf, lr, cf, cr, bf, br, csh, ee, df, dr, linear,
+                   inv_mass, inv_iz, trail):
+    """Axle forces of the single-track model at one state, as (a_y, v_y', r', M_phi)."""
+    af = phi - math.atan((vy + lf * r) * inv_v)
+    ar = -math.atan((vy - lr * r) * inv_v)
+    ff = tyre_force(af, cf, bf, csh, df, ee, linear)
+    fr = tyre_force(ar, cr, br, csh, dr, ee, linear)
+    cphi = math.cos(phi)
+    ay = (ff * cphi + fr) * inv_mass
+    return ay, ay - v * r, (lf * ff * cphi - lr * fr) * inv_iz, -trail * ff
 
 
 @njit(**_JIT)
@@ -302,8 +335,10 @@ def boundary_distance_corners(x, y, c, s, xp, yp, cp, sp, half_len, half_w, seg,
 
 
 @njit(**_JIT)
-def _failure(d_all, ay_abs, yaw, ay_limit):
-    """Failure code of one sampled state: boundary, then a_y, then heading (worst wins)."""
+def _failure(d_all, ay_abs, yaw, phi, ay_limit):
+    """Failure code of one sampled state: boundary, then a_y, then heading (worst wins); a
+    diverged state (non-finite, or steered wheels beyond 10 rad: parameters past the
+    integrator's stability, which ``KernelBatch`` refuses) ends the run."""
     code = FAIL_NONE
     if d_all <= 0.0:
         code = FAIL_BOUNDARY
@@ -311,13 +346,15 @@ def _failure(d_all, ay_abs, yaw, ay_limit):
         code = FAIL_LATERAL_ACCELERATION
     if abs(yaw) > 0.5 * math.pi:
         code = FAIL_HEADING
+    if not (ay_abs < np.inf and abs(yaw) < np.inf and abs(phi) < MAX_PHI_RAD):
+        code = FAIL_DIVERGED
     return code
 
 
 @njit(**_JIT)
 def _ends(code, finished, t, t_max, stop_on_violation):
     """Whether a run ends at this sample, and the failure to record if it ends by time."""
-    if code == FAIL_HEADING or (code != FAIL_NONE and stop_on_violation):
+    if code >= FAIL_HEADING or (code != FAIL_NONE and stop_on_violation):
         return True, FAIL_NONE
     if finished:
         return True, FAIL_NONE
@@ -343,7 +380,7 @@ def init_row(st, pr, seg, nseg):
     st[S_DGATE] = d_gate
     st[S_DGATE_MIN] = d_gate if d_gate > 0.0 else np.inf
     st[S_KMAX2] = 0.0 if st[S_DGATE_MIN] == np.inf else 1.0 / (d_gate * d_gate)
-    code = _failure(d_all, 0.0, 0.0, pr[P_AYLIM])
+    code = _failure(d_all, 0.0, 0.0, 0.0, pr[P_AYLIM])
     if code != FAIL_NONE:
         st[S_FAIL] = code
     end, _ = _ends(code, min_cx > pr[P_X_FINISH], 0.0, pr[P_TMAX],
@@ -427,6 +464,8 @@ def run_row(st, pr, seg, nseg, u, n_sub, dt, rec, record):
     nsub_done = st[S_NSUB]
     ay = st[S_AY]
     m_phi = st[S_MPHI]
+    fvy = st[S_FVY]
+    fyaw = st[S_FYAW]
     md = st[S_MD]
     d_all = st[S_D]
     d_gate = st[S_DGATE]
@@ -455,20 +494,11 @@ def run_row(st, pr, seg, nseg, u, n_sub, dt, rec, record):
                 psid = (u[k] - psi0) / seg_time
             if st[S_STARTED] == 0.0:
                 st[S_STARTED] = 1.0
-                fvy_prev = np.nan  # first substep: Euler start for AB2
+                fvy_prev = fvy  # first substep: Euler start for AB2
+                fyaw_prev = fyaw
             for i in range(n_sub):
-                # tyre forces and vehicle derivatives at the current state
-                af = phi - math.atan((vy + lf * r) * inv_v)
-                ar = -math.atan((vy - lr * r) * inv_v)
-                ff = tyre_force(af, cf, bf, csh, df, ee, linear)
-                fr = tyre_force(ar, cr, br, csh, dr, ee, linear)
-                cphi = math.cos(phi)
-                ay = (ff * cphi + fr) * inv_mass
-                fvy = ay - v * r
-                fyaw = (lf * ff * cphi - lr * fr) * inv_iz
-                m_phi = -trail * ff
-                # steering wheel
-                m_psi = kg * luz_scalar(psi - p * phi, e0)
+                # fvy, fyaw, m_phi: the forces on the current state (from the last substep)
+                m_psi = gear_torque(psi, phi, p, kg, e0)
                 if torque_mode:
                     # leapfrog, trapezoidal damping, as for the wheels
                     psid = ((ipsi - 0.5 * dt * cpsi) * psid + dt * (md - m_psi)) / (
@@ -484,12 +514,9 @@ def run_row(st, pr, seg, nseg, u, n_sub, dt, rec, record):
                 else:
                     psi = psi0 + (i + 1) * dt * psid
                 # steered wheels
-                m_tot = p * m_psi + m_phi - ksc * phi
+                m_tot = wheel_torque(m_psi, m_phi, phi, p, ksc)
                 phi, w = wheel_step(phi, w, m_tot, mk, ms, iphi, mu, wst, dt)
                 # vehicle: AB2 on (v_y, r), trapezoid on (yaw, X, Y)
-                if fvy_prev != fvy_prev:
-                    fvy_prev = fvy
-                    fyaw_prev = fyaw
                 vy_n = vy + dt * (1.5 * fvy - 0.5 * fvy_prev)
                 r_n = r + dt * (1.5 * fyaw - 0.5 * fyaw_prev)
                 fvy_prev = fvy
@@ -509,6 +536,11 @@ def run_row(st, pr, seg, nseg, u, n_sub, dt, rec, record):
                 nsub_done += 1.0
                 t = nsub_done * dt
                 int_psid2 += psid * psid * dt
+                # the forces on the new state: its a_y for the criterion, derivatives for the
+                # next substep
+                ay, fvy, fyaw, m_phi = vehicle_forces(phi, vy, r, v, inv_v, lf, lr, cf, cr, bf,
+                                                      br, csh, ee, df, dr, linear, inv_mass,
+                                                      inv_iz, trail)
                 # criterion and constraints on the new state
                 ay_abs = abs(ay)
                 d_all, d_gate, min_cx = boundary_distance(x, y, c, s, xp, yp, cp, sp, half_len,
@@ -521,8 +553,10 @@ def run_row(st, pr, seg, nseg, u, n_sub, dt, rec, record):
                     pen_d -= d_all * dt
                 if ay_abs > ay_limit:
                     pen_ay += (ay_abs - ay_limit) * dt
-                code = _failure(d_all, ay_abs, yaw, ay_limit)
-                if code != FAIL_NONE and fail == FAIL_NONE:
+                code = _failure(d_all, ay_abs, yaw, phi, ay_limit)
+                # the first failure is kept, except that divergence overrides it (the numbers
+                # after it mean nothing)
+                if code != FAIL_NONE and (fail == FAIL_NONE or code == FAIL_DIVERGED):
                     fail = code
                     fail_t = t
                     fail_prog = min(max((x - x0) * inv_span, 0.0), 1.0)
@@ -556,6 +590,8 @@ def run_row(st, pr, seg, nseg, u, n_sub, dt, rec, record):
             st[S_NSUB] = nsub_done
             st[S_AY] = ay
             st[S_MPHI] = m_phi
+            st[S_FVY] = fvy
+            st[S_FYAW] = fyaw
             st[S_MD] = md
             st[S_D] = d_all
             st[S_DGATE] = d_gate
@@ -599,8 +635,9 @@ def init_serial(S, P, SEG, NSEG, mask):
 def steering_only(psi, m_phi, dt, pr):
     """The steering system alone: prescribed psi(t) [rad] and M_phi(t) [Nm] sampled every dt.
 
-    Uses the same ``wheel_step`` as the full kernel; psi is linear between samples.
-    Returns (phi, phi_dot) sampled at the same instants.
+    The same ``gear_torque``, ``wheel_torque`` and ``wheel_step`` as the full kernel, with the
+    aligning moment prescribed instead of computed from the tyres. Returns (phi, phi_dot)
+    sampled at the same instants.
     """
     n = psi.shape[0]
     phi_out = np.zeros(n)
@@ -609,8 +646,8 @@ def steering_only(psi, m_phi, dt, pr):
     phi = 0.0
     w = 0.0
     for i in range(n - 1):
-        m_tot = p * pr[P_K] * luz_scalar(psi[i] - p * phi, pr[P_FREEPLAY]) + m_phi[i]
-        m_tot -= pr[P_KSC] * phi
+        m_psi = gear_torque(psi[i], phi, p, pr[P_K], pr[P_FREEPLAY])
+        m_tot = wheel_torque(m_psi, m_phi[i], phi, p, pr[P_KSC])
         phi, w = wheel_step(phi, w, m_tot, pr[P_MK], pr[P_MS], pr[P_IPHI], pr[P_MU],
                             pr[P_WSTRIBECK], dt)
         phi_out[i + 1] = phi

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from steer_env import kernel as K
-from steer_env.batch import KernelBatch, RunSpec, pack_params
+from steer_env.batch import KernelBatch, RunSpec, check_stability, pack_params
 from steer_env.params import CriterionParams, SteeringParams, VehicleParams, check_dt, check_range
 from steer_env.tracks import Track, get_track
 
@@ -38,7 +38,8 @@ class SimResult:
     a_y [m/s^2], d [m] (boundary distance, inf where no corner is bounded), m_phi [Nm]
     (aligning moment), m_d [Nm] (driver torque). ``jw`` is inf when infeasible; ``terms``
     holds the steering, precision and comfort parts whatever the feasibility; ``failure`` is
-    None or one of "boundary", "lateral_acceleration", "heading", "time_limit";
+    None or one of "boundary", "lateral_acceleration", "heading", "time_limit" (and
+    "diverged", which the stability check on the parameters keeps from happening);
     ``violation`` the integral of boundary penetration [m s] plus that of the a_y excess
     [m/s], a continuous measure of how far an infeasible run misses.
     """
@@ -385,5 +386,6 @@ def simulate_steering_full(
     m_a = np.broadcast_to(np.asarray(m_phi, dtype=np.float64), psi_a.shape).copy()
     if not (np.all(np.isfinite(psi_a)) and np.all(np.isfinite(m_a))):
         raise ValueError("psi and m_phi must be finite")
-    spec = RunSpec(steering=steering, track=None, speed_kmh=40.0, duration_s=0.0)
+    spec = RunSpec(steering=steering, track=None, speed_kmh=40.0, duration_s=1.0)
+    check_stability(spec, dt)
     return K.steering_only(psi_a, m_a, dt, pack_params(spec))

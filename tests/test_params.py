@@ -72,3 +72,28 @@ def test_simulate_rejects_bad_arguments():
         se.simulate(sig, excitation="force")
     with pytest.raises(ValueError, match="duration_s"):
         se.simulate(sig, track=None, speed_kmh=40.0)
+
+
+def test_parameters_beyond_the_integrators_stability_are_refused():
+    """A stiff steering system or vehicle that the substep cannot resolve is a clear error,
+    not an inf trajectory."""
+    sig = lambda t: 0.5 * np.sin(np.asarray(t))  # noqa: E731
+    with pytest.raises(ValueError, match=r"inertia_kgm2.*allowed dt <="):
+        se.simulate(sig, steering=se.SteeringParams(inertia_kgm2=0.01,
+                                                     damping_nms_per_rad=0.0), dt=2e-3)
+    with pytest.raises(ValueError, match=r"steering_wheel_inertia_kgm2"):
+        se.simulate(sig, excitation="torque", steering=se.SteeringParams(
+            steering_wheel_inertia_kgm2=1e-4, stiffness_nm_per_rad=1e4))
+    with pytest.raises(ValueError, match=r"lateral modes"):
+        se.simulate(sig, speed_kmh=5.0, vehicle=se.VehicleParams(
+            mass_kg=100.0, yaw_inertia_kgm2=10.0, cornering_stiffness_front_n_per_rad=2e6,
+            cornering_stiffness_rear_n_per_rad=2e6))
+    with pytest.raises(ValueError, match="dt"):
+        se.simulate_steering(np.zeros(10), 0.0, 2e-3, se.SteeringParams(inertia_kgm2=0.01))
+    # the defaults are well inside the limits at the largest allowed substep
+    assert se.simulate(sig, dt=2e-3, signal_dt=0.01).failure in (None, "boundary")
+
+
+def test_open_ground_needs_a_positive_duration():
+    with pytest.raises(ValueError, match="duration_s"):
+        se.simulate(lambda t: 0.0 * np.asarray(t), track=None, speed_kmh=40.0, duration_s=0.0)
