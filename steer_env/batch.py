@@ -15,10 +15,10 @@ from numpy.typing import NDArray
 
 from steer_env import kernel as K
 from steer_env.params import (
+    DT_RANGE_S,
     CriterionParams,
     SteeringParams,
     VehicleParams,
-    DT_RANGE_S,
     check_dt,
     check_range,
     check_speed_kmh,
