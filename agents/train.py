@@ -108,13 +108,26 @@ def train(
         raise ValueError(f"run_dir {str(run)!r} already holds a run: pass resume=True "
                          "(--resume) to continue it, or choose another directory")
     if resume and meta_path.exists():
+        # a resumed run keeps what it was started with: budget, env, seed, hyperparameters
         old = json.loads(meta_path.read_text())
         if old["algo"] != algo or old["env_id"] != env_id:
             raise ValueError(f"run_dir {str(run)!r} holds a {old['algo']} run on "
                              f"{old['env_id']}, not {algo} on {env_id}")
-        env_kwargs = old["env_kwargs"] if env_kwargs is None else env_kwargs
+        stored = {"env_kwargs": old["env_kwargs"], "hyperparameters": old["config"]}
+        given = {"env_kwargs": env_kwargs, "hyperparameters": overrides}
+        for what in stored:
+            if given[what] and any(stored[what].get(k) != v for k, v in given[what].items()):
+                raise ValueError(f"resume: the run in {str(run)!r} was started with {what} "
+                                 f"{stored[what]}; resume it without changing them")
+        if hyperparams is not None:
+            raise ValueError("resume: the hyperparameters come from the run's train.json; "
+                             "drop --hyperparams-file")
+        env_kwargs = old["env_kwargs"]
         seed = old["seed"]
-    cfg = load_config(algo, env_id, hyperparams, overrides)
+        timesteps = old["timesteps_total"] if timesteps is None else timesteps
+        cfg = AgentConfig.from_dict(algo, dict(old["config"]))
+    else:
+        cfg = load_config(algo, env_id, hyperparams, overrides)
     total = int(timesteps if timesteps is not None else cfg.n_timesteps)
     env_kwargs = dict(env_kwargs or {})
     cls = algo_class(algo)

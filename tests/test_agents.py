@@ -23,10 +23,15 @@ def test_train_resume_and_evaluate(tmp_path):
     assert meta["provenance"]["seed"] == 0 and "commit" in meta["provenance"]
     with pytest.raises(ValueError, match="resume"):
         train("ppo", "steer_env/ISO3888-2-v0", run, timesteps=256, overrides=TINY)
-    train("ppo", "steer_env/ISO3888-2-v0", run, timesteps=256, overrides=TINY, resume=True,
-          progress=False)
+    # resuming with no arguments keeps the run's budget, hyperparameters and env keywords
+    (run / "train.json").write_text(json.dumps({**meta, "timesteps_total": 256,
+                                                "complete": False}))
+    train("ppo", "steer_env/ISO3888-2-v0", run, resume=True, progress=False)
     meta = json.loads((run / "train.json").read_text())
-    assert meta["timesteps_done"] >= 256
+    assert meta["timesteps_done"] >= 256 and meta["timesteps_total"] == 256
+    assert meta["config"]["n_envs"] == 2 and meta["config"]["n_steps"] == 64
+    with pytest.raises(ValueError, match="resume"):
+        train("ppo", "steer_env/ISO3888-2-v0", run, resume=True, overrides={"n_envs": 8})
     assert meta["env_kwargs"] == {"freeplay_rad": 0.0, "friction_nm": 0.0}  # kept on resume
     cells = evaluate(run, freeplay_grid=(0.0, 0.1), friction_grid=(0.0,))
     assert [c.freeplay_rad for c in cells] == [0.0, 0.1]
@@ -34,6 +39,12 @@ def test_train_resume_and_evaluate(tmp_path):
     text = (run / "eval.md").read_text()
     assert "| 0.1 | 0 |" in text and "Made by" in text
     assert not [p for p in run.iterdir() if p.name.startswith(".")]  # no temp files left
+    # the renderer picks up the run's env, action mode and observation statistics
+    pytest.importorskip("pygame")
+    gif = tmp_path / "ppo.gif"
+    assert main(["render", "--model", str(run / "model.zip"), "--out", str(gif),
+                 "--max-steps", "3"]) == 0
+    assert gif.read_bytes()[:6] in (b"GIF87a", b"GIF89a")
 
 
 def test_hyperparameters_are_checked():

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import json
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -15,6 +16,9 @@ from steer_env.cli import CliError
 POLICIES = ("signal", "zero", "random")
 SB3_ALGOS = ("PPO", "SAC", "TD3", "A2C", "DDPG")
 VIDEO_SUFFIXES = (".gif", ".mp4")
+DEFAULT_ENV_ID = "steer_env/ISO3888-2-v0"
+# env keywords of a training run that this command's --freeplay-rad / --friction-nm replace
+RANDOMISATION_KEYS = ("freeplay_rad", "friction_nm", "freeplay_range_rad", "friction_range_nm")
 
 Policy = Callable[[np.ndarray, int], np.ndarray]
 
@@ -30,12 +34,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "the model without freeplay and friction.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument("--env-id", default="steer_env/ISO3888-2-v0")
+    p.add_argument("--env-id", default=DEFAULT_ENV_ID,
+                   help="with --model from a steer-env train run: the run's env id")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--policy", default="signal", choices=POLICIES,
                    help="ignored with --model")
     p.add_argument("--model", default=None,
-                   help="a stable-baselines3 model .zip to act (deterministic) instead")
+                   help="a stable-baselines3 model .zip to act (deterministic) instead; in a "
+                   "steer-env train run directory its env keywords and VecNormalize "
+                   "statistics are used too")
     p.add_argument("--algo", default="auto", choices=("auto", *SB3_ALGOS),
                    help="the SB3 class of --model (auto: try each)")
     p.add_argument("--action-mode", default=None, choices=("rate", "angle", "torque"),
@@ -97,9 +104,10 @@ def make_policy(args: argparse.Namespace, env: Any) -> Policy:
     space = env.action_space
     if args.model:
         model = _load_sb3(args.model, args.algo)
+        normalise = _observation_normaliser(args.model, env)
 
         def act_model(obs: np.ndarray, k: int) -> np.ndarray:
-            action, _ = model.predict(obs, deterministic=True)
+            action, _ = model.predict(normalise(obs), deterministic=True)
             return np.asarray(action, dtype=np.float32)
 
         return act_model
@@ -126,6 +134,26 @@ def make_policy(args: argparse.Namespace, env: Any) -> Policy:
         return np.array([np.clip(psi_end / scale, -1.0, 1.0)], dtype=np.float32)
 
     return act_signal
+
+
+def _training_run(model_path: str) -> dict[str, Any] | None:
+    """The ``train.json`` of the run directory that holds ``model_path`` (``steer-env train``'s
+    layout), or None for a bare model file."""
+    meta = Path(model_path).resolve().parent / "train.json"
+    return json.loads(meta.read_text()) if meta.is_file() else None
+
+
+def _observation_normaliser(model_path: str, env: Any) -> Callable[[np.ndarray], np.ndarray]:
+    """The VecNormalize statistics saved beside the model (training normalised observations),
+    or the identity."""
+    stats = Path(model_path).resolve().parent / "vecnormalize.pkl"
+    if not stats.is_file():
+        return lambda obs: obs
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    vn = VecNormalize.load(str(stats), DummyVecEnv([lambda: env]))
+    vn.training = False
+    return lambda obs: vn.normalize_obs(obs)
 
 
 def _load_sb3(path: str, algo: str) -> Any:
@@ -172,7 +200,20 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--max-steps = {args.max_steps} must be >= 1")
     action_mode = args.action_mode or ("angle" if args.policy == "signal" and not args.model
                                        else None)
-    kwargs: dict[str, Any] = {"freeplay_rad": args.freeplay_rad, "friction_nm": args.friction_nm}
+    kwargs: dict[str, Any] = {}
+    meta = _training_run(args.model) if args.model else None
+    if meta is not None:
+        # the env the model was trained on (observation layout, action mode), with this
+        # command's freeplay and friction
+        if meta["env_id"] != args.env_id and args.env_id != DEFAULT_ENV_ID:
+            raise CliError(f"--model was trained on {meta['env_id']}, not {args.env_id}")
+        args.env_id = meta["env_id"]
+        kwargs.update({k: v for k, v in meta["env_kwargs"].items()
+                       if k not in RANDOMISATION_KEYS})
+        if action_mode and kwargs.get("action_mode", "rate") != action_mode:
+            raise CliError(f"--action-mode {action_mode}: the model was trained with "
+                           f"{kwargs.get('action_mode', 'rate')!r}")
+    kwargs.update({"freeplay_rad": args.freeplay_rad, "friction_nm": args.friction_nm})
     if action_mode:
         kwargs["action_mode"] = action_mode
     try:
