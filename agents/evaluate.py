@@ -24,10 +24,8 @@ import numpy as np
 from agents.config import algo_class
 from agents.train import META, MODEL, NORM
 from steer_env.io import atomic_write_json, atomic_write_text
+from steer_env.params import FREEPLAY_GRID_RAD, FRICTION_GRID_NM
 from steer_env.provenance import provenance
-
-FREEPLAY_GRID_RAD = (0.0, 0.05, 0.10)
-FRICTION_GRID_NM = (0.0, 4.05, 8.10)
 
 
 @dataclass(frozen=True)

@@ -35,7 +35,13 @@ from numpy.typing import NDArray
 from baselines.sinusoid import SignalBounds, TwoPulseFamily
 from steer_env import kernel as K
 from steer_env.batch import KernelBatch, RunSpec
-from steer_env.params import CriterionParams, SteeringParams, VehicleParams, check_range
+from steer_env.params import (
+    DT_RANGE_S,
+    CriterionParams,
+    SteeringParams,
+    VehicleParams,
+    check_range,
+)
 from steer_env.simulate import TERM_NAMES, SimResult, simulate
 from steer_env.tracks import Track, get_track
 
@@ -96,7 +102,7 @@ class OptimiseConfig:
         check_range("OptimiseConfig", "sigma0", self.sigma0, 1e-4, 1.0)
         check_range("OptimiseConfig", "screen_sigma0", self.screen_sigma0, 1e-4, 1.0)
         check_range("OptimiseConfig", "rel_tol", self.rel_tol, 0.0, 1.0)
-        check_range("OptimiseConfig", "dt", self.dt, 1e-5, 0.05)
+        check_range("OptimiseConfig", "dt", self.dt, *DT_RANGE_S)
         check_range("OptimiseConfig", "signal_dt", self.signal_dt, self.dt, 1.0)
         n = round(self.signal_dt / self.dt)
         if abs(n * self.dt - self.signal_dt) > 1e-9 * self.signal_dt:

@@ -59,13 +59,11 @@ from baselines.optimise import (
 from baselines.sinusoid import SignalBounds, SymmetricTwoPulseFamily, TwoPulseFamily
 from steer_env.batch import RunSpec
 from steer_env.io import atomic_savefig, atomic_write_json, atomic_write_text
-from steer_env.params import SteeringParams
+from steer_env.params import FREEPLAY_GRID_RAD, FRICTION_GRID_NM, SteeringParams
 from steer_env.provenance import provenance
 from steer_env.simulate import TERM_NAMES, SimResult
 from steer_env.tracks import DEFAULT_SPEED_KMH, overtaking
 
-GRID_FREEPLAY_RAD = (0.0, 0.05, 0.10)
-GRID_FRICTION_NM = (0.0, 4.05, 8.10)
 MANOEUVRES = {"avoiding": "iso3888-2", "overtaking": "overtaking"}
 # The paper's Fig. 12: Jw of the nominal optimum on the nominal model (its own 12-DOF car).
 PAPER_NOMINAL_JW = {"avoiding": 32.466, "overtaking": 4.659}
@@ -118,7 +116,7 @@ class GridCell:
 def grid_cells() -> list[GridCell]:
     """The nine models, No = 3 i + j + 1 for freeplay_i, friction_j."""
     return [GridCell(3 * i + j + 1, fp, fr)
-            for i, fp in enumerate(GRID_FREEPLAY_RAD) for j, fr in enumerate(GRID_FRICTION_NM)]
+            for i, fp in enumerate(FREEPLAY_GRID_RAD) for j, fr in enumerate(FRICTION_GRID_NM)]
 
 
 def manoeuvre_spec(manoeuvre: str, cell: GridCell | None = None,
@@ -133,7 +131,7 @@ def manoeuvre_spec(manoeuvre: str, cell: GridCell | None = None,
 
 def grid_family(manoeuvre: str, speed_kmh: float | None = None) -> TwoPulseFamily:
     """One two-pulse family for all nine models: bounds of the model with the largest dead zone."""
-    widest = GridCell(9, max(GRID_FREEPLAY_RAD), max(GRID_FRICTION_NM))
+    widest = GridCell(9, max(FREEPLAY_GRID_RAD), max(FRICTION_GRID_NM))
     return TwoPulseFamily(SignalBounds.for_spec(manoeuvre_spec(manoeuvre, widest, speed_kmh)))
 
 
@@ -393,7 +391,7 @@ def _model_index(fp_i: int, fr_j: int) -> int:
 def fig12_markdown(res: Fig12Result, command: str) -> str:
     """Fig. 12's layout: per optimal signal, a friction x freeplay block of Jw on every model."""
     t = res.table
-    fp_head = " | ".join(f"{fp:.2f}" for fp in GRID_FREEPLAY_RAD)
+    fp_head = " | ".join(f"{fp:.2f}" for fp in FREEPLAY_GRID_RAD)
     lines = [
         f"# Fig. 12, {res.manoeuvre} ({MANOEUVRES[res.manoeuvre]} at {res.speed_kmh:g} km/h)",
         "",
@@ -404,12 +402,12 @@ def fig12_markdown(res: Fig12Result, command: str) -> str:
         "",
         f"| No | Freeplay [rad] | Friction [Nm] | Optimal steering signal | Friction \\ "
         f"Freeplay | {fp_head} |",
-        "|---:|---:|---:|---|---:|" + "---:|" * len(GRID_FREEPLAY_RAD),
+        "|---:|---:|---:|---|---:|" + "---:|" * len(FREEPLAY_GRID_RAD),
     ]
     for s, cell in enumerate(res.cells):
-        for j, fr in enumerate(GRID_FRICTION_NM):
+        for j, fr in enumerate(FRICTION_GRID_NM):
             vals = []
-            for i in range(len(GRID_FREEPLAY_RAD)):
+            for i in range(len(FREEPLAY_GRID_RAD)):
                 m = _model_index(i, j)
                 txt = fmt_jw(t.jw[s, m])
                 vals.append(f"**{txt}**" if m == s else txt)
@@ -435,9 +433,9 @@ def fig12_csv(res: Fig12Result, command: str) -> str:
     t = res.table
     rows: list[list[Any]] = [["no", "freeplay_rad", "friction_nm", "t1_s", "a1_rad", "f1_hz",
                               "t2_s", "a2_rad", "f2_hz", "model_friction_nm"]
-                             + [f"jw_model_freeplay_{fp:.2f}" for fp in GRID_FREEPLAY_RAD]]
+                             + [f"jw_model_freeplay_{fp:.2f}" for fp in FREEPLAY_GRID_RAD]]
     for s, cell in enumerate(res.cells):
-        for j, fr in enumerate(GRID_FRICTION_NM):
+        for j, fr in enumerate(FRICTION_GRID_NM):
             vals = [fmt_jw(t.jw[s, _model_index(i, j)], 6) for i in range(3)]
             rows.append([cell.no, f"{cell.freeplay_rad:.2f}", f"{cell.friction_nm:.2f}"]
                         + [f"{v:.6f}" for v in res.params[s]] + [f"{fr:.2f}"] + vals)
@@ -869,7 +867,7 @@ def readme_text(
     add("")
     add("- Car and steering: the default single-track car with Magic Formula axles and the "
         "steering system of eq. (13)-(15) (DESIGN.md 2.2-2.3); the grid freeplay "
-        f"{list(GRID_FREEPLAY_RAD)} rad x friction {list(GRID_FRICTION_NM)} Nm, static = "
+        f"{list(FREEPLAY_GRID_RAD)} rad x friction {list(FRICTION_GRID_NM)} Nm, static = "
         "kinetic as in the paper; no self-centring torque (k_sc = 0).")
     for m, res in fig12.items():
         c = res.config

@@ -14,8 +14,9 @@ Two representations of the same idea:
 
 Families (``TwoPulseFamily``, ``SequenceFamily``) map a point ``u`` of the unit cube to signal
 parameters within physical bounds; the optimiser (``baselines.optimise``) searches the cube.
-The two-pulse family is reparametrised with a hold duration ``t2 - (t1 + 1/f1) >= 0`` so that its
-pulses never overlap, and frequencies / durations are searched on a log scale.
+The two-pulse family places the second pulse after the first one's half period
+(``t2 >= t1 + 1/(2 f1)``): the pulses may overlap by up to half a pulse, as the best ISO 3888-2
+signals do; amplitudes and frequencies / durations are searched on a log scale.
 
 Units: angles in steering-wheel rad (positive steers left, towards +Y), times in s,
 frequencies in Hz. Sampled signals are arrays of shape (B, N) (B signals, N instants).
@@ -391,11 +392,9 @@ class SequenceFamily:
         self.signs = signs
         self.dim = 1 + sum(2 if c == "L" else 1 for c in pattern)
         names = ["t0_s"]
-        j = 0
         for i, c in enumerate(pattern):
             if c == "L":
                 names += [f"lobe{i}_duration_s", f"lobe{i}_amplitude_rad"]
-                j += 1
             else:
                 names.append(f"hold{i}_duration_s")
         self.names = tuple(names)

@@ -267,6 +267,11 @@ def table1_w3(speed_kmh: float) -> float:
     return _TABLE1_W3[-1]
 
 
+# The paper's freeplay x friction grid (Fig. 12): freeplay in steering-wheel rad, king-pin
+# friction in Nm (static = kinetic)
+FREEPLAY_GRID_RAD = (0.0, 0.05, 0.10)
+FRICTION_GRID_NM = (0.0, 4.05, 8.10)
+
 SPEED_RANGE_KMH = (5.0, 200.0)
 DT_RANGE_S = (1e-5, 2e-3)
 

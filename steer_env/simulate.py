@@ -36,7 +36,8 @@ class SimResult:
     Attributes (SI units): t [s], psi, psi_dot [rad, rad/s] (steering wheel), phi, phi_dot
     [rad, rad/s] (steered wheels), x, y [m] (CG), yaw [rad], v_y [m/s], yaw_rate [rad/s],
     a_y [m/s^2], d [m] (boundary distance, inf where no corner is bounded), m_phi [Nm]
-    (aligning moment), m_d [Nm] (driver torque). ``jw`` is inf when infeasible; ``terms``
+    (aligning moment), m_d [Nm] (driver torque). ``failure_time_s`` / ``failure_progress``:
+    when and how far along the track (0..1) the first failure happened (nan if none). ``jw`` is inf when infeasible; ``terms``
     holds the steering, precision and comfort parts whatever the feasibility; ``failure`` is
     None or one of "boundary", "lateral_acceleration", "heading", "time_limit" (and
     "diverged", which the stability check on the parameters keeps from happening);
@@ -63,6 +64,7 @@ class SimResult:
     feasible: bool
     failure: str | None
     failure_time_s: float
+    failure_progress: float
     violation: float
     penetration_ms: float
     a_y_excess_mps: float
@@ -94,6 +96,7 @@ class BatchResult:
     rec: NDArray[np.float64] | None
     specs: list[RunSpec]
     failure_time_s: NDArray[np.float64]
+    failure_progress: NDArray[np.float64]
     d_min: NDArray[np.float64] | None = None
 
     def __len__(self) -> int:
@@ -138,6 +141,8 @@ def _summarise(batch: KernelBatch, rec: NDArray[np.float64] | None) -> BatchResu
         rec=rec,
         specs=list(batch.specs),
         failure_time_s=np.where(S[:, K.S_FAIL] != K.FAIL_NONE, S[:, K.S_FAIL_T], np.nan),
+        failure_progress=np.where(S[:, K.S_FAIL] != K.FAIL_NONE, S[:, K.S_FAIL_PROGRESS],
+                                  np.nan),
         d_min=d_min,
     )
 
@@ -170,6 +175,8 @@ def _row_result(br: BatchResult, i: int) -> SimResult:
         feasible=bool(br.feasible[i]),
         failure=br.failure[i],
         failure_time_s=float("nan") if br.failure[i] is None else float(br.failure_time_s[i]),
+        failure_progress=float("nan") if br.failure[i] is None
+        else float(br.failure_progress[i]),
         violation=float(br.violation[i]),
         penetration_ms=float(br.penetration_ms[i]),
         a_y_excess_mps=float(br.a_y_excess_mps[i]),

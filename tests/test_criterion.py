@@ -114,6 +114,7 @@ def test_failure_time_is_the_first_violation():
     assert straight.failure == "boundary"
     assert straight.failure_time_s == pytest.approx((25.5 - 4.6) / (40 / 3.6), abs=2e-3)
     assert straight.t[-1] > straight.failure_time_s  # simulated on after the breach
+    assert straight.failure_progress == pytest.approx(20.9 / 61.0, abs=1e-3)
 
 
 def test_oversized_records_are_refused():

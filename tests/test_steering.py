@@ -30,9 +30,14 @@ def test_stuck_under_aligning_moment_until_static_friction():
     phi, w = simulate_steering_full(psi, np.full_like(psi, 5.99), DT, sp)
     assert np.all(phi == 0.0) and np.all(w == 0.0)
     phi, w = simulate_steering_full(psi, np.full_like(psi, 6.01), DT, sp)
-    assert phi[-1] > 0.0
-    # after breakaway the wheel settles where the gear balances the moment: no creeping past it
-    assert abs(phi[-1] - 6.01 / sp.wheel_stiffness_nm_per_rad) < 6.0 / sp.wheel_stiffness_nm_per_rad
+    k = sp.wheel_stiffness_nm_per_rad
+    # after breakaway the wheel slips towards the kinetic balance (6.01 - M_T0K) / k, overshoots
+    # it by at most as much again (energy: no gain), and sticks where the net torque is within
+    # static friction; then it stays exactly there
+    assert w[-1] == 0.0 and np.all(phi[-500:] == phi[-1])
+    assert 0.0 < phi[-1] <= 2 * (6.01 - 3.0) / k
+    assert abs(6.01 - k * phi[-1]) <= 6.0
+    assert phi.max() <= 2 * (6.01 - 3.0) / k
 
 
 def test_hysteresis_width_matches_effective_dead_zone():

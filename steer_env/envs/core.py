@@ -604,10 +604,6 @@ class LaneChangeBatch:
                                        dtype=object)
 
     # --- parameters and resets -------------------------------------------------------------------
-    def set_row_params(self, i: int, ep: EpisodeParams) -> None:
-        """Row i's kernel parameters for ``ep`` (effective at its next reset)."""
-        self.set_rows_params(np.array([i], dtype=np.int64), [ep])
-
     def set_rows_params(self, idx: NDArray[np.int64], eps: Sequence[EpisodeParams]) -> None:
         """Rows ``idx``'s kernel parameters for the episodes ``eps`` (effective at their next
         reset).
@@ -794,7 +790,3 @@ class LaneChangeBatch:
             "failure": K.FAILURE_NAMES[code],
         }
 
-    def time_limit_steps(self, speed_kmh: float | None = None) -> int:
-        """Control steps until the kernel's time limit (2x the nominal time) at a speed."""
-        spec = replace(self.base_spec, speed_kmh=speed_kmh or self.base_spec.speed_kmh)
-        return math.ceil(spec.time_limit_s / self.control_dt - 1e-9)

@@ -101,7 +101,7 @@ class LaneChangeEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     e.g. ≈ -21.6 in ISO 3888-2's first gate). On the step that ends in a violation, its
     precision increment (which blows up as d -> 0 just before the crossing) is replaced by the
     penalty ``penalty_base + penalty_progress * (1 - progress)`` (defaults 100 + 100: from 200
-    at the start to 100 at the finish, large against good Jw of 2-76). A truncated step gets no
+    at the start to 100 at the finish, large against good Jw of 2-78). A truncated step gets no
     penalty. Only the violating step is changed: a car that came within millimetres of a gate
     edge in an earlier step has already paid w2/d^2 for it (up to ~1e4-1e6), exactly what a
     feasible pass that close would cost in Jw; clip or normalise rewards in the learner (e.g.
