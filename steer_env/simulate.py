@@ -37,10 +37,11 @@ class SimResult:
     [rad, rad/s] (steered wheels), x, y [m] (CG), yaw [rad], v_y [m/s], yaw_rate [rad/s],
     a_y [m/s^2], d [m] (boundary distance, inf where no corner is bounded), m_phi [Nm]
     (aligning moment), m_d [Nm] (driver torque). ``failure_time_s`` / ``failure_progress``:
-    when and how far along the track (0..1) the first failure happened (nan if none). ``jw`` is inf when infeasible; ``terms``
-    holds the steering, precision and comfort parts whatever the feasibility; ``failure`` is
-    None or one of "boundary", "lateral_acceleration", "heading", "time_limit" (and
-    "diverged", which the stability check on the parameters keeps from happening);
+    when and how far along the track (0..1) the first failure happened (nan if none). ``jw``
+    is inf when infeasible; ``terms`` holds the steering, precision and comfort parts whatever
+    the feasibility; ``failure`` is None or one of "boundary", "lateral_acceleration",
+    "heading", "time_limit" (and "diverged", which the stability check on the parameters
+    keeps from happening);
     ``violation`` the integral of boundary penetration [m s] plus that of the a_y excess
     [m/s], a continuous measure of how far an infeasible run misses.
     """
