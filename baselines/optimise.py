@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from baselines.sinusoid import SignalBounds, TwoPulseFamily
 from steer_env import kernel as K
-from steer_env.batch import KernelBatch, RunSpec
+from steer_env.batch import KernelBatch, RunSpec, control_segments
 from steer_env.params import (
     DT_RANGE_S,
     CriterionParams,
@@ -228,10 +228,6 @@ def default_family(spec: RunSpec) -> TwoPulseFamily:
 
 
 # --- evaluation -----------------------------------------------------------------------------------
-def n_segments(specs: Sequence[RunSpec], signal_dt: float) -> int:
-    """Control segments that cover the longest time limit (as ``simulate_batch`` does)."""
-    t_end = max(s.time_limit_s for s in specs)
-    return max(1, math.ceil(t_end / signal_dt - 1e-9))
 
 
 def sample_rows(family: Any, x: NDArray[np.float64], n_seg: int,
@@ -260,18 +256,14 @@ class Evaluation:
 
 def _evaluation(batch: KernelBatch, rows: NDArray[np.int64] | slice) -> Evaluation:
     S = batch.S[rows]
-    terms = batch.terms()[rows]
-    codes = S[:, K.S_FAIL].astype(np.int64)
-    done = S[:, K.S_DONE] != 0.0
-    feasible = (codes == K.FAIL_NONE) & done
-    raw = terms.sum(axis=1)
+    feasible = batch.feasible[rows]
     miss = S[:, K.S_PEN_D] + S[:, K.S_PEN_AY] + (1.0 - S[:, K.S_PROGRESS])
     miss = np.where(feasible, 0.0, np.maximum(miss, 1e-12))
     return Evaluation(
-        jw=np.where(feasible, raw, np.inf),
-        terms=terms,
+        jw=batch.jw()[rows],
+        terms=batch.terms()[rows],
         feasible=feasible,
-        failure=[K.FAILURE_NAMES[int(c)] for c in codes],
+        failure=list(np.array(batch.failures(), dtype=object)[rows]),
         miss=miss,
         a_y_max=S[:, K.S_AYMAX].copy(),
     )
@@ -288,7 +280,7 @@ def evaluate(
     sig = np.atleast_2d(np.asarray(signals, dtype=np.float64))
     if sig.shape[0] != len(specs):
         raise ValueError(f"{sig.shape[0]} signals for {len(specs)} specs")
-    n_seg = n_segments(specs, signal_dt)
+    n_seg = control_segments(specs, signal_dt)
     if sig.shape[1] < n_seg + 1:  # hold the last value, as simulate does
         pad = np.repeat(sig[:, -1:], n_seg + 1 - sig.shape[1], axis=1)
         sig = np.concatenate([sig, pad], axis=1)
@@ -370,7 +362,7 @@ def optimise_many(
             slots.append(_Slot(ip, s, slice(r0, r0 + pop)))
             specs.extend([pr.spec] * pop)
     n_sub = round(cfg.signal_dt / cfg.dt)
-    n_seg = n_segments(specs, cfg.signal_dt)
+    n_seg = control_segments(specs, cfg.signal_dt)
     batch = KernelBatch(specs, dt=cfg.dt)
     u = np.zeros((len(specs), n_seg))
     t_knots = np.arange(n_seg + 1) * cfg.signal_dt
@@ -492,7 +484,7 @@ def _screen(problems: list[Problem], cfg: OptimiseConfig, evals: NDArray[np.int6
     starts: list[list[tuple[NDArray[np.float64], float]]] = [[] for _ in problems]
     if not specs:
         return starts
-    n_seg = n_segments(specs, cfg.signal_dt)
+    n_seg = control_segments(specs, cfg.signal_dt)
     sig = np.concatenate([sample_rows(pr.family, pr.family.decode(uc), n_seg, cfg.signal_dt)
                           for pr, uc in zip(problems, rows, strict=True) if uc.shape[0]])
     rank = evaluate(sig, specs, cfg.signal_dt, cfg.dt).rank_value
@@ -523,7 +515,7 @@ def _result(pr: Problem, x: NDArray[np.float64], cfg: OptimiseConfig, evaluation
             generations: int, restarts: int, wall: float, history: list[float],
             resimulate: bool) -> OptimResult:
     fam = pr.family
-    ev = evaluate(sample_rows(fam, x[None, :], n_segments([pr.spec], cfg.signal_dt),
+    ev = evaluate(sample_rows(fam, x[None, :], control_segments([pr.spec], cfg.signal_dt),
                               cfg.signal_dt), [pr.spec], cfg.signal_dt, cfg.dt)
     run = None
     d_min = math.nan

@@ -51,13 +51,12 @@ from baselines.optimise import (
     evaluate,
     make_spec,
     model_dict,
-    n_segments,
     optimise_many,
     sample_rows,
     simulate_signal,
 )
 from baselines.sinusoid import SignalBounds, SymmetricTwoPulseFamily, TwoPulseFamily
-from steer_env.batch import RunSpec
+from steer_env.batch import RunSpec, control_segments
 from steer_env.io import atomic_savefig, atomic_write_json, atomic_write_text
 from steer_env.params import FREEPLAY_GRID_RAD, FRICTION_GRID_NM, SteeringParams
 from steer_env.provenance import provenance
@@ -177,7 +176,7 @@ def cross_evaluate(params: Sequence[NDArray[np.float64]], specs: Sequence[RunSpe
     m = len(specs)
     all_specs = [specs[j] for _ in range(n) for j in range(m)]
     x = np.repeat(np.asarray(params, dtype=np.float64), m, axis=0)
-    sig = sample_rows(family, x, n_segments(all_specs, signal_dt), signal_dt)
+    sig = sample_rows(family, x, control_segments(all_specs, signal_dt), signal_dt)
     ev = evaluate(sig, all_specs, signal_dt, dt)
     return CrossTable(
         jw=ev.jw.reshape(n, m),

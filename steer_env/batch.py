@@ -97,6 +97,11 @@ class RunSpec:
         return TIME_LIMIT_FACTOR * self.nominal_time_s
 
 
+def control_segments(specs: Sequence[RunSpec], signal_dt: float) -> int:
+    """Control segments of ``signal_dt`` that cover the longest time limit of ``specs``."""
+    return max(1, math.ceil(max(s.time_limit_s for s in specs) / signal_dt - 1e-9))
+
+
 # The integrator's accuracy limits: omega * dt for the steering modes (leapfrog is stable below
 # 2) and lambda * dt for the vehicle's lateral modes (Adams-Bashforth 2 is stable below 1).
 MAX_OMEGA_DT = 1.0
@@ -271,6 +276,21 @@ class KernelBatch:
     def jw_so_far(self) -> NDArray[np.float64]:
         return self.terms().sum(axis=1)
 
+    def failures(self) -> list[str | None]:
+        """Each row's failure name; None where there is none. On open ground (no track) the
+        run ends at its duration, which is not a failure."""
+        return [None if (spec.track is None and c == K.FAIL_TIME_LIMIT) else K.FAILURE_NAMES[c]
+                for c, spec in zip(self.failure_code.tolist(), self.specs, strict=True)]
+
+    @property
+    def feasible(self) -> NDArray[np.bool_]:
+        """Rows whose run has ended without a failure (the constraints of eq. 16 hold)."""
+        return np.array([f is None for f in self.failures()]) & self.done
+
+    def jw(self) -> NDArray[np.float64]:
+        """Jw of each row: the sum of its terms if feasible, else inf."""
+        return np.where(self.feasible, self.jw_so_far(), np.inf)
+
     @property
     def done(self) -> NDArray[np.bool_]:
         return self.S[:, K.S_DONE] != 0.0
@@ -278,6 +298,3 @@ class KernelBatch:
     @property
     def failure_code(self) -> NDArray[np.int64]:
         return self.S[:, K.S_FAIL].astype(np.int64)
-
-    def failures(self) -> list[str | None]:
-        return [K.FAILURE_NAMES[int(c)] for c in self.failure_code]

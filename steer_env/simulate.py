@@ -10,7 +10,6 @@ exact for the sampled signal); a torque is held.
 from __future__ import annotations
 
 import functools
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Union
@@ -19,7 +18,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from steer_env import kernel as K
-from steer_env.batch import KernelBatch, RunSpec, check_stability, pack_params
+from steer_env.batch import (
+    KernelBatch,
+    RunSpec,
+    check_stability,
+    control_segments,
+    pack_params,
+)
 from steer_env.params import CriterionParams, SteeringParams, VehicleParams, check_dt, check_range
 from steer_env.tracks import Track, get_track
 
@@ -110,20 +115,12 @@ class BatchResult:
         return _row_result(self, i)
 
 
-def _failure_name(code: int, spec: RunSpec) -> str | None:
-    if spec.track is None and code == K.FAIL_TIME_LIMIT:
-        return None  # open ground ends at duration_s: not a failure
-    return K.FAILURE_NAMES[code]
-
-
 def _summarise(batch: KernelBatch, rec: NDArray[np.float64] | None) -> BatchResult:
     S = batch.S
     terms = batch.terms()
-    failure = [_failure_name(int(c), s) for c, s in zip(batch.failure_code, batch.specs,
-                                                           strict=True)]
-    feasible = np.array([f is None for f in failure]) & batch.done
-    raw = terms.sum(axis=1)
-    jw = np.where(feasible, raw, np.inf)
+    failure = batch.failures()
+    feasible = batch.feasible
+    jw = batch.jw()
     pen_d = S[:, K.S_PEN_D].copy()
     pen_ay = S[:, K.S_PEN_AY].copy()
     d_min = None
@@ -317,8 +314,7 @@ def simulate_batch(
         _make_spec(it, track, sp, criterion, excitation, stop_on_violation, duration_s)
         for it, sp in zip(items, speeds, strict=True)
     ]
-    t_end = max(s.time_limit_s for s in specs)
-    n_seg = max(1, math.ceil(t_end / h - 1e-9))
+    n_seg = control_segments(specs, h)
     rec_bytes = b * (n_seg + 1) * K.NREC * 8
     if record and rec_bytes > MAX_RECORD_BYTES:
         raise ValueError(

@@ -15,13 +15,13 @@ from baselines.optimise import (
     default_family,
     evaluate,
     make_spec,
-    n_segments,
     optimise,
     optimise_many,
     sample_rows,
 )
 from baselines.sinusoid import TwoPulse
 from steer_env import CriterionParams, SteeringParams, simulate
+from steer_env.batch import control_segments
 
 TINY = OptimiseConfig(popsize=6, n_starts=2, max_generations=4, n_screen=12, patience=3,
                       min_restart_generations=2)
@@ -62,7 +62,7 @@ def test_resimulation_reproduces_jw_exactly(iso_opt) -> None:
     # and the same signal as sampled arrays through the batched evaluation
     spec = r.spec
     sig = sample_rows(default_family(spec), r.params[None, :],
-                      n_segments([spec], r.signal_dt), r.signal_dt)
+                      control_segments([spec], r.signal_dt), r.signal_dt)
     assert evaluate(sig, [spec], r.signal_dt, r.dt).jw[0] == r.jw
 
 
@@ -72,7 +72,7 @@ def test_infeasible_ranked_by_how_far_they_miss(iso_opt) -> None:
     x = np.repeat(iso_opt.params[None, :], 4, axis=0)
     x[:, 1] *= [1.0, 0.9, 0.6, 0.3]  # less and less first-pulse amplitude: into the obstacle
     x[:, 4] *= [1.0, 0.9, 0.6, 0.3]
-    ev = evaluate(sample_rows(fam, x, n_segments([spec], 0.01), 0.01), [spec] * 4)
+    ev = evaluate(sample_rows(fam, x, control_segments([spec], 0.01), 0.01), [spec] * 4)
     assert ev.feasible[0] and not ev.feasible[1:].any()
     assert np.all(np.isinf(ev.jw[1:]))
     assert np.all(np.isfinite(ev.terms))
