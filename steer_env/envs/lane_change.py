@@ -234,9 +234,7 @@ class LaneChangeEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     @property
     def episode_params(self) -> dict[str, float]:
         """The current episode's freeplay, friction and speed (SI units, km/h)."""
-        ep = self._core.episode[0]
-        return {"freeplay_rad": ep.freeplay_rad, "friction_kinetic_nm": ep.friction_kinetic_nm,
-                "friction_static_nm": ep.friction_static_nm, "speed_kmh": ep.speed_kmh}
+        return self._core.episode[0].as_info()
 
     @property
     def batch(self) -> LaneChangeBatch:

@@ -29,7 +29,6 @@ from steer_env.envs import ENV_IDS
 from steer_env.envs.core import (
     OPTION_KEYS,
     EnvConfig,
-    EpisodeParams,
     LaneChangeBatch,
     check_options,
 )
@@ -136,7 +135,7 @@ class LaneChangeSB3VecEnv(VecEnv):
         if name == "config":
             return self.config
         if name == "episode_params":
-            return _ep_dict(self._core.episode[i])
+            return self._core.episode[i].as_info()
         if name == "np_random":
             return self._core.rngs[i]
         if name == "spec":
@@ -169,7 +168,7 @@ class LaneChangeSB3VecEnv(VecEnv):
         out = []
         for i in self._get_indices(indices):
             if method_name == "get_episode_params":
-                out.append(_ep_dict(self._core.episode[i]))
+                out.append(self._core.episode[i].as_info())
             elif method_name == "set_params":
                 if method_args:
                     raise TypeError("set_params takes keyword arguments only")
@@ -190,11 +189,6 @@ class LaneChangeSB3VecEnv(VecEnv):
     @property
     def batch(self) -> LaneChangeBatch:
         return self._core
-
-
-def _ep_dict(e: EpisodeParams) -> dict[str, float]:
-    return {"freeplay_rad": e.freeplay_rad, "friction_kinetic_nm": e.friction_kinetic_nm,
-            "friction_static_nm": e.friction_static_nm, "speed_kmh": e.speed_kmh}
 
 
 def make_sb3_vec_env(

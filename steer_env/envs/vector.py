@@ -201,6 +201,4 @@ class LaneChangeVectorEnv(VectorEnv):
 
     def episode_params(self) -> list[dict[str, float]]:
         """Every sub-env's current freeplay, friction and speed."""
-        return [{"freeplay_rad": e.freeplay_rad, "friction_kinetic_nm": e.friction_kinetic_nm,
-                 "friction_static_nm": e.friction_static_nm, "speed_kmh": e.speed_kmh}
-                for e in self._core.episode]
+        return [e.as_info() for e in self._core.episode]
