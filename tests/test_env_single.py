@@ -162,6 +162,25 @@ def test_default_speed_is_feasible_and_return_equals_minus_jw(track):
     assert env.unwrapped.episode_params["speed_kmh"] == steer_env.tracks.DEFAULT_SPEED_KMH[track]
 
 
+def test_potential_shaping_shifts_the_return_by_the_start_potential_only():
+    """shaping_weight > 0: the feasible return is -Jw - Phi(s_0), Phi(s_0) = -k |e_0|; the
+    episode itself (observations, Jw) is unchanged."""
+    acts = angle_actions("iso3888-2", 2000)
+    plain = LaneChangeEnv(track="iso3888-2", action_mode="angle", **ZERO)
+    shaped = LaneChangeEnv(track="iso3888-2", action_mode="angle", shaping_weight=2.0, **ZERO)
+    o1, r1, i1, *_ = run_episode(plain, acts)
+    o2, r2, i2, *_ = run_episode(shaped, acts)
+    np.testing.assert_array_equal(o1, o2)
+    assert i1[-1]["jw_so_far"] == i2[-1]["jw_so_far"] and i2[-1]["is_success"]
+    assert not np.array_equal(r1, r2)
+    obs0, _ = shaped.reset(seed=0)
+    offset0 = 0.5 * (float(obs0[8 + 2 * 4]) + float(obs0[8 + 2 * 4 + 1]))  # 20 m preview
+    assert offset0 > 3.0  # 20 m ahead of the start the next gate (3.5 m to the left) is seen
+    assert np.sum(r2) == pytest.approx(-i2[-1]["jw_so_far"] + 2.0 * abs(offset0), rel=1e-9)
+    with pytest.raises(ValueError, match="shaping_preview_m"):
+        LaneChangeEnv(shaping_weight=1.0, shaping_preview_m=7.0)
+
+
 def test_violation_penalty_replaces_the_precision_increment():
     env = LaneChangeEnv(track="iso3888-2", **ZERO)
     _, rewards, infos, term, trunc = run_episode(env, np.zeros(500, dtype=np.float32))

@@ -137,6 +137,13 @@ class EnvConfig:
             ``penalty_base + penalty_progress * (1 - progress)``.
         preview_m: look-ahead distances from the CG [m] at which the gate / road edges are
             observed (non-negative, increasing).
+        shaping_weight: weight k of an optional potential-based shaping term (Ng, Harada &
+            Russell 1999), 0 (default) = off: the reward gets ``Phi(s') - Phi(s)`` with
+            ``Phi = -k |e|``, e the lateral offset of the car from the centre of the bounds
+            observed ``shaping_preview_m`` ahead, and ``Phi = 0`` at an episode's end. The
+            return then is ``-Jw - Phi(s_0)``: optimal policies are unchanged, exploration
+            gets a dense signal towards the next gate.
+        shaping_preview_m: which preview distance the shaping looks at (one of preview_m).
         steering: base SteeringParams (freeplay and friction are replaced per episode).
         vehicle: VehicleParams of the car.
     """
@@ -161,6 +168,8 @@ class EnvConfig:
     penalty_base: float = 100.0
     penalty_progress: float = 100.0
     preview_m: tuple[float, ...] = DEFAULT_PREVIEW_M
+    shaping_weight: float = 0.0
+    shaping_preview_m: float = 20.0
     steering: SteeringParams = field(default_factory=SteeringParams)
     vehicle: VehicleParams = field(default_factory=VehicleParams)
 
@@ -235,6 +244,12 @@ class EnvConfig:
             raise ValueError(f"{OWNER}.preview_m = {self.preview_m!r} must be non-empty and "
                              "strictly increasing")
         set_(self, "preview_m", prev)
+        set_(self, "shaping_weight", check_range(OWNER, "shaping_weight", self.shaping_weight,
+                                                 0.0, 1e3))
+        if float(self.shaping_preview_m) not in prev:
+            raise ValueError(f"{OWNER}.shaping_preview_m = {self.shaping_preview_m!r} is not "
+                             f"allowed: use one of preview_m = {prev}")
+        set_(self, "shaping_preview_m", float(self.shaping_preview_m))
         if not isinstance(self.steering, SteeringParams):
             raise TypeError(f"{OWNER}.steering must be a SteeringParams, got "
                             f"{type(self.steering).__name__}")
@@ -591,6 +606,11 @@ class LaneChangeBatch:
         self._rec = np.zeros((b, 1, K.NREC))
         self.actions = np.zeros(b)
         self.active = np.ones(b, dtype=np.bool_)
+        # potential-based shaping (off when the weight is 0): the observation columns of the
+        # right / left edges at the shaping distance, and each row's current potential
+        j = cfg.preview_m.index(cfg.shaping_preview_m)
+        self._shaping_cols = (N_SENSOR + 2 * j, N_SENSOR + 2 * j + 1)
+        self._potential = np.zeros(b)
         self.obs = np.zeros((b, cfg.obs_dim), dtype=np.float32)
         self.out = np.zeros((b, NO))
         self.terms = np.zeros((b, 3))
@@ -680,6 +700,8 @@ class LaneChangeBatch:
         K.init_serial(kb.S, kb.P, kb.SEG, kb.NSEG, mask)
         observe_reset(kb.S, kb.P, kb.SEG, kb.NSEG, mask, self._preview, self._C, self._bounds,
                       self.terms, self.obs, self.out)
+        if self.cfg.shaping_weight > 0.0:
+            self._potential[mask] = self.potential()[mask]
 
     # --- stepping --------------------------------------------------------------------------------
     def set_actions(self, actions: Any) -> None:
@@ -710,6 +732,18 @@ class LaneChangeBatch:
         self._run(S, kb.P, kb.SEG, kb.NSEG, self.U, self.n_sub, kb.dt, self._rec, False)
         post_step(S, kb.P, kb.SEG, kb.NSEG, kb.W, kb.T_nominal, self.active, self.terms,
                   self._preview, self._C, self._bounds, self.obs, self.out)
+        if self.cfg.shaping_weight > 0.0:
+            pot = self.potential()
+            self.out[:, O_REWARD] += np.where(self.active, pot - self._potential, 0.0)
+            self._potential[:] = pot
+
+    def potential(self) -> NDArray[np.float64]:
+        """(B,) shaping potential ``-k |e|`` of the current observations (0 where the episode
+        has ended); see ``EnvConfig.shaping_weight``."""
+        right, left = self._shaping_cols
+        offset = 0.5 * (self.obs[:, right].astype(np.float64) + self.obs[:, left])
+        pot = -self.cfg.shaping_weight * np.abs(offset)
+        return np.where(self.kb.done, 0.0, pot)
 
     @property
     def reward(self) -> NDArray[np.float64]:
