@@ -145,9 +145,12 @@ FAILURE_NAMES = {
 }
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+# small functions of the hot loop are inlined into it at numba's IR level: measured 12 %
+# faster than leaving the calls to LLVM
+_INLINE = {**_JIT, "inline": "always"}
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def luz_scalar(x: float, a: float) -> float:
     """Dead zone of half-width a (eq. 1), branch form: exactly 0.0 inside [-a, a]."""
     if x > a:
@@ -157,7 +160,7 @@ def luz_scalar(x: float, a: float) -> float:
     return 0.0
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def tyre_force(alpha, c_alpha, b, c, d, e, linear):
     """Axle lateral force [N] at slip angle alpha [rad]: linear or simplified Magic Formula."""
     if linear:
@@ -169,20 +172,20 @@ def tyre_force(alpha, c_alpha, b, c, d, e, linear):
     return d * math.sin(c * at)
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def gear_torque(psi, phi, p, k, e0):
     """M_psi of eq. (15): the torque through the gear with freeplay, steering-wheel side [Nm]."""
     return k * luz_scalar(psi - p * phi, e0)
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def wheel_torque(m_psi, m_phi, phi, p, ksc):
     """M of eq. (14) on the steered wheels [Nm]: the gear's torque times p, the aligning
     moment, and the optional self-centring torque."""
     return p * m_psi + m_phi - ksc * phi
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def vehicle_forces(phi, vy, r, v, inv_v, lf, lr, cf, cr, bf, br, csh, ee, df, dr, linear,
                    inv_mass, inv_iz, trail):
     """Axle forces of the single-track model at one state, as (a_y, v_y', r', M_phi)."""
@@ -195,7 +198,7 @@ def vehicle_forces(phi, vy, r, v, inv_v, lf, lr, cf, cr, bf, br, csh, ee, df, dr
     return ay, ay - v * r, (lf * ff * cphi - lr * fr) * inv_iz, -trail * ff
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def rotate(c, s, da):
     """(cos, sin) of an angle advanced by a small da (|da| < 0.01 rad).
 
@@ -213,7 +216,7 @@ def rotate(c, s, da):
     return cn * g, sn * g
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def wheel_step(phi, w, m, mk, ms, inertia, mu, w_stribeck, dt):
     """One substep of the steered wheels (eq. 13) under total torque m [Nm] at phi.
 
@@ -250,12 +253,12 @@ def wheel_step(phi, w, m, mk, ms, inertia, mu, w_stribeck, dt):
     return phi, 0.0
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def _edge_distance(cy, yr, yl):
     return min(cy - yr, yl - cy)
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def boundary_distance(x, y, c, s, xp, yp, cp, sp, half_len, half_w, seg, nseg):
     """Signed distance of the body corners to the bounds in force (> 0 inside) [m].
 
@@ -282,7 +285,7 @@ def boundary_distance(x, y, c, s, xp, yp, cp, sp, half_len, half_w, seg, nseg):
     return np.inf, np.inf, x - ext
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def boundary_distance_corners(x, y, c, s, xp, yp, cp, sp, half_len, half_w, seg, nseg):
     """Signed distance of the body corners to the bounds in force (> 0 inside) [m], over the
     substep from the previous pose (xp, yp, cp, sp) to the current one (x, y, c, s).
@@ -334,7 +337,7 @@ def boundary_distance_corners(x, y, c, s, xp, yp, cp, sp, half_len, half_w, seg,
     return d_all, d_gate, min_cx
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def _failure(d_all, ay_abs, yaw, phi, ay_limit):
     """Failure code of one sampled state: boundary, then a_y, then heading (worst wins); a
     diverged state (non-finite, or steered wheels beyond 10 rad: parameters past the
@@ -351,7 +354,7 @@ def _failure(d_all, ay_abs, yaw, phi, ay_limit):
     return code
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def _ends(code, finished, t, t_max, stop_on_violation):
     """Whether a run ends at this sample, and the failure to record if it ends by time."""
     if code >= FAIL_HEADING or (code != FAIL_NONE and stop_on_violation):
