@@ -355,6 +355,12 @@ def _failure(d_all, ay_abs, yaw, phi, ay_limit):
 
 
 @njit(**_INLINE)
+def _progress(x, x0, inv_span):
+    """How far along the track the CG is, 0 at the start to 1 when the body has left it."""
+    return min(max((x - x0) * inv_span, 0.0), 1.0)
+
+
+@njit(**_INLINE)
 def _ends(code, finished, t, t_max, stop_on_violation):
     """Whether a run ends at this sample, and the failure to record if it ends by time."""
     if code >= FAIL_HEADING or (code != FAIL_NONE and stop_on_violation):
@@ -557,19 +563,17 @@ def run_row(st, pr, seg, nseg, u, n_sub, dt, rec, record):
                 if ay_abs > ay_limit:
                     pen_ay += (ay_abs - ay_limit) * dt
                 code = _failure(d_all, ay_abs, yaw, phi, ay_limit)
+                end, late = _ends(code, min_cx > x_finish, t, t_max, stop_on_violation)
+                if code == FAIL_NONE:
+                    code = late  # the time limit, if the run ends by it
                 # the first failure is kept, except that divergence overrides it (the numbers
                 # after it mean nothing)
                 if code != FAIL_NONE and (fail == FAIL_NONE or code == FAIL_DIVERGED):
                     fail = code
                     fail_t = t
-                    fail_prog = min(max((x - x0) * inv_span, 0.0), 1.0)
-                end, late = _ends(code, min_cx > x_finish, t, t_max, stop_on_violation)
+                    fail_prog = _progress(x, x0, inv_span)
                 if end:
                     done = True
-                    if late != FAIL_NONE and fail == FAIL_NONE:
-                        fail = late
-                        fail_t = t
-                        fail_prog = min(max((x - x0) * inv_span, 0.0), 1.0)
                     break
             if not torque_mode and not done:
                 psi = u[k]
@@ -606,7 +610,7 @@ def run_row(st, pr, seg, nseg, u, n_sub, dt, rec, record):
             st[S_FAIL] = fail
             st[S_FAIL_T] = fail_t
             st[S_FAIL_PROGRESS] = fail_prog
-            st[S_PROGRESS] = min(max((x - x0) * inv_span, 0.0), 1.0)
+            st[S_PROGRESS] = _progress(x, x0, inv_span)
             st[S_DONE] = 1.0 if done else 0.0
         if record:
             _record(st, rec[k + 1])
