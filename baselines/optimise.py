@@ -42,8 +42,8 @@ from steer_env.params import (
     VehicleParams,
     check_range,
 )
-from steer_env.simulate import TERM_NAMES, SimResult, simulate
-from steer_env.tracks import Track, get_track
+from steer_env.simulate import TERM_NAMES, SimResult, make_run_spec, simulate
+from steer_env.tracks import Track
 
 # Infeasible candidates rank as MISS_OFFSET * (1 + miss): behind any feasible Jw below this.
 MISS_OFFSET = 1e6
@@ -210,15 +210,7 @@ def make_spec(
     criterion: CriterionParams | None = None,
 ) -> RunSpec:
     """A RunSpec on a track (``speed_kmh=None``: the track's default speed)."""
-    vehicle = vehicle or VehicleParams()
-    trk = get_track(track, width_m=vehicle.width_m)
-    return RunSpec(
-        steering=steering or SteeringParams(),
-        vehicle=vehicle,
-        track=trk,
-        speed_kmh=trk.default_speed_kmh if speed_kmh is None else speed_kmh,
-        criterion=criterion or CriterionParams(),
-    )
+    return make_run_spec(track, speed_kmh, steering, vehicle, criterion)
 
 
 def default_family(spec: RunSpec) -> TwoPulseFamily:

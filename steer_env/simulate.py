@@ -243,13 +243,30 @@ def _make_spec(
             "params must be SteeringParams, VehicleParams, (SteeringParams, VehicleParams), "
             f"RunSpec or None; got {type(item).__name__}"
         )
+    return make_run_spec(track, speed_kmh, steering, vehicle, criterion, excitation,
+                         stop_on_violation, duration_s)
+
+
+def make_run_spec(
+    track: str | Track | None = "iso3888-2",
+    speed_kmh: float | None = None,
+    steering: SteeringParams | None = None,
+    vehicle: VehicleParams | None = None,
+    criterion: CriterionParams | None = None,
+    excitation: str = "angle",
+    stop_on_violation: bool = False,
+    duration_s: float | None = None,
+) -> RunSpec:
+    """A RunSpec with the defaults of ``simulate``: the track by name built for the vehicle's
+    width, ``speed_kmh=None`` the track's default speed, default parameter objects."""
+    vehicle = vehicle or VehicleParams()
     trk = None if track is None else _cached_track(track, vehicle.width_m)
     if speed_kmh is None:
         if trk is None:
             raise ValueError("speed_kmh is required on open ground (track=None)")
         speed_kmh = trk.default_speed_kmh
     return RunSpec(
-        steering=steering,
+        steering=steering or SteeringParams(),
         vehicle=vehicle,
         track=trk,
         speed_kmh=speed_kmh,
