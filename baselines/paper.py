@@ -692,22 +692,20 @@ def write_fig10(points: Sequence[Fig10Point], out_dir: str | Path, command: str,
         rows))
     plt = _plt()
     fig, axes = plt.subplots(2, 2, figsize=(11, 8))
-    Ls = sorted({p.corridor_m for p in points})
-    Vs = sorted({p.speed_kmh for p in points})
-    for V in Vs:
-        pts = [p for p in points if p.speed_kmh == V and p.feasible]
-        if not pts:
-            continue
-        L = [p.corridor_m for p in pts]
-        axes[0][0].plot(L, [p.params[1] for p in pts], "o-", label=f"V {V:g} km/h")
-        axes[1][0].plot(L, [p.params[2] for p in pts], "o-", label=f"V {V:g} km/h")
-    for Lc in Ls:
-        pts = [p for p in points if p.corridor_m == Lc and p.feasible]
-        if not pts:
-            continue
-        V = [p.speed_kmh for p in pts]
-        axes[0][1].plot(V, [p.params[1] for p in pts], "s-", label=f"L {Lc:g} m")
-        axes[1][1].plot(V, [p.params[2] for p in pts], "s-", label=f"L {Lc:g} m")
+    # left column: against L, one line per speed; right column: against V, one line per L;
+    # top row A1 (params[1]), bottom row f1 (params[2])
+    for col, group, along, marker, label in (
+        (0, "speed_kmh", "corridor_m", "o-", "V {:g} km/h"),
+        (1, "corridor_m", "speed_kmh", "s-", "L {:g} m"),
+    ):
+        for g in sorted({getattr(p, group) for p in points}):
+            pts = [p for p in points if getattr(p, group) == g and p.feasible]
+            if not pts:
+                continue
+            xs = [getattr(p, along) for p in pts]
+            for row, k in ((0, 1), (1, 2)):
+                axes[row][col].plot(xs, [p.params[k] for p in pts], marker,
+                                    label=label.format(g))
     axes[0][0].set(ylabel="A1 [rad]", title="amplitude vs corridor length")
     axes[1][0].set(ylabel="f1 [Hz]", xlabel="corridor L [m]", title="frequency vs corridor length")
     axes[0][1].set(ylabel="A1 [rad]", title="amplitude vs speed")
