@@ -33,6 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from steer_env.batch import RunSpec
 from steer_env.params import check_range
+from steer_env.signals import two_pulse_samples
 
 # Generic sanity ranges of a TwoPulse (the families' bounds are tighter and track-specific).
 _TWO_PULSE_RANGES = (
@@ -101,25 +102,6 @@ class TwoPulse:
 
     def __call__(self, t: ArrayLike) -> NDArray[np.float64]:
         return two_pulse_samples(self.as_array()[None, :], np.asarray(t, dtype=np.float64))[0]
-
-
-def two_pulse_samples(x: ArrayLike, t: ArrayLike) -> NDArray[np.float64]:
-    """psi [rad] of B two-pulse signals at times t [s].
-
-    ``x``: (B, 6) rows (t1, A1, f1, t2, A2, f2); ``t``: any shape S. Returns (B, *S).
-    """
-    x = np.atleast_2d(np.asarray(x, dtype=np.float64))
-    t = np.asarray(t, dtype=np.float64)
-    shp = (x.shape[0],) + (1,) * t.ndim
-    t1, a1, f1, t2, a2, f2 = (x[:, k].reshape(shp) for k in range(6))
-    return _pulse(t, t1, a1, f1) - _pulse(t, t2, a2, f2)
-
-
-def _pulse(t: NDArray[np.float64], t0: NDArray[np.float64] | float,
-           a: NDArray[np.float64] | float, f: NDArray[np.float64] | float) -> NDArray[np.float64]:
-    """One full-period sine pulse of amplitude a starting at t0, zero elsewhere (broadcasting)."""
-    on = (t >= t0) & (t <= t0 + 1.0 / f)
-    return np.where(on, a * np.sin(2 * np.pi * f * (t - t0)), 0.0)
 
 
 # --- general sequences ----------------------------------------------------------------------------

@@ -4,14 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-# Feasible two-pulse signals (t1, A1, f1, t2, A2, f2) for the default car at each track's
-# default speed, found with the CMA-ES optimiser (baselines.optimise, seed 0) on the nominal model
-# under a_y <= 3.9 m/s^2 (a 0.1 m/s^2 margin to the 4 m/s^2 limit), rounded to 3 decimals.
-DEFAULT_SIGNALS: dict[str, tuple[float, float, float, float, float, float]] = {
-    "iso3888-2": (0.439, 1.84, 0.409, 2.448, 1.439, 0.362),
-    "iso3888-1": (0.501, 0.905, 0.409, 3.429, 0.728, 0.368),
-    "overtaking": (0.448, 0.134, 0.197, 12.865, 0.13, 0.193),
-}
+from steer_env.signals import DEFAULT_SIGNALS
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

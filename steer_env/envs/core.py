@@ -1,562 +1,79 @@
-"""Shared machinery of the lane-change environments: configuration, episode parameters,
-actions, observation, reward and info.
+"""The batch under the three env front ends: ``B`` lane-change episodes over one kernel batch,
+with their parameters, resets, actions, rewards, infos and observations.
 
 The single env (:mod:`steer_env.envs.lane_change`), the native Gymnasium vector env
 (:mod:`steer_env.envs.vector`) and the stable-baselines3 adapter (:mod:`steer_env.envs.sb3`) are
-thin front ends over :class:`LaneChangeBatch`, a batch of ``B`` rows of the one numba kernel
-(``B = 1`` for the single env). Everything that decides what an agent sees or is paid lives
-here, once, so the three front ends agree bitwise for the same seeds and actions.
+thin front ends over :class:`LaneChangeBatch` (``B = 1`` for the single env), so they agree
+bitwise for the same seeds and actions. The configuration lives in
+:mod:`steer_env.envs.config`, the compiled step functions in :mod:`steer_env.envs.step`.
 
 Per control step (``1 / control_hz`` s, ``n_sub`` kernel substeps of ``dt``):
 
-1. :func:`actions_to_inputs` turns the actions in [-1, 1] into the kernel's input (the
-   steering-wheel angle at the end of the step, or the driver torque), applying the steering
-   lock;
+1. ``step.actions_to_inputs`` turns the actions in [-1, 1] into the kernel's input (the
+   steering-wheel angle at the end of the step, or the driver torque), applying the lock;
 2. ``kernel.run_serial`` / ``kernel.run_parallel`` integrates the rows (a row that is done is
    frozen by the kernel);
-3. :func:`post_step` computes the reward (Jw increments, penalty on a violation), the
+3. ``step.post_step`` computes the reward (criterion increments, penalty on a violation), the
    terminated / truncated flags, the Jw terms and the observation.
 """
 
 from __future__ import annotations
 
-import itertools
-import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
-from numba import njit
 from numpy.typing import NDArray
 
 from steer_env import kernel as K
 from steer_env.batch import PARALLEL_MIN_ROWS, KernelBatch, RunSpec, pack_params
-from steer_env.params import (
-    SPEED_RANGE_KMH,
-    CriterionParams,
-    SteeringParams,
-    VehicleParams,
-    check_dt,
-    check_range,
+from steer_env.envs.config import (
+    ACTION_MODES,
+    DEFAULT_PREVIEW_M,
+    FREEPLAY_LIMITS_RAD,
+    FRICTION_LIMITS_NM,
+    INFO_FLOAT_KEYS,
+    N_PRIVILEGED,
+    N_SENSOR,
+    OPTION_KEYS,
+    PRIVILEGED_NAMES,
+    SENSOR_NAMES,
+    TORQUE_PSI_DOT_BOUND_RAD_S,
+    TRACK_NAMES,
+    EnvConfig,
+    EpisodeParams,
+    check_options,
+    draw_episode,
 )
-from steer_env.tracks import DEFAULT_SPEED_KMH, Track, get_track, overtaking
-
-OWNER = "LaneChangeEnv"
-ACTION_MODES = ("rate", "angle", "torque")
-MODE_RATE, MODE_ANGLE, MODE_TORQUE = 0, 1, 2
-TRACK_NAMES = ("iso3888-2", "iso3888-1", "overtaking")
-# Hard limits of SteeringParams (freeplay, friction) that the env's ranges must respect.
-FREEPLAY_LIMITS_RAD = (0.0, 0.5)
-FRICTION_LIMITS_NM = (0.0, 500.0)
-OPTION_KEYS = ("freeplay_rad", "friction_nm", "friction_static_nm", "speed_kmh")
-DEFAULT_PREVIEW_M = (0.0, 5.0, 10.0, 15.0, 20.0, 30.0, 45.0, 60.0)
-
-# --- observation layout --------------------------------------------------------------------------
-SENSOR_NAMES = (
-    "psi_rad",  # steering-wheel angle
-    "psi_dot_rad_s",  # steering-wheel rate
-    "yaw_rate_rad_s",
-    "a_y_mps2",  # lateral acceleration
-    "heading_rad",  # yaw relative to the track's X axis
-    "y_m",  # lateral position of the CG in the track frame
-    "speed_mps",
-    "progress",  # 0..1 along the track (furthest reached)
+from steer_env.envs.step import (
+    C_AYCAP,
+    C_CONTROL_DT,
+    C_KCAP2,
+    C_MODE,
+    C_NFEAT,
+    C_PEN_BASE,
+    C_PEN_BOUND,
+    C_PEN_EXTRA,
+    C_PRIVILEGED,
+    C_PSI_MAX,
+    C_RESIDUAL,
+    INFO_STATE_KEYS,
+    NC,
+    NO,
+    O_FAIL,
+    O_INFO,
+    O_REWARD,
+    O_TERMINATED,
+    O_TRUNCATED,
+    actions_to_inputs,
+    observe_reset,
+    post_step,
 )
-PRIVILEGED_NAMES = (
-    "phi_rad",  # steered-wheel angle
-    "phi_dot_rad_s",
-    "v_y_mps",  # lateral velocity of the CG
-    "m_phi_nm",  # aligning moment about the king-pins
-    "d_m",  # boundary distance (inf -> clipped to the bound)
-    "freeplay_rad",
-    "friction_kinetic_nm",
-    "friction_static_nm",
-    "stuck",  # 1.0 when the steered wheels are stuck (phi_dot == 0 exactly)
-)
-N_SENSOR = len(SENSOR_NAMES)
-N_PRIVILEGED = len(PRIVILEGED_NAMES)
-
-INFO_FLOAT_KEYS = (
-    "jw_so_far",
-    "jw_steering",
-    "jw_precision",
-    "jw_comfort",
-    "d_m",
-    "a_y_mps2",
-    "progress",
-    "t_s",
-    "freeplay_rad",
-    "friction_kinetic_nm",
-    "friction_static_nm",
-    "speed_kmh",
-)
-
-
-def _check_pair(name: str, value: Any, lo: float, hi: float) -> tuple[float, float]:
-    try:
-        a, b = value
-    except (TypeError, ValueError):
-        raise ValueError(f"{OWNER}.{name} must be a pair (low, high), got {value!r}") from None
-    a = check_range(OWNER, f"{name}[0]", a, lo, hi)
-    b = check_range(OWNER, f"{name}[1]", b, lo, hi)
-    if b < a:
-        raise ValueError(f"{OWNER}.{name} = {value!r}: low must not exceed high")
-    return a, b
-
-
-@dataclass(frozen=True)
-class EnvConfig:
-    """Every constructor keyword of the lane-change envs (flat, so rl-zoo3 ``--env-kwargs`` and
-    Ray ``env_config`` can set them). SI units; ranges are checked, unknown names are a
-    ``TypeError``.
-
-    Attributes:
-        track: ``"iso3888-2"``, ``"iso3888-1"`` or ``"overtaking"`` (set by the registered id).
-        corridor_m: overtaking only: length L of the left-lane corridor [m] (default 200).
-        action_mode: ``"rate"`` (steering-wheel rate, default), ``"angle"`` (steering-wheel
-            angle at the end of the step, linear ramp within it) or ``"torque"`` (driver
-            torque on the steering wheel, torque excitation).
-        privileged: append the hidden state and parameters to the observation.
-        control_hz: control frequency [Hz]; ``1 / (control_hz * dt)`` must be a whole number.
-        dt: physics substep [s].
-        speed_kmh: fixed forward speed [km/h]; None: the track's default, or random when
-            ``speed_range_kmh`` is given.
-        speed_range_kmh: (low, high) [km/h] to draw the speed per episode (uniform), or None.
-        freeplay_rad: fixed freeplay e0 [steering-wheel rad]; None: drawn per episode.
-        freeplay_range_rad: (low, high) of the uniform freeplay draw [rad].
-        friction_nm: fixed kinetic king-pin friction M_T0K [Nm]; None: drawn per episode.
-        friction_range_nm: (low, high) of the uniform friction draw [Nm].
-        friction_static_ratio: M_T0S / M_T0K (>= 1; 1 = the paper's grid).
-        psi_max_rad: steering lock: |psi| <= psi_max [rad]; also the angle-mode scale.
-        psi_dot_max_rad_s: rate-mode scale: action 1 = this steering-wheel rate [rad/s].
-        torque_max_nm: torque-mode scale: action 1 = this driver torque [Nm].
-        a_y_limit_mps2: the comfort constraint: |a_y| above it is a violation [m/s^2].
-        penalty_base, penalty_progress: the violation penalty is
-            ``penalty_base + penalty_progress * (1 - progress)``.
-        preview_m: look-ahead distances from the CG [m] at which the gate / road edges are
-            observed (non-negative, increasing).
-        shaping_weight: weight k of an optional potential-based shaping term (Ng, Harada &
-            Russell 1999), 0 (default) = off: the reward gets ``Phi(s') - Phi(s)`` with
-            ``Phi = -k |e|``, e the lateral offset of the car from the centre of the bounds
-            observed ``shaping_preview_m`` ahead, and ``Phi = 0`` at an episode's end. The
-            return then is ``-Jw - Phi(s_0)``: optimal policies are unchanged, exploration
-            gets a dense signal towards the next gate.
-        shaping_preview_m: which preview distance the shaping looks at (one of preview_m).
-        steering: base SteeringParams (freeplay and friction are replaced per episode).
-        vehicle: VehicleParams of the car.
-    """
-
-    track: str = "iso3888-2"
-    corridor_m: float | None = None
-    action_mode: str = "rate"
-    privileged: bool = False
-    control_hz: float = 20.0
-    dt: float = 1e-3
-    speed_kmh: float | None = None
-    speed_range_kmh: tuple[float, float] | None = None
-    freeplay_rad: float | None = None
-    freeplay_range_rad: tuple[float, float] = (0.0, 0.10)
-    friction_nm: float | None = None
-    friction_range_nm: tuple[float, float] = (0.0, 8.10)
-    friction_static_ratio: float = 1.0
-    psi_max_rad: float = 4.0
-    psi_dot_max_rad_s: float = 8.0
-    torque_max_nm: float = 15.0
-    a_y_limit_mps2: float = 4.0
-    penalty_base: float = 100.0
-    penalty_progress: float = 100.0
-    preview_m: tuple[float, ...] = DEFAULT_PREVIEW_M
-    shaping_weight: float = 0.0
-    shaping_preview_m: float = 20.0
-    steering: SteeringParams = field(default_factory=SteeringParams)
-    vehicle: VehicleParams = field(default_factory=VehicleParams)
-
-    def __post_init__(self) -> None:
-        set_ = object.__setattr__
-        key = str(self.track).lower().replace("_", "-")
-        if key not in TRACK_NAMES:
-            raise ValueError(f"{OWNER}.track = {self.track!r} is unknown: allowed {TRACK_NAMES}")
-        set_(self, "track", key)
-        if self.corridor_m is not None:
-            if key != "overtaking":
-                raise ValueError(f"{OWNER}.corridor_m applies to track 'overtaking' only, "
-                                 f"not {key!r}")
-            set_(self, "corridor_m", check_range(OWNER, "corridor_m", self.corridor_m, 10.0,
-                                                 2000.0))
-        if self.action_mode not in ACTION_MODES:
-            raise ValueError(f"{OWNER}.action_mode = {self.action_mode!r} is not allowed: use "
-                             f"one of {ACTION_MODES}")
-        if not isinstance(self.privileged, (bool, np.bool_)):
-            raise ValueError(f"{OWNER}.privileged must be a bool, got {self.privileged!r}")
-        set_(self, "privileged", bool(self.privileged))
-        set_(self, "dt", check_dt(self.dt))
-        set_(self, "control_hz", check_range(OWNER, "control_hz", self.control_hz, 0.5, 1000.0))
-        n_sub = 1.0 / (self.control_hz * self.dt)
-        if abs(n_sub - round(n_sub)) > 1e-6 * n_sub or round(n_sub) < 1:
-            raise ValueError(f"{OWNER}: 1 / (control_hz * dt) = {n_sub:g} must be a whole "
-                             f"number >= 1 (control_hz = {self.control_hz}, dt = {self.dt})")
-        if self.speed_kmh is not None:
-            if self.speed_range_kmh is not None:
-                raise ValueError(f"{OWNER}: give speed_kmh (fixed) or speed_range_kmh (random), "
-                                 "not both")
-            set_(self, "speed_kmh", check_range(OWNER, "speed_kmh", self.speed_kmh,
-                                                *SPEED_RANGE_KMH))
-        if self.speed_range_kmh is not None:
-            set_(self, "speed_range_kmh", _check_pair("speed_range_kmh", self.speed_range_kmh,
-                                                      *SPEED_RANGE_KMH))
-        if self.freeplay_rad is not None:
-            set_(self, "freeplay_rad", check_range(OWNER, "freeplay_rad", self.freeplay_rad,
-                                                   *FREEPLAY_LIMITS_RAD))
-        set_(self, "freeplay_range_rad", _check_pair("freeplay_range_rad",
-                                                     self.freeplay_range_rad,
-                                                     *FREEPLAY_LIMITS_RAD))
-        ratio = check_range(OWNER, "friction_static_ratio", self.friction_static_ratio, 1.0,
-                            10.0)
-        set_(self, "friction_static_ratio", ratio)
-        fr_hi = FRICTION_LIMITS_NM[1] / ratio
-        if self.friction_nm is not None:
-            set_(self, "friction_nm", check_range(OWNER, "friction_nm", self.friction_nm, 0.0,
-                                                  fr_hi))
-        set_(self, "friction_range_nm", _check_pair("friction_range_nm", self.friction_range_nm,
-                                                    0.0, fr_hi))
-        set_(self, "psi_max_rad", check_range(OWNER, "psi_max_rad", self.psi_max_rad, 0.1,
-                                              4 * math.pi))
-        set_(self, "psi_dot_max_rad_s", check_range(OWNER, "psi_dot_max_rad_s",
-                                                    self.psi_dot_max_rad_s, 0.1, 100.0))
-        set_(self, "torque_max_nm", check_range(OWNER, "torque_max_nm", self.torque_max_nm, 0.1,
-                                                200.0))
-        set_(self, "a_y_limit_mps2", check_range(OWNER, "a_y_limit_mps2", self.a_y_limit_mps2,
-                                                 0.1, 50.0))
-        set_(self, "penalty_base", check_range(OWNER, "penalty_base", self.penalty_base, 0.0,
-                                               1e9))
-        set_(self, "penalty_progress", check_range(OWNER, "penalty_progress",
-                                                   self.penalty_progress, 0.0, 1e9))
-        try:
-            prev = tuple(float(s) for s in self.preview_m)
-        except (TypeError, ValueError):
-            raise ValueError(f"{OWNER}.preview_m must be a sequence of distances [m], got "
-                             f"{self.preview_m!r}") from None
-        for i, s in enumerate(prev):
-            check_range(OWNER, f"preview_m[{i}]", s, 0.0, 1000.0)
-        if len(prev) < 1 or any(b <= a for a, b in itertools.pairwise(prev)):
-            raise ValueError(f"{OWNER}.preview_m = {self.preview_m!r} must be non-empty and "
-                             "strictly increasing")
-        set_(self, "preview_m", prev)
-        set_(self, "shaping_weight", check_range(OWNER, "shaping_weight", self.shaping_weight,
-                                                 0.0, 1e3))
-        if float(self.shaping_preview_m) not in prev:
-            raise ValueError(f"{OWNER}.shaping_preview_m = {self.shaping_preview_m!r} is not "
-                             f"allowed: use one of preview_m = {prev}")
-        set_(self, "shaping_preview_m", float(self.shaping_preview_m))
-        if not isinstance(self.steering, SteeringParams):
-            raise TypeError(f"{OWNER}.steering must be a SteeringParams, got "
-                            f"{type(self.steering).__name__}")
-        if not isinstance(self.vehicle, VehicleParams):
-            raise TypeError(f"{OWNER}.vehicle must be a VehicleParams, got "
-                            f"{type(self.vehicle).__name__}")
-
-    @classmethod
-    def from_kwargs(cls, kwargs: Mapping[str, Any]) -> EnvConfig:
-        """Build from constructor keywords; an unknown keyword is a TypeError listing the
-        allowed ones."""
-        names = [f.name for f in fields(cls)]
-        unknown = sorted(set(kwargs) - set(names))
-        if unknown:
-            raise TypeError(f"{OWNER} got unknown keyword argument(s) {unknown}; allowed: "
-                            f"{[*names, 'render_mode']}")
-        return cls(**kwargs)
-
-    # --- derived ---------------------------------------------------------------------------------
-    @property
-    def n_sub(self) -> int:
-        """Kernel substeps per control step."""
-        return round(1.0 / (self.control_hz * self.dt))
-
-    @property
-    def control_dt(self) -> float:
-        """Duration of one control step [s]."""
-        return self.n_sub * self.dt
-
-    @property
-    def mode_code(self) -> int:
-        return ACTION_MODES.index(self.action_mode)
-
-    @property
-    def base_speed_kmh(self) -> float:
-        """The speed of episodes without speed randomisation [km/h]."""
-        return DEFAULT_SPEED_KMH[self.track] if self.speed_kmh is None else self.speed_kmh
-
-    def make_track(self) -> Track:
-        if self.track == "overtaking" and self.corridor_m is not None:
-            return overtaking(corridor_m=self.corridor_m, width_m=self.vehicle.width_m)
-        return get_track(self.track, width_m=self.vehicle.width_m)
-
-    @property
-    def obs_dim(self) -> int:
-        return N_SENSOR + 2 * len(self.preview_m) + (N_PRIVILEGED if self.privileged else 0)
-
-    def observation_names(self) -> list[str]:
-        """Name of every observation entry, in order."""
-        names = list(SENSOR_NAMES)
-        for s in self.preview_m:
-            names += [f"preview_{s:g}m_right_m", f"preview_{s:g}m_left_m"]
-        if self.privileged:
-            names += list(PRIVILEGED_NAMES)
-        return names
-
-    def observation_bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """(low, high) of the observation Box; observations are clipped into it."""
-        if self.action_mode == "torque":
-            psi_b, psid_b = self.psi_max_rad, 50.0
-        elif self.action_mode == "rate":
-            psi_b, psid_b = self.psi_max_rad, self.psi_dot_max_rad_s
-        else:
-            psi_b, psid_b = self.psi_max_rad, 2.0 * self.psi_max_rad * self.control_hz
-        hi = [psi_b, psid_b, 3.0, 20.0, 0.5 * math.pi, 20.0, SPEED_RANGE_KMH[1] / 3.6, 1.0]
-        lo = [-psi_b, -psid_b, -3.0, -20.0, -0.5 * math.pi, -20.0, 0.0, 0.0]
-        lo += [-25.0] * (2 * len(self.preview_m))
-        hi += [25.0] * (2 * len(self.preview_m))
-        if self.privileged:
-            lo += [-1.0, -20.0, -20.0, -500.0, -5.0, 0.0, 0.0, 0.0, 0.0]
-            hi += [1.0, 20.0, 20.0, 500.0, 10.0, FREEPLAY_LIMITS_RAD[1], FRICTION_LIMITS_NM[1],
-                   FRICTION_LIMITS_NM[1], 1.0]
-        return np.array(lo, dtype=np.float64), np.array(hi, dtype=np.float64)
-
-    def observation_space(self) -> spaces.Box:
-        lo, hi = self.observation_bounds()
-        return spaces.Box(lo.astype(np.float32), hi.astype(np.float32), dtype=np.float32)
-
-    @staticmethod
-    def action_space() -> spaces.Box:
-        return spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
-
-
-@dataclass(frozen=True)
-class EpisodeParams:
-    """The randomised parameters of one episode (SI units)."""
-
-    freeplay_rad: float
-    friction_kinetic_nm: float
-    friction_static_nm: float
-    speed_kmh: float
-
-    def as_info(self) -> dict[str, float]:
-        return {"freeplay_rad": self.freeplay_rad,
-                "friction_kinetic_nm": self.friction_kinetic_nm,
-                "friction_static_nm": self.friction_static_nm, "speed_kmh": self.speed_kmh}
-
-
-def check_options(options: Mapping[str, Any] | None, extra: Sequence[str] = ()) -> dict[str, Any]:
-    """Validate the keys of ``reset(options=...)``; unknown keys are a ValueError."""
-    if options is None:
-        return {}
-    if not isinstance(options, Mapping):
-        raise TypeError(f"reset options must be a dict, got {type(options).__name__}")
-    allowed = (*OPTION_KEYS, *extra)
-    unknown = sorted(set(options) - set(allowed))
-    if unknown:
-        raise ValueError(f"reset options {unknown} are unknown; allowed: {list(allowed)}")
-    return dict(options)
-
-
-def draw_episode(
-    rng: np.random.Generator, cfg: EnvConfig, options: Mapping[str, Any] | None = None
-) -> EpisodeParams:
-    """Draw one episode's parameters from ``rng`` (three uniforms, always consumed in the same
-    order, so the stream does not depend on which values are fixed), then apply the
-    constructor's fixed values and ``options`` (already key-checked) on top."""
-    u0, u1, u2 = rng.random(3).tolist()
-    opts = options or {}
-    lo, hi = cfg.freeplay_range_rad
-    freeplay = lo + (hi - lo) * u0 if cfg.freeplay_rad is None else cfg.freeplay_rad
-    lo, hi = cfg.friction_range_nm
-    friction = lo + (hi - lo) * u1 if cfg.friction_nm is None else cfg.friction_nm
-    if cfg.speed_range_kmh is not None:
-        lo, hi = cfg.speed_range_kmh
-        speed = lo + (hi - lo) * u2
-    else:
-        speed = cfg.base_speed_kmh
-    if not opts:
-        static = min(friction * cfg.friction_static_ratio, FRICTION_LIMITS_NM[1])
-        return EpisodeParams(freeplay, friction, static, speed)
-    if opts.get("freeplay_rad") is not None:
-        freeplay = check_range("reset options", "freeplay_rad", opts["freeplay_rad"],
-                               *FREEPLAY_LIMITS_RAD)
-    if opts.get("friction_nm") is not None:
-        friction = check_range("reset options", "friction_nm", opts["friction_nm"],
-                               *FRICTION_LIMITS_NM)
-    if opts.get("speed_kmh") is not None:
-        speed = check_range("reset options", "speed_kmh", opts["speed_kmh"], *SPEED_RANGE_KMH)
-    if opts.get("friction_static_nm") is not None:
-        static = check_range("reset options", "friction_static_nm", opts["friction_static_nm"],
-                             friction, FRICTION_LIMITS_NM[1])
-    else:
-        static = min(friction * cfg.friction_static_ratio, FRICTION_LIMITS_NM[1])
-    return EpisodeParams(float(freeplay), float(friction), float(static), float(speed))
-
+from steer_env.params import CriterionParams, check_range, table1_w3
+from steer_env.signals import two_pulse_samples
 
 _FAILURE_NAMES = K.FAILURE_NAMES
-
-
-# --- numba: actions, reward, observation ---------------------------------------------------------
-_JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
-
-
-# Scalar settings of the numba functions, packed into one float64 array ``C`` (fewer arguments
-# make the per-step dispatch cheaper).
-C_MODE, C_SCALE, C_PSI_MAX, C_CONTROL_DT, C_PEN_BASE, C_PEN_EXTRA, C_PRIVILEGED = range(7)
-NC = 7
-# Columns of the per-row step output ``OUT`` (B, NO) float64: reward, flags (1.0 / 0.0), then
-# the state part of ``info`` (O_INFO.. in the order of INFO_STATE_KEYS) and the failure code.
-O_REWARD, O_TERMINATED, O_TRUNCATED = 0, 1, 2
-O_INFO = 3
-INFO_STATE_KEYS = INFO_FLOAT_KEYS[:8]  # jw_so_far .. t_s
-O_FAIL = O_INFO + len(INFO_STATE_KEYS)
-NO = O_FAIL + 1
-
-
-@njit(**_JIT)
-def actions_to_inputs(S, a, C, ACTIVE, U):
-    """Actions ``a`` (B,) in [-1, 1] -> kernel inputs ``U`` (B, 1); ``ACTIVE`` (B,) <- the
-    rows not done yet.
-
-    Finite actions outside [-1, 1] saturate. rate: psi at the step end = psi + a*scale*h,
-    held within the lock +-psi_max; angle: a*psi_max; torque: a*scale [Nm]. Returns the index
-    of the first non-finite action, or -1.
-    """
-    mode = int(C[C_MODE])
-    scale = C[C_SCALE]
-    psi_max = C[C_PSI_MAX]
-    h = C[C_CONTROL_DT]
-    for b in range(a.shape[0]):
-        x = a[b]
-        if not math.isfinite(x):
-            return b
-        ACTIVE[b] = S[b, K.S_DONE] == 0.0
-        x = min(max(x, -1.0), 1.0)
-        if mode == MODE_RATE:
-            u = S[b, K.S_PSI] + x * scale * h
-            U[b, 0] = min(max(u, -psi_max), psi_max)
-        elif mode == MODE_ANGLE:
-            U[b, 0] = x * psi_max
-        else:
-            U[b, 0] = x * scale
-    return -1
-
-
-@njit(**_JIT)
-def _clip(v, lo, hi):
-    if v < lo:
-        return lo
-    if v > hi:
-        return hi
-    return v
-
-
-@njit(**_JIT)
-def observe_row(st, pr, seg, nseg, preview, privileged, bounds, out):
-    """The observation of one row (layout: SENSOR_NAMES, preview pairs, PRIVILEGED_NAMES),
-    clipped into ``bounds`` (2, obs_dim) = (low, high)."""
-    lo = bounds[0]
-    hi = bounds[1]
-    y = st[K.S_Y]
-    out[0] = _clip(st[K.S_PSI], lo[0], hi[0])
-    out[1] = _clip(st[K.S_PSI_DOT], lo[1], hi[1])
-    out[2] = _clip(st[K.S_R], lo[2], hi[2])
-    out[3] = _clip(st[K.S_AY], lo[3], hi[3])
-    out[4] = _clip(st[K.S_YAW], lo[4], hi[4])
-    out[5] = _clip(y, lo[5], hi[5])
-    out[6] = _clip(pr[K.P_V], lo[6], hi[6])
-    out[7] = _clip(st[K.S_PROGRESS], lo[7], hi[7])
-    x = st[K.S_X]
-    n = preview.shape[0]
-    for j in range(n):
-        xp = x + preview[j]
-        k = nseg - 1  # past the last segment: keep the finish gate's edges
-        for i in range(nseg):
-            if xp <= seg[i, 1]:
-                k = i  # in force at xp, or the next bounded segment ahead of it
-                break
-        o = N_SENSOR + 2 * j
-        out[o] = _clip(seg[k, 2] - y, lo[o], hi[o])
-        out[o + 1] = _clip(seg[k, 3] - y, lo[o + 1], hi[o + 1])
-    if privileged:
-        o = N_SENSOR + 2 * n
-        vals = (st[K.S_PHI], st[K.S_PHI_DOT], st[K.S_VY], st[K.S_MPHI], st[K.S_D],
-                pr[K.P_FREEPLAY], pr[K.P_MK], pr[K.P_MS],
-                1.0 if st[K.S_PHI_DOT] == 0.0 else 0.0)
-        for i in range(N_PRIVILEGED):
-            out[o + i] = _clip(vals[i], lo[o + i], hi[o + i])
-
-
-@njit(**_JIT)
-def _info_row(st, terms, out):
-    """The state part of the info (INFO_STATE_KEYS) and the failure code into ``out``."""
-    out[O_INFO] = terms[0] + terms[1] + terms[2]
-    out[O_INFO + 1] = terms[0]
-    out[O_INFO + 2] = terms[1]
-    out[O_INFO + 3] = terms[2]
-    out[O_INFO + 4] = st[K.S_D]
-    out[O_INFO + 5] = st[K.S_AY]
-    out[O_INFO + 6] = st[K.S_PROGRESS]
-    out[O_INFO + 7] = st[K.S_T]
-    out[O_FAIL] = st[K.S_FAIL]
-
-
-@njit(**_JIT)
-def observe_reset(S, P, SEG, NSEG, rows, preview, C, bounds, TERMS, OBS, OUT):
-    """After a reset of the rows where ``rows`` is True: TERMS and OUT's reward / flags <- 0,
-    OUT's info part and the observations OBS (B, obs_dim) float32."""
-    privileged = C[C_PRIVILEGED] != 0.0
-    for b in range(S.shape[0]):
-        if rows[b]:
-            TERMS[b, :] = 0.0
-            OUT[b, :] = 0.0
-            _info_row(S[b], TERMS[b], OUT[b])
-            observe_row(S[b], P[b], SEG[b], NSEG[b], preview, privileged, bounds, OBS[b])
-
-
-@njit(**_JIT)
-def post_step(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, preview, C, bounds, OBS, OUT):
-    """After the kernel step: Jw terms, reward, episode-end flags and observation per row.
-
-    ``W`` (B, 3) weights, ``TN`` (B,) nominal times T [s]. ``TERMS`` (B, 3) holds the terms
-    after the previous step (0 after a reset) and is updated. ``OUT`` (B, NO) <- reward,
-    terminated, truncated (1.0 / 0.0), and the info part (``_info_row``). Reward:
-    ``-(J_k - J_{k-1})`` with ``J = sum(TERMS)``; on the step that ends in a violation
-    (boundary, a_y, heading) the precision increment is replaced by the penalty
-    ``pen_base + pen_extra * (1 - progress)``. Rows not ACTIVE (already done before the step)
-    get reward 0.
-    """
-    pen_base = C[C_PEN_BASE]
-    pen_extra = C[C_PEN_EXTRA]
-    privileged = C[C_PRIVILEGED] != 0.0
-    for b in range(S.shape[0]):
-        st = S[b]
-        j_prev = TERMS[b, 0] + TERMS[b, 1] + TERMS[b, 2]
-        t0 = W[b, 0] / TN[b] * st[K.S_INT_PSIDOT2]
-        t1 = W[b, 1] * st[K.S_KMAX2]
-        t2 = W[b, 2] * st[K.S_AYMAX] * st[K.S_AYMAX]
-        done = st[K.S_DONE] != 0.0
-        code = int(st[K.S_FAIL])
-        r = 0.0
-        if ACTIVE[b]:
-            if done and code != K.FAIL_NONE and code != K.FAIL_TIME_LIMIT:
-                pen = pen_base + pen_extra * (1.0 - st[K.S_PROGRESS])
-                r = -((t0 - TERMS[b, 0]) + (t2 - TERMS[b, 2])) - pen
-            else:
-                r = -((t0 + t1 + t2) - j_prev)
-        OUT[b, O_REWARD] = r
-        OUT[b, O_TERMINATED] = 1.0 if done and code != K.FAIL_TIME_LIMIT else 0.0
-        OUT[b, O_TRUNCATED] = 1.0 if done and code == K.FAIL_TIME_LIMIT else 0.0
-        TERMS[b, 0] = t0
-        TERMS[b, 1] = t1
-        TERMS[b, 2] = t2
-        _info_row(st, TERMS[b], OUT[b])
-        observe_row(st, P[b], SEG[b], NSEG[b], preview, privileged, bounds, OBS[b])
-
 
 # --- the batch -----------------------------------------------------------------------------------
 class LaneChangeBatch:
@@ -590,17 +107,32 @@ class LaneChangeBatch:
         self._template_tn = float(self.kb.T_nominal[0])
         self.n_sub = cfg.n_sub
         self.control_dt = cfg.control_dt
+        self._scale_cache: dict[float, float] = {}
+        self.scale = np.full(b, self._scale_for(cfg.base_speed_kmh))
+        self._base = self._residual_base()
+        self.success_bound = self._success_bound()
+        bounded = cfg.reward_mode == "bounded"
         self._C = np.zeros(NC)
         self._C[C_MODE] = cfg.mode_code
-        self._C[C_SCALE] = {"rate": cfg.psi_dot_max_rad_s, "angle": cfg.psi_max_rad,
-                            "torque": cfg.torque_max_nm}[cfg.action_mode]
         self._C[C_PSI_MAX] = cfg.psi_max_rad
         self._C[C_CONTROL_DT] = cfg.control_dt
         self._C[C_PEN_BASE] = cfg.penalty_base
         self._C[C_PEN_EXTRA] = cfg.penalty_progress
         self._C[C_PRIVILEGED] = 1.0 if cfg.privileged else 0.0
+        self._C[C_KCAP2] = 1.0 / cfg.d_floor_m**2 if bounded else np.inf
+        self._C[C_AYCAP] = cfg.a_y_limit_mps2 if bounded else np.inf
+        self._C[C_PEN_BOUND] = self.success_bound if bounded else 0.0
+        self._C[C_RESIDUAL] = 1.0 if cfg.residual_signal is not None else 0.0
+        self._C[C_NFEAT] = cfg.n_preview_features
         self._preview = np.array(cfg.preview_m, dtype=np.float64)
         self._bounds = np.stack(cfg.observation_bounds())
+        self.observation_scale = cfg.observation_scale()
+        self._inv_scale = 1.0 / self.observation_scale
+        # curriculum: the gates widened by ``gate_widen_m`` (applied to a row at its reset)
+        self._seg_template = self.kb.SEG[0].copy()
+        self.gate_widen_m = 0.0
+        self.set_gate_widen(cfg.gate_widen_m)
+        self._y0 = float(self.kb.P[0, K.P_Y0])
         self._run = K.run_parallel if b >= PARALLEL_MIN_ROWS else K.run_serial
         self.U = np.zeros((b, 1))
         self._rec = np.zeros((b, 1, K.NREC))
@@ -608,8 +140,9 @@ class LaneChangeBatch:
         self.active = np.ones(b, dtype=np.bool_)
         # potential-based shaping (off when the weight is 0): the observation columns of the
         # right / left edges at the shaping distance, and each row's current potential
-        j = cfg.preview_m.index(cfg.shaping_preview_m)
-        self._shaping_cols = (N_SENSOR + 2 * j, N_SENSOR + 2 * j + 1)
+        j = N_SENSOR + cfg.n_preview_features * cfg.preview_m.index(cfg.shaping_preview_m)
+        # aim at the next gate's centre where the observation has it, else the bounds' centre
+        self._shaping_cols = (j + 2, j + 3) if cfg.n_preview_features == 4 else (j, j + 1)
         self._potential = np.zeros(b)
         self.obs = np.zeros((b, cfg.obs_dim), dtype=np.float32)
         self.out = np.zeros((b, NO))
@@ -622,6 +155,75 @@ class LaneChangeBatch:
         self._episode_arr = np.tile(list(base.as_info().values()), (b, 1))
         self._failure_names = np.array([K.FAILURE_NAMES[c] for c in sorted(K.FAILURE_NAMES)],
                                        dtype=object)
+
+    # --- action scale, reward bound, curriculum ---------------------------------------------------
+    def _scale_for(self, speed_kmh: float) -> float:
+        v = self._scale_cache.get(speed_kmh)
+        if v is None:
+            v = self._scale_cache[speed_kmh] = self.cfg.action_scale(speed_kmh)
+        return v
+
+    def _speed_extremes(self) -> tuple[float, float]:
+        cfg = self.cfg
+        if cfg.speed_range_kmh is not None:
+            return cfg.speed_range_kmh
+        return cfg.base_speed_kmh, cfg.base_speed_kmh
+
+    def _residual_base(self) -> NDArray[np.float64]:
+        """The residual mode's open-loop psi [rad] at the end of every control step k (index
+        k, up to the time limit at the slowest configured speed); a single 0 otherwise."""
+        cfg = self.cfg
+        if cfg.residual_signal is None:
+            return np.zeros(1)
+        t_max = 2.0 * self.track.nominal_time_s(self._speed_extremes()[0])
+        k = np.arange(int(np.ceil(t_max / cfg.control_dt)) + 2)
+        return two_pulse_samples(np.array(cfg.residual_signal), (k + 1) * cfg.control_dt)[0]
+
+    def _success_bound(self) -> float:
+        """An upper bound of the rewarded criterion (capped kappa and a_ymax) over any episode
+        at the configured speeds, hence of -return of every successful one:
+        ``steering + w2 / d_floor^2 + max(w3) a_lim^2``. Steering: the episode lasts at most
+        the time limit 2T, so ``w1/T * integral(psi_dot^2) <= 2 w1 max(psi_dot)^2`` with
+        max psi_dot = 2 u_max / h in angle mode (a ramp between two commands within +-u_max;
+        h the control step), the rate scale in rate mode, and
+        ``TORQUE_PSI_DOT_BOUND_RAD_S`` assumed in torque mode (no kinematic bound there)."""
+        cfg = self.cfg
+        lo, hi = self._speed_extremes()
+        w1, w2 = float(self.kb.W[0, 0]), float(self.kb.W[0, 1])
+        # the action scale falls with speed (psi_ay = p a (L / V^2 + K_us)): largest at lo
+        scale = cfg.action_scale(lo)
+        if cfg.action_mode == "angle":
+            u_max = min(cfg.psi_max_rad, float(np.abs(self._base).max()) + scale)
+            psi_dot_max = 2.0 * u_max / cfg.control_dt
+        elif cfg.action_mode == "rate":
+            psi_dot_max = scale
+        else:
+            psi_dot_max = TORQUE_PSI_DOT_BOUND_RAD_S
+        speeds = np.append(np.arange(lo, hi, 1.0), hi)
+        w3 = max(table1_w3(float(v)) for v in speeds)
+        return (2.0 * w1 * psi_dot_max**2 + w2 / cfg.d_floor_m**2
+                + w3 * cfg.a_y_limit_mps2**2)
+
+    @property
+    def reward_bound(self) -> float:
+        """|reward| of any step is at most this in the bounded mode (inf in the paper mode);
+        shaping adds at most ``2 * shaping_weight * 25`` (the clipped preview range)."""
+        cfg = self.cfg
+        if cfg.reward_mode != "bounded":
+            return float("inf")
+        return (self.success_bound + cfg.penalty_base + cfg.penalty_progress
+                + 2.0 * cfg.shaping_weight * 25.0)
+
+    def set_gate_widen(self, widen_m: float) -> None:
+        """Curriculum: move every gate edge outwards by ``widen_m`` [m] (0 = the standard
+        track), from each row's next reset on."""
+        w = check_range("LaneChangeEnv", "gate_widen_m", widen_m, 0.0, 5.0)
+        seg = self._seg_template.copy()
+        gates = seg[:, 4] > 0.5
+        seg[gates, 2] -= w
+        seg[gates, 3] += w
+        self._seg = seg
+        self.gate_widen_m = w
 
     # --- parameters and resets -------------------------------------------------------------------
     def set_rows_params(self, idx: NDArray[np.int64], eps: Sequence[EpisodeParams]) -> None:
@@ -697,9 +299,17 @@ class LaneChangeBatch:
             eps.append(draw_episode(rng, self.cfg, None if options is None else options[i]))
         self.set_rows_params(idx, eps)
         kb = self.kb
+        cfg = self.cfg
+        for i, ep in zip(idx.tolist(), eps, strict=True):
+            self.scale[i] = self._scale_for(ep.speed_kmh)
+        kb.SEG[idx] = self._seg
+        if cfg.start_offset_range_m > 0.0:
+            r = cfg.start_offset_range_m
+            for i in idx.tolist():
+                kb.P[i, K.P_Y0] = self._y0 + r * (2.0 * self.rngs[i].random() - 1.0)
         K.init_serial(kb.S, kb.P, kb.SEG, kb.NSEG, mask)
-        observe_reset(kb.S, kb.P, kb.SEG, kb.NSEG, mask, self._preview, self._C, self._bounds,
-                      self.terms, self.obs, self.out)
+        observe_reset(kb.S, kb.P, kb.SEG, kb.NSEG, kb.W, kb.T_nominal, mask, self._preview,
+                      self._C, self._bounds, self._inv_scale, self.terms, self.obs, self.out)
         if self.cfg.shaping_weight > 0.0:
             self._potential[mask] = self.potential()[mask]
 
@@ -724,14 +334,15 @@ class LaneChangeBatch:
         """Advance every row by one control step with the stored actions."""
         kb = self.kb
         S = kb.S
-        bad = actions_to_inputs(S, self.actions, self._C, self.active, self.U)
+        bad = actions_to_inputs(S, self.actions, self._C, self.scale, self._base, self.active,
+                                self.U)
         if bad >= 0:
             where = "" if self.num_envs == 1 else f" for sub-env {bad}"
             raise ValueError(f"action{where} is {self.actions[bad]!r}: actions must be finite "
                              "numbers in [-1, 1]")
         self._run(S, kb.P, kb.SEG, kb.NSEG, self.U, self.n_sub, kb.dt, self._rec, False)
         post_step(S, kb.P, kb.SEG, kb.NSEG, kb.W, kb.T_nominal, self.active, self.terms,
-                  self._preview, self._C, self._bounds, self.obs, self.out)
+                  self._preview, self._C, self._bounds, self._inv_scale, self.obs, self.out)
         if self.cfg.shaping_weight > 0.0:
             pot = self.potential()
             self.out[:, O_REWARD] += np.where(self.active, pot - self._potential, 0.0)
@@ -742,6 +353,8 @@ class LaneChangeBatch:
         has ended); see ``EnvConfig.shaping_weight``."""
         right, left = self._shaping_cols
         offset = 0.5 * (self.obs[:, right].astype(np.float64) + self.obs[:, left])
+        if self.cfg.observation_scaling:
+            offset = offset * self.observation_scale[right]
         pot = -self.cfg.shaping_weight * np.abs(offset)
         return np.where(self.kb.done, 0.0, pot)
 
@@ -793,6 +406,7 @@ class LaneChangeBatch:
             "a_y_mps2": v[O_INFO + 5],
             "progress": v[O_INFO + 6],
             "t_s": v[O_INFO + 7],
+            "jw": v[O_INFO + 8],
             "freeplay_rad": ep.freeplay_rad,
             "friction_kinetic_nm": ep.friction_kinetic_nm,
             "friction_static_nm": ep.friction_static_nm,
@@ -824,3 +438,27 @@ class LaneChangeBatch:
             "failure": K.FAILURE_NAMES[code],
         }
 
+
+
+__all__ = [
+    "ACTION_MODES",
+    "DEFAULT_PREVIEW_M",
+    "FREEPLAY_LIMITS_RAD",
+    "FRICTION_LIMITS_NM",
+    "INFO_FLOAT_KEYS",
+    "INFO_STATE_KEYS",
+    "N_PRIVILEGED",
+    "N_SENSOR",
+    "OPTION_KEYS",
+    "O_REWARD",
+    "O_TERMINATED",
+    "O_TRUNCATED",
+    "PRIVILEGED_NAMES",
+    "SENSOR_NAMES",
+    "TRACK_NAMES",
+    "EnvConfig",
+    "EpisodeParams",
+    "LaneChangeBatch",
+    "check_options",
+    "draw_episode",
+]
