@@ -11,12 +11,31 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-# id -> track name; the ids of DESIGN.md section 7.
-ENV_IDS: dict[str, str] = {
-    "steer_env/ISO3888-2-v0": "iso3888-2",
-    "steer_env/ISO3888-1-v0": "iso3888-1",
-    "steer_env/Overtaking-v0": "overtaking",
+# The v1 defaults: a benchmark that standard learners solve (issue 13). v0 keeps the paper-exact
+# reward, fixed action scales, SI observations and 20 Hz.
+V1_KWARGS: dict[str, object] = {
+    "action_mode": "angle",
+    "control_hz": 5.0,
+    "reward_mode": "bounded",
+    "action_scaling": "speed",
+    "observation_scaling": True,
+    "preview_features": "bounds+gate",
+    "d_floor_m": 0.1,
+    "penalty_progress": 1000.0,
 }
+_TRACK_IDS = {"iso3888-2": "ISO3888-2", "iso3888-1": "ISO3888-1", "overtaking": "Overtaking"}
+# id -> track name (the v0 ids are DESIGN.md section 7's)
+ENV_IDS: dict[str, str] = {
+    f"steer_env/{name}-{v}": track for v in ("v0", "v1") for track, name in _TRACK_IDS.items()
+}
+
+
+def env_kwargs(env_id: str) -> dict[str, object]:
+    """The keywords an id is registered with (its track, plus ``V1_KWARGS`` for v1 ids)."""
+    if env_id not in ENV_IDS:
+        raise ValueError(f"env_id = {env_id!r} is unknown: allowed {sorted(ENV_IDS)}")
+    extra = V1_KWARGS if env_id.endswith("-v1") else {}
+    return {"track": ENV_IDS[env_id], **extra}
 
 _LAZY = {
     "EnvConfig": "steer_env.envs.core",
@@ -32,14 +51,14 @@ def register_envs() -> None:
     without a TimeLimit wrapper (the env truncates itself at twice the nominal time)."""
     import gymnasium
 
-    for env_id, track in ENV_IDS.items():
+    for env_id in ENV_IDS:
         if env_id in gymnasium.registry:
             continue
         gymnasium.register(
             id=env_id,
             entry_point="steer_env.envs.lane_change:LaneChangeEnv",
             vector_entry_point="steer_env.envs.vector:LaneChangeVectorEnv",
-            kwargs={"track": track},
+            kwargs=env_kwargs(env_id),
         )
 
 
@@ -56,5 +75,7 @@ __all__ = [
     "LaneChangeBatch",
     "LaneChangeEnv",
     "LaneChangeVectorEnv",
+    "V1_KWARGS",
+    "env_kwargs",
     "register_envs",
 ]

@@ -164,6 +164,7 @@ class LaneChangeEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.observation_space = self.config.observation_space()
         self.action_space = self.config.action_space()
         self.observation_names = self.config.observation_names()
+        self.observation_scale = self._core.observation_scale
         self._all = np.ones(1, dtype=np.bool_)
         self._ended = True
         self._needs_reset = True
@@ -235,6 +236,27 @@ class LaneChangeEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def episode_params(self) -> dict[str, float]:
         """The current episode's freeplay, friction and speed (SI units, km/h)."""
         return self._core.episode[0].as_info()
+
+    def set_curriculum(self, *, gate_widen_m: float) -> None:
+        """Curriculum hook: widen every gate edge by ``gate_widen_m`` [m] (0 = the standard
+        track) from the next reset on (``agents.curriculum`` lowers it as success grows)."""
+        self._core.set_gate_widen(gate_widen_m)
+
+    @property
+    def gate_widen_m(self) -> float:
+        """The curriculum's current gate widening [m]."""
+        return self._core.gate_widen_m
+
+    @property
+    def reward_bound(self) -> float:
+        """|reward| <= this on every step (bounded reward mode; inf in the paper mode)."""
+        return self._core.reward_bound
+
+    @property
+    def success_bound(self) -> float:
+        """Every successful episode returns at least ``-success_bound`` and every violating
+        one less than that (bounded reward mode)."""
+        return self._core.success_bound
 
     @property
     def batch(self) -> LaneChangeBatch:

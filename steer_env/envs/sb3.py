@@ -25,13 +25,17 @@ from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnvStepReturn,
 )
 
-from steer_env.envs import ENV_IDS
+from steer_env.envs import ENV_IDS, env_kwargs
 from steer_env.envs.core import (
     OPTION_KEYS,
     EnvConfig,
     LaneChangeBatch,
     check_options,
 )
+
+
+# batch attributes readable per sub-env through get_attr (shared by all rows)
+_BATCH_ATTRS = ("observation_scale", "gate_widen_m", "reward_bound", "success_bound")
 
 
 class LaneChangeSB3VecEnv(VecEnv):
@@ -61,10 +65,10 @@ class LaneChangeSB3VecEnv(VecEnv):
         if "render_mode" in kwargs and kwargs.pop("render_mode") is not None:
             raise ValueError("the SB3 adapter does not render; use a single env for rendering")
         if env_id is not None:
-            if env_id not in ENV_IDS:
-                raise ValueError(f"env_id = {env_id!r} is unknown: allowed {sorted(ENV_IDS)}")
+            registered = env_kwargs(env_id)
             if kwargs.setdefault("track", ENV_IDS[env_id]) != ENV_IDS[env_id]:
                 raise ValueError(f"track = {kwargs['track']!r} contradicts env_id = {env_id!r}")
+            kwargs = {**registered, **kwargs}
         self.config = EnvConfig.from_kwargs(kwargs)
         self._core = LaneChangeBatch(self.config, num_envs)
         self.env_id = env_id
@@ -144,9 +148,11 @@ class LaneChangeSB3VecEnv(VecEnv):
             return self._fixed[i].get(name)
         if name == "metadata":
             return self.metadata
+        if name in _BATCH_ATTRS:
+            return getattr(self._core, name)
         raise AttributeError(f"sub-envs have no attribute {name!r}; available: render_mode, "
                              f"config, episode_params, np_random, spec, metadata, "
-                             f"{', '.join(OPTION_KEYS)}")
+                             f"{', '.join(_BATCH_ATTRS)}, {', '.join(OPTION_KEYS)}")
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         return [self._row_attr(i, attr_name) for i in self._get_indices(indices)]
@@ -169,6 +175,11 @@ class LaneChangeSB3VecEnv(VecEnv):
         for i in self._get_indices(indices):
             if method_name == "get_episode_params":
                 out.append(self._core.episode[i].as_info())
+            elif method_name == "set_curriculum":
+                if method_args:
+                    raise TypeError("set_curriculum takes keyword arguments only")
+                self._core.set_gate_widen(**method_kwargs)
+                out.append(None)
             elif method_name == "set_params":
                 if method_args:
                     raise TypeError("set_params takes keyword arguments only")
@@ -178,7 +189,7 @@ class LaneChangeSB3VecEnv(VecEnv):
                 out.append(None)
             else:
                 raise AttributeError(f"sub-envs have no method {method_name!r}; available: "
-                                     "get_episode_params, set_params")
+                                     "get_episode_params, set_params, set_curriculum")
         return out
 
     def env_is_wrapped(

@@ -82,6 +82,7 @@ class LaneChangeVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_names = self.config.observation_names()
+        self.observation_scale = self._core.observation_scale
         self._autoreset = np.zeros(self.num_envs, dtype=np.bool_)
         self._needs_reset = True
 
@@ -198,6 +199,23 @@ class LaneChangeVectorEnv(VectorEnv):
     def batch(self) -> LaneChangeBatch:
         """The underlying batch (kernel state ``batch.kb.S`` etc.)."""
         return self._core
+
+    def set_curriculum(self, *, gate_widen_m: float) -> None:
+        """Widen every gate edge by ``gate_widen_m`` [m] in every sub-env from its next reset
+        (see ``LaneChangeEnv.set_curriculum``)."""
+        self._core.set_gate_widen(gate_widen_m)
+
+    @property
+    def gate_widen_m(self) -> float:
+        return self._core.gate_widen_m
+
+    @property
+    def reward_bound(self) -> float:
+        return self._core.reward_bound
+
+    @property
+    def success_bound(self) -> float:
+        return self._core.success_bound
 
     def episode_params(self) -> list[dict[str, float]]:
         """Every sub-env's current freeplay, friction and speed."""
