@@ -70,12 +70,12 @@ def __getattr__(name: str) -> Any:
 
 __all__ = [
     "ENV_IDS",
+    "V1_KWARGS",
     "EnvConfig",
     "EpisodeParams",
     "LaneChangeBatch",
     "LaneChangeEnv",
     "LaneChangeVectorEnv",
-    "V1_KWARGS",
     "env_kwargs",
     "register_envs",
 ]

@@ -33,7 +33,6 @@ from steer_env.envs.core import (
     check_options,
 )
 
-
 # batch attributes readable per sub-env through get_attr (shared by all rows)
 _BATCH_ATTRS = ("observation_scale", "gate_widen_m", "reward_bound", "success_bound")
 
