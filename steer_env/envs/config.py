@@ -73,7 +73,7 @@ N_PRIVILEGED = len(PRIVILEGED_NAMES)
 # observation), so a policy sees O(1) numbers; ``observation_scale()`` turns them back into SI.
 SENSOR_SCALES = (1.0, 5.0, 0.5, 4.0, 0.25, 3.5, 25.0, 1.0)
 PREVIEW_SCALE_M = 3.5
-PRIVILEGED_SCALES = (0.05, 1.0, 1.0, 50.0, 1.0, 0.1, 10.0, 10.0, 1.0)
+PRIVILEGED_SCALES = (0.05, 1.0, 1.0, 50.0, 5.0, 0.1, 10.0, 10.0, 1.0)
 
 INFO_FLOAT_KEYS = (
     "jw_so_far",
@@ -372,10 +372,16 @@ class EnvConfig:
 
     def psi_ay_limit_rad(self, speed_kmh: float) -> float:
         """Steering-wheel angle [rad] at which the linear single-track model reaches
-        ``a_y_limit_mps2`` in steady state at ``speed_kmh`` (no freeplay)."""
+        ``a_y_limit_mps2`` in steady state at ``speed_kmh`` (no freeplay or friction):
+        ``p phi`` for the steered-wheel angle phi of that a_y, plus the gear's twist under the
+        aligning moment, ``trail F_yf / (p K)`` with ``F_yf = m a_y l_r / L``."""
+        veh, st = self.vehicle, self.steering
         v = speed_kmh / 3.6
-        gain = self.vehicle.yaw_rate_gain(v)  # yaw rate per steered-wheel angle [1/s]
-        return self.steering.gear_ratio * self.a_y_limit_mps2 / (v * gain)
+        a = self.a_y_limit_mps2
+        phi = a / (v * veh.yaw_rate_gain(v))  # yaw_rate_gain: yaw rate per wheel angle [1/s]
+        f_yf = veh.mass_kg * a * veh.l_rear_m / veh.wheelbase_m
+        twist = veh.trail_m * f_yf / (st.gear_ratio * st.stiffness_nm_per_rad)
+        return st.gear_ratio * phi + twist
 
     def action_scale(self, speed_kmh: float) -> float:
         """What action 1.0 means at ``speed_kmh``: rad (angle), rad/s (rate) or Nm (torque);
