@@ -4,6 +4,8 @@ start perturbation."""
 
 from __future__ import annotations
 
+import itertools
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -75,7 +77,7 @@ def test_action_scale_follows_speed_steady_state(kmh):
 def test_scale_decreases_with_speed():
     cfg = EnvConfig(track="iso3888-2", action_mode="angle", action_scaling="speed")
     s = [cfg.action_scale(v) for v in (40, 60, 80, 100)]
-    assert all(a > b for a, b in zip(s, s[1:], strict=False))
+    assert all(a > b for a, b in itertools.pairwise(s))
     assert 0.55 < cfg.psi_ay_limit_rad(80) < 0.65  # issue 13: about 0.6 rad at 80 km/h
 
 
@@ -275,7 +277,8 @@ def test_vector_and_sb3_agree_with_single_on_v1():
     n = 3
     rng = np.random.default_rng(2)
     acts = rng.uniform(-0.5, 0.5, (40, n)).astype(np.float32)
-    venv = gym.make_vec("steer_env/Overtaking-v1", num_envs=n, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec("steer_env/Overtaking-v1", num_envs=n,
+                        vectorization_mode="vector_entry_point")
     sb3 = make_sb3_vec_env("steer_env/Overtaking-v1", n_envs=n, seed=7)
     singles = [gym.make("steer_env/Overtaking-v1") for _ in range(n)]
     ov, _ = venv.reset(seed=7)
@@ -283,8 +286,8 @@ def test_vector_and_sb3_agree_with_single_on_v1():
     o1 = np.stack([s.reset(seed=7 + i)[0] for i, s in enumerate(singles)])
     assert np.array_equal(ov, o1) and np.array_equal(os_, o1)
     for k in range(40):
-        ov, rv, tv, uv, _ = venv.step(acts[k][:, None])
-        os_, rs, ds, _ = sb3.step(acts[k][:, None])
+        ov, rv, *_ = venv.step(acts[k][:, None])
+        os_, rs, *_ = sb3.step(acts[k][:, None])
         outs = [s.step(acts[k][i : i + 1]) for i, s in enumerate(singles)]
         if any(o[2] or o[3] for o in outs):
             break
