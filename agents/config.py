@@ -8,16 +8,26 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-ALGOS = ("ppo", "sac", "td3")
+ALGOS = ("ppo", "sac", "td3", "recurrent_ppo")
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
-_OWN_KEYS = ("n_envs", "policy", "n_timesteps", "normalize")
+_OWN_KEYS = ("n_envs", "policy", "n_timesteps", "normalize", "curriculum")
+# curriculum keys: start widening of every gate edge [m], the rollout success rate that
+# narrows it, and by how much each time [m]
+CURRICULUM_KEYS = ("gate_widen_m", "success_threshold", "step_m")
 
 
 def algo_class(algo: str) -> type:
-    """The stable-baselines3 class of ``algo`` (imported lazily)."""
+    """The stable-baselines3 (or sb3-contrib) class of ``algo`` (imported lazily)."""
     key = algo.lower()
     if key not in ALGOS:
         raise ValueError(f"algo = {algo!r} is not allowed: use one of {ALGOS}")
+    if key == "recurrent_ppo":
+        try:
+            from sb3_contrib import RecurrentPPO
+        except ImportError as exc:
+            raise ValueError("algo recurrent_ppo needs sb3-contrib: pip install "
+                             "'steer-env[rl]'") from exc
+        return RecurrentPPO
     import stable_baselines3 as sb3
 
     return {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[key]
@@ -31,7 +41,8 @@ class AgentConfig:
     n_envs: int = 8
     policy: str = "MlpPolicy"
     n_timesteps: int = 100_000
-    normalize: bool = True
+    normalize: bool | str = True
+    curriculum: dict[str, float] | None = None
     algo_kwargs: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -41,6 +52,19 @@ class AgentConfig:
         if not (isinstance(self.n_timesteps, int) and 1 <= self.n_timesteps <= 10**9):
             raise ValueError(f"n_timesteps = {self.n_timesteps!r} is out of range: allowed "
                              "[1, 1e9]")
+        if self.normalize not in (True, False, "obs", "reward"):
+            raise ValueError(f"normalize = {self.normalize!r} is not allowed: use true (obs and "
+                             "reward), false, 'obs' or 'reward'")
+        if self.curriculum is not None:
+            c = self.curriculum
+            if not isinstance(c, dict) or sorted(c) != sorted(CURRICULUM_KEYS):
+                raise ValueError(f"curriculum must be a mapping with the keys "
+                                 f"{list(CURRICULUM_KEYS)}, got {c!r}")
+            ok = (0.0 < c["gate_widen_m"] <= 5.0 and 0.0 < c["success_threshold"] <= 1.0
+                  and 0.0 < c["step_m"] <= c["gate_widen_m"])
+            if not ok:
+                raise ValueError(f"curriculum = {c!r} is out of range: gate_widen_m in (0, 5], "
+                                 "success_threshold in (0, 1], step_m in (0, gate_widen_m]")
         allowed = set(inspect.signature(cls.__init__).parameters) - {"self", "policy", "env"}
         unknown = sorted(set(self.algo_kwargs) - allowed)
         if unknown:
@@ -56,8 +80,8 @@ class AgentConfig:
 
 def load_config(algo: str, env_id: str, path: str | Path | None = None,
                 overrides: dict[str, Any] | None = None) -> AgentConfig:
-    """The block for ``env_id`` (else ``default``) of ``path`` (default: our YAML for ``algo``),
-    updated with ``overrides``."""
+    """The ``default`` block of ``path`` (default: our YAML for ``algo``) updated with the
+    block for ``env_id`` (when there is one), then with ``overrides``."""
     import yaml
 
     algo_class(algo)
@@ -67,6 +91,6 @@ def load_config(algo: str, env_id: str, path: str | Path | None = None,
     data = yaml.safe_load(p.read_text()) or {}
     if not isinstance(data, dict):
         raise ValueError(f"{p}: expected a mapping of env ids to hyperparameters")
-    block = dict(data.get(env_id, data.get("default", {})) or {})
+    block = {**(data.get("default") or {}), **(data.get(env_id) or {})}
     block.update(overrides or {})
     return AgentConfig.from_dict(algo, block)

@@ -1,30 +1,87 @@
 """Train a stable-baselines3 agent on a steer-env id, with freeplay/friction randomisation.
 
-Everything lands in one run directory, written atomically and resumable:
+Everything lands in one run directory, written atomically, pickle-free and resumable:
 
-- ``model.zip``: the SB3 model (the latest checkpoint while training runs);
-- ``vecnormalize.pkl``: observation/reward normalisation statistics (when ``normalize``);
-- ``train.json``: config, env keywords, timesteps done, whether the run is complete, provenance.
+- ``params.pt``: every state dict (policy, optimisers) of the latest checkpoint, read back with
+  ``torch.load(..., weights_only=True)`` (``agents.policy_io``);
+- ``vecnormalize.npz``: observation / reward normalisation statistics (when ``normalize``);
+- ``train.json``: algorithm, env id and keywords, hyperparameters, seed, timesteps done,
+  whether the run is complete, the curriculum's state, provenance;
+- ``curves.csv``: the periodic evaluation (deterministic policy on the training
+  distribution: success rate, mean return, mean Jw of the successes) and the rollout success
+  rate, against timesteps; ``tb/`` TensorBoard logs with ``tensorboard=True``.
 
-A killed run restarts from its last checkpoint with ``resume=True`` (``steer-env train
---resume``). The default env keywords are the env's: freeplay ~ U(0, 0.10) rad and friction
-~ U(0, 8.10) Nm per episode; pass ``freeplay_rad=0, friction_nm=0`` for nominal training.
+A killed run restarts from its last checkpoint with ``resume=True`` (``steer-env train --resume
+RUN``); a second process on the same directory is refused (a lock held for the run's life);
+SIGINT / SIGTERM save a checkpoint first. Replay buffers (SAC, TD3) are not saved: a resumed
+off-policy run refills its buffer. The default env keywords are the env's: freeplay ~ U(0,
+0.10) rad and friction ~ U(0, 8.10) Nm per episode; pass ``freeplay_rad=0, friction_nm=0`` for
+nominal training.
 """
 
 from __future__ import annotations
 
-import json
+import csv
+import fcntl
+import io
+import os
+import signal
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from agents.config import AgentConfig, algo_class, load_config
-from steer_env.io import atomic_write, atomic_write_json
+import numpy as np
+
+from agents.config import AgentConfig, load_config
+from agents.policy_io import (
+    META,
+    NORM,
+    PARAMS,
+    build_model,
+    load_normalisation,
+    load_params,
+    read_meta,
+    save_normalisation,
+    save_params,
+)
+from steer_env.io import atomic_write_json, atomic_write_text
 from steer_env.provenance import provenance
 
-MODEL = "model.zip"
-NORM = "vecnormalize.pkl"
-META = "train.json"
+CURVES = "curves.csv"
+LOCK = ".lock"
+CURVE_FIELDS = ("timesteps", "wall_s", "eval_success_rate", "eval_mean_return",
+                "eval_mean_jw_success", "rollout_success_rate", "gate_widen_m")
+
+
+class Interrupted(Exception):
+    """Training stopped by SIGINT / SIGTERM after saving a checkpoint."""
+
+    def __init__(self, timesteps: int, signum: int) -> None:
+        super().__init__(f"interrupted at {timesteps} steps")
+        self.timesteps = timesteps
+        self.exit_code = 128 + signum
+
+
+@contextmanager
+def run_lock(run: Path) -> Iterator[None]:
+    """An exclusive lock on the run directory for this process's life (released on exit or
+    crash by the OS); a second trainer gets a ValueError naming the holder's PID."""
+    run.mkdir(parents=True, exist_ok=True)
+    fd = os.open(run / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+            raise ValueError(f"run_dir {str(run)!r} is in use by another trainer (PID "
+                             f"{holder})") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, str(os.getpid()).encode(), 0)
+        yield
+    finally:
+        os.close(fd)
 
 
 def make_training_env(env_id: str, cfg: AgentConfig, seed: int, env_kwargs: dict[str, Any],
@@ -37,125 +94,276 @@ def make_training_env(env_id: str, cfg: AgentConfig, seed: int, env_kwargs: dict
     venv = VecMonitor(make_sb3_vec_env(env_id, n_envs=cfg.n_envs, seed=seed, **env_kwargs))
     if not cfg.normalize:
         return venv
-    if norm_path is not None and norm_path.is_file():
-        venv = VecNormalize.load(str(norm_path), venv)
-        venv.training = True
-        return venv
+    if norm_path is not None:
+        if not norm_path.is_file():
+            raise ValueError(f"{norm_path}: missing; the run was trained with normalisation "
+                             "and cannot resume without its statistics")
+        return load_normalisation(venv, norm_path, training=True)
     gamma = float(cfg.algo_kwargs.get("gamma", 0.99))
-    return VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=gamma)
+    return VecNormalize(venv, norm_obs=cfg.normalize in (True, "obs"),
+                        norm_reward=cfg.normalize in (True, "reward"), gamma=gamma)
 
 
 def save_checkpoint(model: Any, run_dir: Path, meta: dict[str, Any]) -> None:
-    """Model, normalisation statistics and metadata, each through a temp file and a rename."""
+    """Weights, normalisation statistics and metadata, each through a temp file and a rename
+    (metadata last, so it never names more steps than the weights hold)."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    atomic_write(run_dir / MODEL, lambda tmp: model.save(tmp))
+    save_params(model, run_dir / PARAMS)
     venv = model.get_env()
     if isinstance(venv, VecNormalize):
-        atomic_write(run_dir / NORM, lambda tmp: venv.save(tmp))
+        save_normalisation(venv, run_dir / NORM)
     atomic_write_json(run_dir / META, {**meta, "timesteps_done": int(model.num_timesteps)})
 
 
-def _callback(run_dir: Path, meta: dict[str, Any], every: int, total: int, progress: bool) -> Any:
-    from stable_baselines3.common.callbacks import BaseCallback
+def _write_curves(path: Path, rows: list[dict[str, Any]]) -> None:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=CURVE_FIELDS)
+    w.writeheader()
+    w.writerows(rows)
+    atomic_write_text(path, buf.getvalue())
 
-    class Checkpoints(BaseCallback):
-        """Saves every ``every`` timesteps and shows a tqdm bar."""
+
+def read_curves(run: Path) -> list[dict[str, float]]:
+    """The rows of a run's ``curves.csv`` as floats (empty when there is none)."""
+    path = run / CURVES
+    if not path.is_file():
+        return []
+    with path.open() as fh:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(fh)]
+
+
+def _callbacks(run_dir: Path, meta: dict[str, Any], cfg: AgentConfig, every: int,
+               eval_every: int, eval_episodes: int, total: int, progress: bool) -> Any:
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.evaluate import rollout
+    from steer_env.envs.sb3 import make_sb3_vec_env
+
+    curves = [{k: r[k] for k in CURVE_FIELDS} for r in read_curves(run_dir)]
+
+    class Training(BaseCallback):
+        """Checkpoints, periodic evaluation, the curriculum and a tqdm bar."""
 
         def _on_training_start(self) -> None:
-            self._last = self.model.num_timesteps
+            self._last_ckpt = self._last_eval = self.model.num_timesteps
+            self._t0 = time.perf_counter() - float(meta.get("wall_time_s", 0.0))
             self._bar = None
             if progress:
                 from tqdm.auto import tqdm
 
                 self._bar = tqdm(total=total, initial=self.model.num_timesteps, unit="step",
                                  desc="train")
+            self._eval_env = make_sb3_vec_env(meta["env_id"], n_envs=eval_episodes,
+                                              seed=10_000, **meta["env_kwargs"])
+            if meta.get("gate_widen_m") is not None:
+                self.training_env.env_method("set_curriculum",
+                                             gate_widen_m=meta["gate_widen_m"], indices=[0])
+            if not curves:
+                self._evaluate()
+
+        def _rollout_success(self) -> float:
+            buf = self.model.ep_success_buffer
+            return float(np.mean(buf)) if len(buf) else float("nan")
+
+        def _evaluate(self) -> None:
+            venv: Any = self._eval_env
+            train_env = self.model.get_env()
+            if isinstance(train_env, VecNormalize):
+                venv = VecNormalize(self._eval_env, training=False, norm_reward=False,
+                                    norm_obs=train_env.norm_obs, clip_obs=train_env.clip_obs)
+                if train_env.norm_obs:
+                    venv.obs_rms = train_env.obs_rms
+            res = rollout(self.model, venv)
+            ok = res["success"]
+            row = {
+                "timesteps": int(self.model.num_timesteps),
+                "wall_s": round(time.perf_counter() - self._t0, 2),
+                "eval_success_rate": float(ok.mean()),
+                "eval_mean_return": float(res["returns"].mean()),
+                "eval_mean_jw_success": float(res["jw"][ok].mean()) if ok.any() else np.inf,
+                "rollout_success_rate": self._rollout_success(),
+                "gate_widen_m": float(meta.get("gate_widen_m") or 0.0),
+            }
+            curves.append(row)
+            for k in ("eval_success_rate", "eval_mean_return", "eval_mean_jw_success"):
+                self.logger.record(f"eval/{k[5:]}", row[k])
+            _write_curves(run_dir / CURVES, curves)
+
+        def _on_rollout_end(self) -> None:
+            c = cfg.curriculum
+            widen = meta.get("gate_widen_m")
+            if c is None or not widen:
+                return
+            buf = self.model.ep_success_buffer
+            if len(buf) >= buf.maxlen and np.mean(buf) >= c["success_threshold"]:
+                widen = max(0.0, round(widen - c["step_m"], 6))
+                meta["gate_widen_m"] = widen
+                self.training_env.env_method("set_curriculum", gate_widen_m=widen,
+                                             indices=[0])
+                buf.clear()  # judge the narrower gates on their own episodes
+            self.logger.record("curriculum/gate_widen_m", widen)
 
         def _on_step(self) -> bool:
             n = self.model.num_timesteps
             if self._bar is not None:
                 self._bar.update(n - self._bar.n)
-            if n - self._last >= every:
+            if eval_every > 0 and n - self._last_eval >= eval_every:
+                self._evaluate()
+                self._last_eval = n
+            if n - self._last_ckpt >= every:
+                meta["wall_time_s"] = round(time.perf_counter() - self._t0, 2)
                 save_checkpoint(self.model, run_dir, meta)
-                self._last = n
+                self._last_ckpt = n
             return True
 
         def _on_training_end(self) -> None:
+            if eval_every > 0 and curves and curves[-1]["timesteps"] != self.model.num_timesteps:
+                self._evaluate()
+            meta["wall_time_s"] = round(time.perf_counter() - self._t0, 2)
             if self._bar is not None:
                 self._bar.close()
 
-    return Checkpoints()
+    return Training()
+
+
+@contextmanager
+def _signals_raise() -> Iterator[None]:
+    """SIGTERM raises KeyboardInterrupt (as SIGINT does) while training runs."""
+    def _term(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt(signum)
+
+    old = signal.signal(signal.SIGTERM, _term)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 def train(
-    algo: str = "ppo",
-    env_id: str = "steer_env/ISO3888-2-v0",
+    algo: str | None = "ppo",
+    env_id: str | None = "steer_env/Overtaking-v1",
     run_dir: str | Path = "runs/ppo",
     *,
     timesteps: int | None = None,
-    seed: int = 0,
+    seed: int | None = None,
     env_kwargs: dict[str, Any] | None = None,
     hyperparams: str | Path | None = None,
     overrides: dict[str, Any] | None = None,
     resume: bool = False,
     checkpoint_every: int = 50_000,
+    eval_every: int = 10_000,
+    eval_episodes: int = 32,
+    tensorboard: bool = False,
+    threads: int | None = 1,
     progress: bool = True,
 ) -> Path:
-    """Train (or resume) an agent; returns the run directory. See the module docstring."""
+    """Train (or resume) an agent; returns the run directory. See the module docstring.
+
+    On resume, ``algo``, ``env_id``, ``seed``, the env keywords and hyperparameters come from
+    the run (None = take the run's; a different value is refused, as is a budget below the
+    steps already done). ``threads``: torch and numba threads (1 lets two runs share two
+    cores; None keeps the libraries' defaults).
+    """
     run = Path(run_dir)
-    meta_path = run / META
-    if meta_path.exists() and not resume:
+    for name, v, lo, hi in (("checkpoint_every", checkpoint_every, 1, 10**9),
+                            ("eval_every", eval_every, 0, 10**9),
+                            ("eval_episodes", eval_episodes, 1, 4096)):
+        if not (isinstance(v, int) and lo <= v <= hi):
+            raise ValueError(f"{name} = {v!r} is out of range: allowed integers [{lo}, {hi}]")
+    if threads is not None:
+        import numba
+        import torch
+
+        torch.set_num_threads(threads)
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    with run_lock(run):
+        meta, cfg, total = _prepare(run, algo, env_id, timesteps, seed, env_kwargs,
+                                    hyperparams, overrides, resume)
+        if tensorboard:
+            try:
+                import tensorboard as _  # noqa: F401
+            except ImportError as exc:
+                raise ValueError("tensorboard=True needs the tensorboard package: pip install "
+                                 "'steer-env[rl]'") from exc
+            cfg = AgentConfig.from_dict(cfg.algo, {**meta["config"],
+                                                   "tensorboard_log": str(run / "tb")})
+        resuming = (run / PARAMS).is_file() and resume
+        venv = make_training_env(meta["env_id"], cfg, meta["seed"], meta["env_kwargs"],
+                                 run / NORM if resuming and cfg.normalize else None)
+        model = build_model({**meta, "config": {**meta["config"], **cfg.algo_kwargs}}, venv,
+                            for_training=True, seed=meta["seed"])
+        if resuming:
+            load_params(model, run / PARAMS)
+            model.num_timesteps = int(meta.get("timesteps_done", 0))
+        remaining = total - int(model.num_timesteps)
+        if remaining > 0:
+            cb = _callbacks(run, meta, cfg, checkpoint_every, eval_every, eval_episodes, total,
+                            progress)
+            try:
+                with _signals_raise():
+                    model.learn(total_timesteps=remaining, reset_num_timesteps=not resuming,
+                                callback=cb, tb_log_name="run")
+            except KeyboardInterrupt as exc:
+                signum = exc.args[0] if exc.args and isinstance(exc.args[0], int) else 2
+                save_checkpoint(model, run, meta)
+                raise Interrupted(int(model.num_timesteps), signum) from None
+        meta["complete"] = True
+        save_checkpoint(model, run, meta)
+        venv.close()
+    return run
+
+
+def _prepare(run: Path, algo: str | None, env_id: str | None, timesteps: int | None,
+             seed: int | None, env_kwargs: dict[str, Any] | None,
+             hyperparams: str | Path | None, overrides: dict[str, Any] | None, resume: bool
+             ) -> tuple[dict[str, Any], AgentConfig, int]:
+    """The run's metadata, config and budget: a new run, or the stored one on resume."""
+    if (run / META).exists() and not resume:
         raise ValueError(f"run_dir {str(run)!r} already holds a run: pass resume=True "
                          "(--resume) to continue it, or choose another directory")
-    if resume and meta_path.exists():
-        # a resumed run keeps what it was started with: budget, env, seed, hyperparameters
-        old = json.loads(meta_path.read_text())
-        if old["algo"] != algo or old["env_id"] != env_id:
-            raise ValueError(f"run_dir {str(run)!r} holds a {old['algo']} run on "
-                             f"{old['env_id']}, not {algo} on {env_id}")
+    if resume and (run / META).exists():
+        old = read_meta(run)
+        for name, given in (("algo", algo), ("env_id", env_id), ("seed", seed)):
+            if given is not None and given != old[name]:
+                raise ValueError(f"resume: the run in {str(run)!r} has {name} {old[name]!r}, "
+                                 f"not {given!r}; resume it without changing it")
         stored = {"env_kwargs": old["env_kwargs"], "hyperparameters": old["config"]}
-        given = {"env_kwargs": env_kwargs, "hyperparameters": overrides}
+        given_ = {"env_kwargs": env_kwargs, "hyperparameters": overrides}
         for what in stored:
-            if given[what] and any(stored[what].get(k) != v for k, v in given[what].items()):
+            if given_[what] and any(stored[what].get(k) != v for k, v in given_[what].items()):
                 raise ValueError(f"resume: the run in {str(run)!r} was started with {what} "
                                  f"{stored[what]}; resume it without changing them")
         if hyperparams is not None:
             raise ValueError("resume: the hyperparameters come from the run's train.json; "
                              "drop --hyperparams-file")
-        env_kwargs = old["env_kwargs"]
-        seed = old["seed"]
-        timesteps = old["timesteps_total"] if timesteps is None else timesteps
-        cfg = AgentConfig.from_dict(algo, dict(old["config"]))
-    else:
-        cfg = load_config(algo, env_id, hyperparams, overrides)
+        total = int(old["timesteps_total"] if timesteps is None else timesteps)
+        done = int(old.get("timesteps_done", 0))
+        if total < done:
+            raise ValueError(f"resume: --timesteps {total} is below the {done} steps the run "
+                             "has done already")
+        cfg = AgentConfig.from_dict(old["algo"], dict(old["config"]))
+        meta = {**old, "timesteps_total": total, "complete": False}
+        return meta, cfg, total
+    if algo is None or env_id is None:
+        raise ValueError("a new run needs algo and env_id")
+    seed = 0 if seed is None else seed
+    cfg = load_config(algo, env_id, hyperparams, overrides)
     total = int(timesteps if timesteps is not None else cfg.n_timesteps)
-    env_kwargs = dict(env_kwargs or {})
-    cls = algo_class(algo)
-    resuming = resume and (run / MODEL).is_file()
-    venv = make_training_env(env_id, cfg, seed, env_kwargs, run / NORM if resuming else None)
-    if resuming:
-        model = cls.load(str(run / MODEL), env=venv, seed=seed)
-    else:
-        model = cls(cfg.policy, venv, seed=seed, verbose=0, **cfg.algo_kwargs)
+    if not 1 <= total <= 10**9:
+        raise ValueError(f"timesteps = {total} is out of range: allowed [1, 1e9]")
     meta: dict[str, Any] = {
-        "algo": algo,
+        "algo": cfg.algo,
         "env_id": env_id,
-        "env_kwargs": env_kwargs,
-        "seed": seed,
+        "env_kwargs": dict(env_kwargs or {}),
+        "seed": int(seed),
         "timesteps_total": total,
         "config": {"n_envs": cfg.n_envs, "policy": cfg.policy, "normalize": cfg.normalize,
+                   **({"curriculum": cfg.curriculum} if cfg.curriculum else {}),
                    **cfg.algo_kwargs},
         "complete": False,
+        "gate_widen_m": cfg.curriculum["gate_widen_m"] if cfg.curriculum else None,
         "provenance": provenance(seed=seed),
     }
-    run.mkdir(parents=True, exist_ok=True)
-    remaining = total - int(model.num_timesteps)
-    t0 = time.perf_counter()
-    if remaining > 0:
-        model.learn(total_timesteps=remaining, reset_num_timesteps=not resuming,
-                    callback=_callback(run, meta, checkpoint_every, total, progress))
-    meta["complete"] = True
-    meta["wall_time_s_last_session"] = round(time.perf_counter() - t0, 2)
-    save_checkpoint(model, run, meta)
-    venv.close()
-    return run
+    return meta, cfg, total

@@ -13,3 +13,8 @@ default:
   train_freq: 1
   gradient_steps: 1
   policy_kwargs: {net_arch: [256, 256]}
+steer_env/Overtaking-v1:
+  n_timesteps: 100000
+  normalize: reward     # v1 observations are O(1) already
+  learning_starts: 2000
+  policy_kwargs: {net_arch: [64, 64]}

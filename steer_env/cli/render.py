@@ -6,6 +6,7 @@ import argparse
 import importlib.util
 import json
 from collections.abc import Callable, Sequence
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +15,7 @@ import numpy as np
 from steer_env.cli import CliError
 
 POLICIES = ("signal", "zero", "random")
-SB3_ALGOS = ("PPO", "SAC", "TD3", "A2C", "DDPG")
+SB3_ALGOS = ("PPO", "SAC", "TD3", "RECURRENT_PPO")
 VIDEO_SUFFIXES = (".gif", ".mp4")
 DEFAULT_ENV_ID = "steer_env/ISO3888-2-v0"
 # env keywords of a training run that this command's --freeplay-rad / --friction-nm replace
@@ -40,11 +41,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--policy", default="signal", choices=POLICIES,
                    help="ignored with --model")
     p.add_argument("--model", default=None,
-                   help="a stable-baselines3 model .zip to act (deterministic) instead; in a "
-                   "steer-env train run directory its env keywords and VecNormalize "
-                   "statistics are used too")
+                   help="a steer-env train run directory (or its params.pt) to act with its "
+                   "deterministic policy, loaded from the weights alone; the run's env "
+                   "keywords and normalisation statistics are used too. A foreign SB3 .zip "
+                   "needs --trust-pickle")
+    p.add_argument("--trust-pickle", action="store_true",
+                   help="allow --model to be an SB3 .zip: SB3's loader unpickles parts of it, "
+                   "which runs any code a crafted file holds; only for files you trust")
     p.add_argument("--algo", default="auto", choices=("auto", *SB3_ALGOS),
-                   help="the SB3 class of --model (auto: try each)")
+                   help="the SB3 class of a --trust-pickle .zip (auto: try each)")
     p.add_argument("--action-mode", default=None, choices=("rate", "angle", "torque"),
                    help="env action mode (default: angle for 'signal', else the env's)")
     p.add_argument("--freeplay-rad", type=float, default=0.0,
@@ -103,74 +108,91 @@ def make_policy(args: argparse.Namespace, env: Any) -> Policy:
     """A function of (observation, step index) -> action for the chosen policy or model."""
     space = env.action_space
     if args.model:
-        model = _load_sb3(args.model, args.algo)
-        normalise = _observation_normaliser(args.model, env)
-
-        def act_model(obs: np.ndarray, k: int) -> np.ndarray:
-            action, _ = model.predict(normalise(obs), deterministic=True)
-            return np.asarray(action, dtype=np.float32)
-
-        return act_model
+        return _model_policy(args, env)
     if args.policy == "zero":
         return lambda obs, k: np.zeros(space.shape, dtype=np.float32)
     if args.policy == "random":
         space.seed(args.seed)
         return lambda obs, k: space.sample()
     # signal: angle mode, action = psi at the end of step k over the angle-mode scale
-    from baselines.sinusoid import TwoPulse
-    from steer_env.cli.simulate import DEFAULT_SIGNALS
+    from steer_env.signals import DEFAULT_SIGNALS, two_pulse_samples
 
     base = env.unwrapped
-    if base.config.action_mode != "angle":
-        raise CliError("--policy signal needs --action-mode angle")
+    if base.config.action_mode != "angle" or base.config.residual_signal is not None:
+        raise CliError("--policy signal needs --action-mode angle (and no residual mode)")
     track = base.track.name
     if track not in DEFAULT_SIGNALS:
         raise CliError(f"no default signal for track {track!r}: choose --policy zero/random")
-    sig = TwoPulse(*DEFAULT_SIGNALS[track])
-    dt, scale = 1.0 / base.config.control_hz, base.config.psi_max_rad
+    dt, scale = base.config.control_dt, float(base.batch.scale[0])
 
     def act_signal(obs: np.ndarray, k: int) -> np.ndarray:
-        psi_end = float(sig((k + 1) * dt))
+        psi_end = float(two_pulse_samples(DEFAULT_SIGNALS[track], (k + 1) * dt)[0])
         return np.array([np.clip(psi_end / scale, -1.0, 1.0)], dtype=np.float32)
 
     return act_signal
 
 
-def _training_run(model_path: str) -> dict[str, Any] | None:
-    """The ``train.json`` of the run directory that holds ``model_path`` (``steer-env train``'s
-    layout), or None for a bare model file."""
-    meta = Path(model_path).resolve().parent / "train.json"
-    return json.loads(meta.read_text()) if meta.is_file() else None
+def _run_dir(model: str) -> Path:
+    p = Path(model)
+    return p if p.is_dir() else p.parent
 
 
-def _observation_normaliser(model_path: str, env: Any) -> Callable[[np.ndarray], np.ndarray]:
-    """The VecNormalize statistics saved beside the model (training normalised observations),
-    or the identity."""
-    stats = Path(model_path).resolve().parent / "vecnormalize.pkl"
-    if not stats.is_file():
-        return lambda obs: obs
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-
-    vn = VecNormalize.load(str(stats), DummyVecEnv([lambda: env]))
-    vn.training = False
-    return lambda obs: vn.normalize_obs(obs)
-
-
-def _load_sb3(path: str, algo: str) -> Any:
+def _model_policy(args: argparse.Namespace, env: Any) -> Policy:
+    """The policy of ``--model``: a run directory's weights (no unpickling), or with
+    ``--trust-pickle`` an SB3 .zip; observations normalised as in training."""
     try:
-        import stable_baselines3 as sb3
+        from agents.policy_io import (
+            NORM,
+            load_foreign_zip,
+            load_normalisation,
+            load_run_policy,
+            read_meta,
+        )
+        from steer_env.envs.sb3 import LaneChangeSB3VecEnv
     except ImportError as exc:
         raise CliError(f"--model needs stable-baselines3 (pip install 'steer-env[rl]'): {exc}"
                        ) from None
-    if not Path(path).exists():
-        raise CliError(f"--model {path!r}: no such file")
-    errors = []
-    for name in SB3_ALGOS if algo == "auto" else (algo,):
-        try:
-            return getattr(sb3, name).load(path, device="cpu")
-        except Exception as exc:  # try the next algorithm class
-            errors.append(f"{name}: {type(exc).__name__}: {exc}")
-    raise CliError(f"--model {path!r} could not be loaded: " + "; ".join(errors))
+    path = Path(args.model)
+    if not path.exists():
+        raise CliError(f"--model {args.model!r}: no such file or directory")
+    cfg = env.unwrapped.config
+    dummy = LaneChangeSB3VecEnv(1, **{f.name: getattr(cfg, f.name) for f in fields(cfg)})
+    normalise: Callable[[np.ndarray], np.ndarray] = _identity
+    if path.suffix == ".zip":
+        if not args.trust_pickle:
+            raise CliError(f"--model {args.model!r} is an SB3 .zip: loading it unpickles parts "
+                           "of it, which can run code; use a steer-env train run directory, "
+                           "or pass --trust-pickle if you trust the file's source")
+        model = load_foreign_zip(path, None if args.algo == "auto" else args.algo.lower())
+    else:
+        run = _run_dir(args.model)
+        meta = read_meta(run)
+        model = load_run_policy(run, dummy)
+        if meta["config"].get("normalize", True):
+            if not (run / NORM).is_file():
+                raise CliError(f"{run / NORM}: missing; the run was trained with "
+                               "normalisation and cannot act without its statistics")
+            normalise = load_normalisation(dummy, run / NORM, training=False).normalize_obs
+    shape = env.action_space.shape
+    state: list[Any] = [None]
+
+    def act_model(obs: np.ndarray, k: int) -> np.ndarray:
+        action, state[0] = model.predict(normalise(obs[None]), state=None if k == 0 else state[0],
+                                         episode_start=np.array([k == 0]), deterministic=True)
+        return np.asarray(action, dtype=np.float32).reshape(shape)
+
+    return act_model
+
+
+def _identity(obs: np.ndarray) -> np.ndarray:
+    return obs
+
+
+def _training_run(model_path: str) -> dict[str, Any] | None:
+    """The ``train.json`` of the run directory ``model_path`` (or that holds it), or None for a
+    bare model file."""
+    meta = _run_dir(model_path) / "train.json"
+    return json.loads(meta.read_text()) if meta.is_file() else None
 
 
 def run_episode(env: Any, policy: Policy, seed: int, max_steps: int | None

@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 from steer_env.cli import CliError
+from steer_env.params import FREEPLAY_GRID_RAD, FRICTION_GRID_NM
+
+ALGOS = ("ppo", "sac", "td3", "recurrent_ppo")
 
 
 def parse_pairs(pairs: list[str] | None, what: str) -> dict[str, Any]:
@@ -23,31 +27,49 @@ def parse_pairs(pairs: list[str] | None, what: str) -> dict[str, Any]:
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     fmt = argparse.ArgumentDefaultsHelpFormatter
-    p = sub.add_parser("train", help="train an SB3 agent (PPO, SAC, TD3) on an env id",
-                       description="Train a stable-baselines3 agent; resumable run directory "
-                       "with model.zip, vecnormalize.pkl, train.json.", formatter_class=fmt)
-    p.add_argument("--algo", default="ppo", choices=("ppo", "sac", "td3"))
-    p.add_argument("--env-id", default="steer_env/ISO3888-2-v0")
+    p = sub.add_parser("train", help="train an SB3 agent (PPO, SAC, TD3, RecurrentPPO)",
+                       description="Train a stable-baselines3 agent; resumable, pickle-free run "
+                       "directory with params.pt, vecnormalize.npz, train.json, curves.csv.",
+                       formatter_class=fmt)
+    p.add_argument("--algo", default=None, choices=ALGOS,
+                   help="default: ppo (or the run's with --resume)")
+    p.add_argument("--env-id", default=None,
+                   help="default: steer_env/Overtaking-v1 (or the run's with --resume)")
     p.add_argument("--run-dir", default=None, help="default: runs/<algo>_<track>_s<seed>")
     p.add_argument("--timesteps", type=int, default=None, help="default: the YAML's n_timesteps")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=None, help="default: 0 (or the run's)")
     p.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE",
                    help="env keywords, e.g. freeplay_rad=0 friction_nm=0 (nominal)")
     p.add_argument("--hyperparams", nargs="*", metavar="KEY=VALUE",
                    help="override the YAML block, e.g. n_envs=8 learning_rate=1e-4")
     p.add_argument("--hyperparams-file", default=None, help="YAML file (default: ours)")
-    p.add_argument("--resume", action="store_true", help="continue the run in --run-dir")
+    p.add_argument("--resume", nargs="?", const=True, default=None, metavar="RUN",
+                   help="continue a run (RUN, or --run-dir): algo, env id, seed, keywords "
+                   "and hyperparameters come from its train.json")
     p.add_argument("--checkpoint-every", type=int, default=50_000)
+    p.add_argument("--eval-every", type=int, default=10_000,
+                   help="timesteps between evaluations in curves.csv (0: only at the ends)")
+    p.add_argument("--eval-episodes", type=int, default=32)
+    p.add_argument("--tensorboard", action="store_true", help="TensorBoard logs in RUN/tb")
+    p.add_argument("--threads", type=int, default=1,
+                   help="torch and numba threads (1 lets two runs share two cores)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run_train)
 
-    e = sub.add_parser("evaluate", help="evaluate a trained agent on the freeplay x friction grid",
-                       description="Evaluate a run directory's model on the paper's 3x3 grid "
-                       "and write eval.md / eval.csv / eval.json.", formatter_class=fmt)
+    e = sub.add_parser("evaluate", help="evaluate a trained agent on a freeplay x friction grid",
+                       description="Evaluate a run directory's policy (weights only) on a "
+                       "freeplay x friction grid (the paper's 3x3 by default) and random draws; "
+                       "write eval.md / eval.csv / eval.json and eval_worst.png.",
+                       formatter_class=fmt)
     e.add_argument("run_dir")
-    e.add_argument("--episodes", type=int, default=1)
+    e.add_argument("--freeplay-rad", type=float, nargs="+", default=list(FREEPLAY_GRID_RAD))
+    e.add_argument("--friction-nm", type=float, nargs="+", default=list(FRICTION_GRID_NM))
+    e.add_argument("--episodes", type=int, default=1, help="episodes per cell")
+    e.add_argument("--draws", type=int, default=0,
+                   help="episodes with freeplay and friction drawn from the training ranges")
     e.add_argument("--seed", type=int, default=10_000)
     e.add_argument("--out-dir", default=None, help="default: the run directory")
+    e.add_argument("--no-plot", action="store_true", help="skip eval_worst.png")
     e.set_defaults(func=run_evaluate)
 
 
@@ -60,19 +82,38 @@ def _require_rl() -> None:
 
 def run_train(args: argparse.Namespace) -> int:
     _require_rl()
-    from agents.train import train
+    from agents.train import Interrupted, train
 
     if args.timesteps is not None and args.timesteps < 1:
         raise CliError(f"--timesteps = {args.timesteps} is out of range: allowed [1, 1e9]")
-    track = args.env_id.split("/")[-1].split("-v")[0].lower()
-    run_dir = args.run_dir or f"runs/{args.algo}_{track}_s{args.seed}"
-    out = train(args.algo, args.env_id, run_dir, timesteps=args.timesteps, seed=args.seed,
-                env_kwargs=parse_pairs(args.env_kwargs, "--env-kwargs") or None,
-                hyperparams=args.hyperparams_file,
-                overrides=parse_pairs(args.hyperparams, "--hyperparams"),
-                resume=args.resume, checkpoint_every=args.checkpoint_every,
-                progress=not args.no_progress)
-    print(f"trained {args.algo} on {args.env_id}: {out}")
+    if args.threads is not None and not 1 <= args.threads <= 256:
+        raise CliError(f"--threads = {args.threads} is out of range: allowed [1, 256]")
+    resume = args.resume is not None
+    if isinstance(args.resume, str):
+        if args.run_dir is not None and args.run_dir != args.resume:
+            raise CliError("give the run once: --resume RUN or --run-dir RUN --resume")
+        args.run_dir = args.resume
+    if resume and args.run_dir is None:
+        raise CliError("--resume needs the run: --resume RUN (or --run-dir RUN --resume)")
+    algo = args.algo if resume else (args.algo or "ppo")
+    env_id = args.env_id if resume else (args.env_id or "steer_env/Overtaking-v1")
+    run_dir = args.run_dir
+    if run_dir is None:
+        track = env_id.split("/")[-1].lower()
+        run_dir = f"runs/{algo}_{track}_s{args.seed or 0}"
+    try:
+        out = train(algo, env_id, run_dir, timesteps=args.timesteps, seed=args.seed,
+                    env_kwargs=parse_pairs(args.env_kwargs, "--env-kwargs") or None,
+                    hyperparams=args.hyperparams_file,
+                    overrides=parse_pairs(args.hyperparams, "--hyperparams"),
+                    resume=resume, checkpoint_every=args.checkpoint_every,
+                    eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+                    tensorboard=args.tensorboard, threads=args.threads,
+                    progress=not args.no_progress)
+    except Interrupted as exc:
+        print(f"{exc}; resume with: steer-env train --resume {run_dir}", file=sys.stderr)
+        return exc.exit_code
+    print(f"trained on {env_id or 'the run'}: {out}")
     return 0
 
 
@@ -80,7 +121,9 @@ def run_evaluate(args: argparse.Namespace) -> int:
     _require_rl()
     from agents.evaluate import evaluate
 
-    cells = evaluate(args.run_dir, episodes=args.episodes, seed=args.seed, out_dir=args.out_dir)
+    cells = evaluate(args.run_dir, episodes=args.episodes, seed=args.seed,
+                     freeplay_grid=tuple(args.freeplay_rad), friction_grid=tuple(args.friction_nm),
+                     draws=args.draws, out_dir=args.out_dir, plot=not args.no_plot)
     for c in cells:
         print(f"freeplay {c.freeplay_rad:g} rad, friction {c.friction_nm:g} Nm: success "
               f"{c.success_rate:.0%}, mean return {c.mean_return:.3f}")

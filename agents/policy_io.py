@@ -1,0 +1,156 @@
+"""Pickle-free run files: policy weights (``params.pt``, read with ``torch.load(...,
+weights_only=True)``) and observation / reward normalisation statistics (``vecnormalize.npz``,
+read with ``allow_pickle=False``), plus the algorithm and its keywords in ``train.json``.
+
+Nothing here unpickles: a model is rebuilt from its class and keywords and its tensors are
+loaded into it, so a run directory from elsewhere cannot run code on load. SB3's own ``.zip``
+(cloudpickled entries) is read only by :func:`load_foreign_zip`, behind an explicit opt-in.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.config import AgentConfig, algo_class
+from steer_env.io import atomic_write
+
+PARAMS = "params.pt"
+NORM = "vecnormalize.npz"
+META = "train.json"
+# off-policy algorithms rebuilt only to act need no replay buffer
+_OFF_POLICY = ("sac", "td3")
+
+
+def save_params(model: Any, path: Path) -> None:
+    """Every state dict of ``model`` (policy, optimisers) and its extra tensors (e.g. SAC's
+    ``log_ent_coef``) to ``path``, atomically."""
+    import torch
+
+    state = {k: v for k, v in model.get_parameters().items()}
+    for name in model._get_torch_save_params()[1]:
+        state[f"tensor:{name}"] = _getattr(model, name).detach().cpu()
+    atomic_write(path, lambda tmp: torch.save(state, tmp))
+
+
+def load_params(model: Any, path: Path) -> None:
+    """Load ``save_params``'s file into ``model`` (weights only: no code runs)."""
+    import torch
+
+    if not path.is_file():
+        raise ValueError(f"{path}: no such file (the run's policy weights)")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise ValueError(f"{path}: not a weights-only torch file ({exc})") from exc
+    if not isinstance(state, dict):
+        raise ValueError(f"{path}: expected a dict of state dicts, got {type(state).__name__}")
+    tensors = {k[len("tensor:"):]: v for k, v in state.items() if k.startswith("tensor:")}
+    model.set_parameters({k: v for k, v in state.items() if not k.startswith("tensor:")},
+                         exact_match=True, device="cpu")
+    for name, value in tensors.items():
+        target = _getattr(model, name)
+        with torch.no_grad():
+            target.copy_(value)
+
+
+def _getattr(obj: Any, dotted: str) -> Any:
+    for part in dotted.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def save_normalisation(venv: Any, path: Path) -> None:
+    """A VecNormalize's statistics and settings to an ``.npz`` (no pickle)."""
+    obs = venv.obs_rms if venv.norm_obs else None  # absent without observation normalisation
+    arrays = {
+        "obs_mean": obs.mean if obs else np.zeros(0), "obs_var": obs.var if obs else np.zeros(0),
+        "obs_count": np.array(obs.count if obs else 0.0),
+        "ret_mean": np.array(venv.ret_rms.mean), "ret_var": np.array(venv.ret_rms.var),
+        "ret_count": np.array(venv.ret_rms.count),
+        "settings": np.array([venv.clip_obs, venv.clip_reward, venv.gamma, venv.epsilon,
+                              float(venv.norm_obs), float(venv.norm_reward)]),
+    }
+
+    def _w(tmp: str) -> None:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
+
+    atomic_write(path, _w)
+
+
+def load_normalisation(venv: Any, path: Path, training: bool) -> Any:
+    """Wrap ``venv`` in a VecNormalize with the statistics of ``path``."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            d = {k: z[k] for k in z.files}
+        clip_obs, clip_rew, gamma, eps, norm_obs, norm_rew = d["settings"].tolist()
+    except (OSError, ValueError, KeyError, EOFError) as exc:
+        raise ValueError(f"{path}: unreadable normalisation statistics ({exc})") from exc
+    norm = VecNormalize(venv, training=training, norm_obs=bool(norm_obs),
+                        norm_reward=bool(norm_rew), clip_obs=clip_obs, clip_reward=clip_rew,
+                        gamma=gamma, epsilon=eps)
+    if norm.norm_obs:
+        if d["obs_mean"].shape != norm.obs_rms.mean.shape:
+            raise ValueError(f"{path}: statistics of shape {d['obs_mean'].shape} do not fit the "
+                             f"env's observation {norm.obs_rms.mean.shape}")
+        norm.obs_rms.mean, norm.obs_rms.var = d["obs_mean"], d["obs_var"]
+        norm.obs_rms.count = float(d["obs_count"])
+    norm.ret_rms.mean, norm.ret_rms.var = d["ret_mean"], d["ret_var"]
+    norm.ret_rms.count = float(d["ret_count"])
+    return norm
+
+
+def read_meta(run: Path) -> dict[str, Any]:
+    """A run's ``train.json``, with a clear error naming the file when it is unusable."""
+    path = run / META
+    if not path.is_file():
+        raise ValueError(f"run_dir {str(run)!r} holds no trained model (no {META})")
+    try:
+        meta = json.loads(path.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: not valid JSON ({exc})") from exc
+    missing = [k for k in ("algo", "env_id", "env_kwargs", "config", "seed")
+               if not isinstance(meta, dict) or k not in meta]
+    if missing:
+        raise ValueError(f"{path}: missing keys {missing}")
+    return meta
+
+
+def build_model(meta: dict[str, Any], venv: Any, *, for_training: bool, seed: int | None = None
+                ) -> Any:
+    """An untrained model of the run's algorithm and keywords on ``venv``."""
+    cfg = AgentConfig.from_dict(meta["algo"], dict(meta["config"]))
+    kwargs = dict(cfg.algo_kwargs)
+    if not for_training:
+        kwargs.pop("tensorboard_log", None)
+        if cfg.algo in _OFF_POLICY:
+            kwargs["buffer_size"] = 1
+            kwargs["learning_starts"] = 0
+    cls = algo_class(cfg.algo)
+    return cls(cfg.policy, venv, seed=seed, verbose=0, device="cpu", **kwargs)
+
+
+def load_run_policy(run: Path, venv: Any) -> Any:
+    """The trained model of a run directory on ``venv`` (weights only), for acting."""
+    meta = read_meta(run)
+    model = build_model(meta, venv, for_training=False)
+    load_params(model, run / PARAMS)
+    return model
+
+
+def load_foreign_zip(path: Path, algo: str | None) -> Any:
+    """An SB3 ``.zip`` saved elsewhere: SB3's loader unpickles parts of it (code can run), so
+    the CLI calls this only with ``--trust-pickle``."""
+    errors = []
+    for name in ([algo] if algo else ["ppo", "sac", "td3", "recurrent_ppo"]):
+        try:
+            return algo_class(name).load(str(path), device="cpu")
+        except Exception as exc:  # try the next class
+            errors.append(f"{name}: {exc}")
+    raise ValueError(f"{path} could not be loaded: " + "; ".join(errors))
