@@ -258,13 +258,15 @@ def train(
     tensorboard: bool = False,
     threads: int | None = 1,
     progress: bool = True,
+    command: str | None = None,
 ) -> Path:
     """Train (or resume) an agent; returns the run directory. See the module docstring.
 
     On resume, ``algo``, ``env_id``, ``seed``, the env keywords and hyperparameters come from
     the run (None = take the run's; a different value is refused, as is a budget below the
     steps already done). ``threads``: torch and numba threads (1 lets two runs share two
-    cores; None keeps the libraries' defaults).
+    cores; None keeps the libraries' defaults). ``command``: what to record as the command
+    that made the run (default: this process's ``steer-env`` command line).
     """
     run = Path(run_dir)
     for name, v, lo, hi in (("checkpoint_every", checkpoint_every, 1, 10**9),
@@ -280,7 +282,7 @@ def train(
         numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     with run_lock(run):
         meta, cfg, total = _prepare(run, algo, env_id, timesteps, seed, env_kwargs,
-                                    hyperparams, overrides, resume)
+                                    hyperparams, overrides, resume, command)
         if tensorboard:
             try:
                 import tensorboard as _  # noqa: F401
@@ -317,8 +319,8 @@ def train(
 
 def _prepare(run: Path, algo: str | None, env_id: str | None, timesteps: int | None,
              seed: int | None, env_kwargs: dict[str, Any] | None,
-             hyperparams: str | Path | None, overrides: dict[str, Any] | None, resume: bool
-             ) -> tuple[dict[str, Any], AgentConfig, int]:
+             hyperparams: str | Path | None, overrides: dict[str, Any] | None, resume: bool,
+             command: str | None = None) -> tuple[dict[str, Any], AgentConfig, int]:
     """The run's metadata, config and budget: a new run, or the stored one on resume."""
     if (run / META).exists() and not resume:
         raise ValueError(f"run_dir {str(run)!r} already holds a run: pass resume=True "
@@ -364,6 +366,6 @@ def _prepare(run: Path, algo: str | None, env_id: str | None, timesteps: int | N
                    **cfg.algo_kwargs},
         "complete": False,
         "gate_widen_m": cfg.curriculum["gate_widen_m"] if cfg.curriculum else None,
-        "provenance": provenance(seed=seed),
+        "provenance": provenance(command=command, seed=seed),
     }
     return meta, cfg, total

@@ -28,9 +28,9 @@ class LaneChangeEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ## Description
 
     The car runs at constant forward speed V through the gates of a track (``track``):
-    ISO 3888-2 obstacle avoidance (``steer_env/ISO3888-2-v0``, 40 km/h), the ISO 3888-1 double
-    lane change (``steer_env/ISO3888-1-v0``, 60 km/h) or an overtaking manoeuvre on a two-lane
-    road (``steer_env/Overtaking-v0``, 80 km/h, corridor L = 200 m). The agent steers; the
+    ISO 3888-2 obstacle avoidance (``steer_env/ISO3888-2-v1``, 40 km/h), the ISO 3888-1 double
+    lane change (``steer_env/ISO3888-1-v1``, 60 km/h) or an overtaking manoeuvre on a two-lane
+    road (``steer_env/Overtaking-v1``, 80 km/h, corridor L = 200 m). The agent steers; the
     steering system between the steering wheel (psi) and the steered wheels (phi) has a dead
     zone (freeplay e0) and Coulomb friction with stiction (M_T0K, M_T0S) that are hidden from
     the agent and, by default, drawn afresh every episode. The goal is the paper's criterion
@@ -38,22 +38,32 @@ class LaneChangeEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     precision kappa = 1/d with d the smallest distance of a body corner to its gate edge, and
     comfort), under the constraints: no body corner outside the bounds, |a_y| <= 4 m/s^2.
 
-    The default speeds are ones where a feasible run exists under a_y <= 4 m/s^2: CMA-ES found
-    two-pulse signals with Jw ≈ 77 (ISO 3888-2, 40 km/h), 29 (ISO 3888-1, 60 km/h) and 1.9
-    (overtaking, 80 km/h) on the model without freeplay and friction; the stored signals
-    (``steer_env.cli.simulate.DEFAULT_SIGNALS``), sampled at 20 Hz in angle mode, finish this
-    env without a violation (checked by ``tests/test_env_single.py``).
+    Two versions of each id share this class (``steer_env.envs.V1_KWARGS`` is the difference):
+    ``-v1`` is the learning benchmark (what a standard learner solves: speed-scaled angle
+    actions at 5 Hz, a bounded reward, O(1) observations that show the next gate); ``-v0`` is
+    the paper-exact first release (rate actions at 20 Hz, unbounded Jw increments, SI
+    observations of the bounds in force). Every v1 choice is a keyword, so v0 semantics stay
+    reachable (``reward_mode="paper"`` etc.).
 
     ## Action space
 
-    ``Box(-1, 1, (1,), float32)``, scaled by ``action_mode``:
+    ``Box(-1, 1, (1,), float32)``, scaled by ``action_mode`` and ``action_scaling``:
 
-    | mode | action 1.0 means | within the step |
-    |------|------------------|-----------------|
-    | ``"rate"`` (default) | psi_dot = ``psi_dot_max_rad_s`` (8 rad/s) | psi ramps at that rate |
-    | ``"angle"`` | psi = ``psi_max_rad`` (4 rad) at the step's end | linear ramp to it |
-    | ``"torque"`` | driver torque ``torque_max_nm`` (15 Nm) | held (wheel inertia, damping) |
+    | mode | action 1.0 means, ``"speed"`` scaling (v1) | ``"fixed"`` scaling (v0) |
+    |------|-------------------------------------|--------------------------|
+    | ``"angle"`` (v1) | psi = ``action_margin`` (1.25) x psi_ay(V) | psi = 4 rad |
+    | ``"rate"`` (v0) | psi_dot = that angle / 0.25 s | psi_dot = 8 rad/s |
+    | ``"torque"`` | driver torque ``torque_max_nm`` (15 Nm) | the same |
 
+    Within a step: angle mode ramps psi linearly to the commanded angle, rate mode ramps it at
+    the commanded rate (4 rad = ``psi_max_rad``, 8 rad/s = ``psi_dot_max_rad_s``), torque mode
+    holds the torque (steering-wheel inertia and damping).
+    psi_ay(V) (``EnvConfig.psi_ay_limit_rad``) is the steering-wheel angle at which the linear
+    single-track model reaches ``a_y_limit_mps2`` in steady state at the episode's speed
+    (p phi plus the gear's twist under the aligning moment): 1.80 rad at 40 km/h, 0.92 at 60,
+    0.62 at 80; so action 1 is 2.25, 1.16 and 0.78 rad, never above the lock.
+    ``residual_signal`` (angle mode): the commanded psi is a stored open-loop signal at the
+    step's end plus ``residual_gain`` x the angle above x action.
     Finite actions outside [-1, 1] saturate; NaN / inf or a wrong shape raise ``ValueError``.
     Steering lock: |psi| <= ``psi_max_rad``; in rate mode a rate that would pass the lock
     stops psi at it (psi_dot = 0 against the stop); in torque mode the kernel's end stop holds
@@ -61,60 +71,80 @@ class LaneChangeEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     ## Observation space
 
-    ``Box(float32)`` of ``8 + 2 * len(preview_m)`` entries (``+ 9`` with ``privileged=True``),
-    SI units, clipped into the Box bounds (``EnvConfig.observation_bounds``); names in
+    ``Box(float32)`` of ``8 + F * len(preview_m)`` entries (``+ 9`` with ``privileged=True``),
+    F = 4 (``preview_features="bounds+gate"``, v1) or 2 (``"bounds"``, v0); clipped into the
+    SI bounds below, then, with ``observation_scaling`` (v1), divided by the scale so that
+    entries are O(1) (``env.unwrapped.observation_scale``: SI = obs * scale); names in
     ``env.unwrapped.observation_names``.
 
-    | index | observation | unit | bounds |
-    |-------|-------------|------|--------|
-    | 0 | steering-wheel angle psi | rad | ±psi_max |
-    | 1 | steering-wheel rate psi_dot | rad/s | see below |
-    | 2 | yaw rate r | rad/s | ±3 |
-    | 3 | lateral acceleration a_y | m/s^2 | ±20 |
-    | 4 | heading (yaw to the track's X axis) | rad | ±π/2 |
-    | 5 | lateral position Y of the CG (track frame) | m | ±20 |
-    | 6 | forward speed V | m/s | [0, 55.6] |
-    | 7 | progress along the track (furthest, 0..1) | - | [0, 1] |
-    | 8 + 2j | preview j: y_right - Y at X + preview_m[j] | m | ±25 |
-    | 9 + 2j | preview j: y_left - Y at X + preview_m[j] | m | ±25 |
-    | +0 | privileged: steered-wheel angle phi | rad | ±1 |
-    | +1 | privileged: phi_dot | rad/s | ±20 |
-    | +2 | privileged: lateral velocity v_y | m/s | ±20 |
-    | +3 | privileged: aligning moment M_phi | Nm | ±500 |
-    | +4 | privileged: boundary distance d (inf clipped) | m | [-5, 10] |
-    | +5 | privileged: freeplay e0 | rad | [0, 0.5] |
-    | +6, +7 | privileged: friction M_T0K, M_T0S | Nm | [0, 500] |
-    | +8 | privileged: stuck flag (phi_dot == 0) | - | {0, 1} |
+    | index | observation | unit | bounds | v1 scale |
+    |-------|-------------|------|--------|----------|
+    | 0 | steering-wheel angle psi | rad | ±psi_max | 1 |
+    | 1 | steering-wheel rate psi_dot | rad/s | see below | 5 |
+    | 2 | yaw rate r | rad/s | ±3 | 0.5 |
+    | 3 | lateral acceleration a_y | m/s^2 | ±20 | 4 |
+    | 4 | heading (yaw to the track's X axis) | rad | ±π/2 | 0.25 |
+    | 5 | lateral position Y of the CG (track frame) | m | ±20 | 3.5 |
+    | 6 | forward speed V | m/s | [0, 55.6] | 25 |
+    | 7 | progress along the track (furthest, 0..1) | - | [0, 1] | 1 |
+    | 8 + Fj | preview j: y_right - Y of the bounds at X + preview_m[j] | m | ±25 | 3.5 |
+    | 9 + Fj | preview j: y_left - Y of the bounds | m | ±25 | 3.5 |
+    | 10 + Fj | preview j (F = 4): y_right - Y of the next gate | m | ±25 | 3.5 |
+    | 11 + Fj | preview j (F = 4): y_left - Y of the next gate | m | ±25 | 3.5 |
+    | +0 | privileged: steered-wheel angle phi | rad | ±1 | 0.05 |
+    | +1 | privileged: phi_dot | rad/s | ±20 | 1 |
+    | +2 | privileged: lateral velocity v_y | m/s | ±20 | 1 |
+    | +3 | privileged: aligning moment M_phi | Nm | ±500 | 50 |
+    | +4 | privileged: boundary distance d (inf clipped) | m | [-5, 10] | 5 |
+    | +5 | privileged: freeplay e0 | rad | [0, 0.5] | 0.1 |
+    | +6, +7 | privileged: friction M_T0K, M_T0S | Nm | [0, 500] | 10 |
+    | +8 | privileged: stuck flag (phi_dot == 0) | - | {0, 1} | 1 |
 
     psi_dot bounds: ±psi_dot_max (rate), ±2 psi_max control_hz (angle), ±50 rad/s (torque).
-    Y is in the track frame (Y left, 0 = the first gate's centre). The preview edges are those
-    of the bounds in force at X + s; between segments those of the next bounded segment, past
-    the last one those of the finish gate.
-    Default ``preview_m = (0, 5, 10, 15, 20, 30, 45, 60)``: 24 entries (33 privileged).
+    Y is in the track frame (Y left, 0 = the first gate's centre). The bounds' edges are those
+    in force at X + s; between segments those of the next bounded segment, past the last one
+    those of the finish gate. The next gate at X + s is the gate in force there, else the next
+    gate ahead: on Overtaking both transitions are bounded by the same road edges, but the
+    next gate is the left-lane corridor on the way out and the right lane on the way back.
+    Default ``preview_m = (0, 5, 10, 15, 20, 30, 45, 60)``: 40 entries in v1, 24 in v0.
 
     ## Rewards
 
-    The increments of Jw: ``r_k = -(J(t_k) - J(t_{k-1}))`` with ``J(t) = w1/T * S_int(t) +
-    w2 * kappa_max^2(t) + w3 * a_ymax^2(t)`` sampled by the kernel after every 1 ms substep and
-    at the start, and ``J`` before the first step taken as 0, so that **the return of a feasible
-    episode is exactly -Jw** (the first reward contains the start position's precision term,
-    e.g. ≈ -21.6 in ISO 3888-2's first gate). On the step that ends in a violation, its
-    precision increment (which blows up as d -> 0 just before the crossing) is replaced by the
-    penalty ``penalty_base + penalty_progress * (1 - progress)`` (defaults 100 + 100: from 200
-    at the start to 100 at the finish, large against good Jw of 2-78). A truncated step gets no
-    penalty. Only the violating step is changed: a car that came within millimetres of a gate
-    edge in an earlier step has already paid w2/d^2 for it (up to ~1e4-1e6), exactly what a
-    feasible pass that close would cost in Jw; clip or normalise rewards in the learner (e.g.
-    SB3 ``VecNormalize``) if that scale hurts.
+    The increments of a running criterion ``J(t) = w1/T * S_int(t) + w2 * kappa_max^2(t) +
+    w3 * a_ymax^2(t)``, sampled by the kernel after every 1 ms substep and at the start:
+    ``r_k = -(J(t_k) - J(t_{k-1}))`` with ``J`` before the first step taken as 0. On the step
+    that ends in a violation, its precision increment is replaced by a penalty. A truncated step
+    gets no penalty.
+
+    - ``reward_mode="bounded"`` (v1): kappa is capped at ``1 / d_floor_m`` (0.1 m) and a_ymax
+      at the a_y limit inside J, and the penalty is ``success_bound + penalty_base +
+      penalty_progress * (1 - progress)`` (100 + 1000 (1 - progress) on top of the bound).
+      ``env.unwrapped.success_bound`` bounds J over any episode at the configured speeds (the
+      steering term by the largest psi_dot the action mode allows over the time limit 2T:
+      ``2 w1 (2 u_max control_hz)^2`` in angle mode; precision ``w2 / d_floor^2``; comfort
+      ``max w3 * a_lim^2``), so every reward lies in ``[-reward_bound, 0]`` and **every
+      successful episode returns more than every violating one** (success >= -success_bound
+      > violation). A successful episode whose boundary distance never fell below d_floor
+      returns exactly -Jw. Torque mode has no kinematic psi_dot bound: its bound assumes
+      |psi_dot| <= 50 rad/s.
+    - ``reward_mode="paper"`` (v0): J is the paper's exact criterion, so the return of a feasible
+      episode is exactly -Jw; the penalty is ``penalty_base + penalty_progress * (1 -
+      progress)`` (100 + 100). Rewards are unbounded (w2/d^2 near a cone).
+
+    ``shaping_weight`` > 0 adds potential-based shaping toward the next gate's centre (the
+    bounds' centre with ``preview_features="bounds"``) ``shaping_preview_m`` ahead: the return
+    shifts by ``-Phi(s_0)`` only.
 
     ## Starting state
 
-    Centred in the first gate, heading 0, the rear at the gate's start, at rest in yaw and
-    steering (psi = phi = 0). Freeplay ~ U(``freeplay_range_rad``) = U(0, 0.10) rad, kinetic
-    friction ~ U(``friction_range_nm``) = U(0, 8.10) Nm, static = ``friction_static_ratio``
-    times kinetic, speed fixed (or ~ U(``speed_range_kmh``)); fixed values through the
-    constructor or ``reset(options={"freeplay_rad", "friction_nm", "friction_static_nm",
-    "speed_kmh"})`` (options apply to that episode only).
+    Centred in the first gate (offset U(-r, r) with ``start_offset_range_m`` = r > 0), heading
+    0, the rear at the gate's start, at rest in yaw and steering (psi = phi = 0). Freeplay ~
+    U(``freeplay_range_rad``) = U(0, 0.10) rad, kinetic friction ~ U(``friction_range_nm``) =
+    U(0, 8.10) Nm, static = ``friction_static_ratio`` times kinetic, speed fixed (or ~
+    U(``speed_range_kmh``)); fixed values through the constructor or ``reset(options={
+    "freeplay_rad", "friction_nm", "friction_static_nm", "speed_kmh"})`` (that episode only).
+    Curriculum: ``gate_widen_m`` (or ``env.unwrapped.set_curriculum(gate_widen_m=...)`` between
+    episodes) moves every gate edge outwards.
 
     ## Episode end
 
@@ -123,31 +153,39 @@ class LaneChangeEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     - terminated, violation: a body corner outside its bounds (``"boundary"``), |a_y| above
       ``a_y_limit_mps2`` (``"lateral_acceleration"``), or |heading| > π/2 (``"heading"``), with
       the penalty above; ``info["failure"]`` names the cause;
-    - truncated: the kernel's time limit, twice the nominal manoeuvre time
-      (``"time_limit"``; 220, 300 and 756 steps at the default speeds).
+    - truncated: the kernel's time limit, twice the nominal manoeuvre time (``"time_limit"``;
+      55, 75 and 189 steps at v1's 5 Hz and default speeds; 220, 300, 756 at v0's 20 Hz).
 
     ## Info
 
-    ``jw_so_far``, ``jw_steering``, ``jw_precision``, ``jw_comfort`` (the three terms; at the end
-    of a feasible episode ``jw_so_far`` is Jw), ``d_m`` (boundary distance, inf when no corner
-    is bounded), ``a_y_mps2``, ``progress``, ``t_s``, ``failure`` (None or the cause),
-    ``failure_code``, ``is_success``, and the episode's ``freeplay_rad``,
+    ``jw`` (the paper's exact Jw at the episode's end: finite on success, inf on a violation or
+    the time limit; the running criterion before), ``jw_so_far``, ``jw_steering``,
+    ``jw_precision``, ``jw_comfort`` (the exact terms, never capped), ``d_m`` (boundary
+    distance, inf when no corner is bounded), ``a_y_mps2``, ``progress``, ``t_s``, ``failure``
+    (None or the cause), ``failure_code``, ``is_success``, and the episode's ``freeplay_rad``,
     ``friction_kinetic_nm``, ``friction_static_nm``, ``speed_kmh``.
 
     ## Arguments
 
-    ``gymnasium.make("steer_env/ISO3888-2-v0", render_mode=None, **kwargs)`` with the flat
-    keywords of :class:`~steer_env.envs.core.EnvConfig`: ``action_mode``, ``privileged``,
-    ``control_hz`` (20), ``dt`` (1e-3), ``speed_kmh``, ``speed_range_kmh``, ``freeplay_rad``,
+    ``gymnasium.make("steer_env/ISO3888-2-v1", render_mode=None, **kwargs)`` with the flat
+    keywords of :class:`~steer_env.envs.config.EnvConfig` (each documented there):
+    ``action_mode``, ``action_scaling``, ``action_margin``, ``privileged``, ``control_hz``
+    (5 in v1, 20 in v0), ``dt`` (1e-3), ``speed_kmh``, ``speed_range_kmh``, ``freeplay_rad``,
     ``freeplay_range_rad``, ``friction_nm``, ``friction_range_nm``, ``friction_static_ratio``,
     ``psi_max_rad``, ``psi_dot_max_rad_s``, ``torque_max_nm``, ``a_y_limit_mps2``,
-    ``penalty_base``, ``penalty_progress``, ``preview_m``, ``corridor_m`` (overtaking),
-    ``steering`` / ``vehicle`` (parameter objects). Unknown keywords raise ``TypeError``.
-    ``render_mode``: None, ``"rgb_array"`` or ``"human"`` (``render_fps`` = ``control_hz``).
+    ``reward_mode``, ``d_floor_m``, ``penalty_base``, ``penalty_progress``, ``preview_m``,
+    ``preview_features``, ``observation_scaling``, ``shaping_weight``, ``shaping_preview_m``,
+    ``residual_signal``, ``residual_gain``, ``gate_widen_m``, ``start_offset_range_m``,
+    ``corridor_m`` (overtaking), ``steering`` / ``vehicle`` (parameter objects). Unknown
+    keywords raise ``TypeError``. ``render_mode``: None, ``"rgb_array"`` or ``"human"``
+    (``render_fps`` = ``control_hz``).
 
     ## Version history
 
-    - v0: initial release.
+    - v1: learnable defaults (issue 13): angle actions scaled by speed, 5 Hz, bounded reward
+      (kappa capped at 1/0.1 m, penalty above the success bound, progress-weighted), O(1)
+      observations with the next gate's edges, ``info["jw"]``.
+    - v0: initial release (paper-exact reward, rate actions at 20 Hz, SI observations).
     """
 
     metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "render_fps": 20}  # noqa: RUF012

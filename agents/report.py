@@ -1,0 +1,201 @@
+"""The report of the shipped agents (``results/agents/README.md`` and its figures): learning
+curves, the 3x3 grid per agent, and the cell-by-cell comparison with the optimised open-loop
+signals of ``results/paper`` (the Fig. 12 diagonal, and the nominal optimum played on every
+cell). ISO 3888-1 is not in ``results/paper``; its per-cell open-loop optima are computed here
+with the same optimiser and cached in ``openloop_iso3888-1.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.train import read_curves
+from steer_env.io import atomic_savefig, atomic_write_json, atomic_write_text
+from steer_env.params import FREEPLAY_GRID_RAD, FRICTION_GRID_NM
+from steer_env.provenance import provenance
+
+PAPER = Path(__file__).resolve().parent.parent / "results" / "paper"
+PAPER_FILES = {"overtaking": "fig12_overtaking.json", "iso3888-2": "fig12_avoiding.json"}
+TRACK_OF = {"steer_env/Overtaking-v1": "overtaking", "steer_env/ISO3888-1-v1": "iso3888-1",
+            "steer_env/ISO3888-2-v1": "iso3888-2"}
+CELLS = [(fp, fr) for fp in FREEPLAY_GRID_RAD for fr in FRICTION_GRID_NM]
+
+
+def _jw(v: Any) -> float:
+    if v is None:
+        return math.inf
+    if isinstance(v, str):
+        return math.inf if v in ("∞", "inf") else float(v)
+    return float(v)
+
+
+def fmt(v: float, digits: int = 3) -> str:
+    return "∞" if not math.isfinite(v) else f"{v:.{digits}g}"
+
+
+def open_loop(track: str, root: Path) -> dict[str, list[float]] | None:
+    """Per cell (``CELLS`` order): ``optimum`` (the signal optimised for that cell, on it) and
+    ``nominal`` (the nominal model's optimum played on that cell)."""
+    if track in PAPER_FILES:
+        path = PAPER / PAPER_FILES[track]
+        if not path.is_file():
+            return None
+        d = json.loads(path.read_text())
+        m = [[_jw(v) for v in row] for row in d["jw_signal_by_model"]]
+        return {"optimum": [m[i][i] for i in range(9)], "nominal": list(m[0]),
+                "source": f"results/paper/{PAPER_FILES[track]}"}
+    cache = root / f"openloop_{track}.json"
+    if cache.is_file():
+        d = json.loads(cache.read_text())
+        return {k: [_jw(v) for v in d[k]] for k in ("optimum", "nominal")} | {
+            "source": f"results/agents/{cache.name}"}
+    from baselines.optimise import optimise
+    from baselines.sinusoid import TwoPulse
+    from steer_env import SteeringParams
+    from steer_env.simulate import simulate
+
+    opt, nominal, params = [], [], []
+    best0 = None
+    for i, (fp, fr) in enumerate(CELLS):
+        st = SteeringParams(freeplay_rad=fp, friction_kinetic_nm=fr, friction_static_nm=fr)
+        r = optimise(track, steering=st)
+        opt.append(float(r.jw))
+        params.append(r.param_dict)
+        if i == 0:
+            best0 = r
+    for fp, fr in CELLS:
+        st = SteeringParams(freeplay_rad=fp, friction_kinetic_nm=fr, friction_static_nm=fr)
+        sig = TwoPulse.from_array(best0.params)
+        nominal.append(float(simulate(sig, track=track, steering=st).jw))
+    atomic_write_json(cache, {"optimum": [v if math.isfinite(v) else None for v in opt],
+                              "nominal": [v if math.isfinite(v) else None for v in nominal],
+                              "cells": CELLS, "params": params,
+                              "note": "null = infeasible (Jw = inf)",
+                              "provenance": provenance(seed=0)})
+    return {"optimum": opt, "nominal": nominal, "source": f"results/agents/{cache.name}"}
+
+
+def _eval(run_dir: Path) -> dict[str, Any] | None:
+    p = run_dir / "eval.json"
+    return json.loads(p.read_text()) if p.is_file() else None
+
+
+def plot_curves(groups: dict[str, list[Path]], path: Path, command: str) -> None:
+    """Evaluation success rate and mean Jw of the successes vs timesteps, one line per run."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, len(groups), figsize=(4.2 * len(groups), 6.0), squeeze=False)
+    for j, (title, runs) in enumerate(groups.items()):
+        for run in runs:
+            rows = read_curves(run)
+            if not rows:
+                continue
+            t = np.array([r["timesteps"] for r in rows]) / 1e3
+            axes[0, j].plot(t, [r["eval_success_rate"] for r in rows], lw=1.2, label=run.name)
+            jw = np.array([r["eval_mean_jw_success"] for r in rows])
+            axes[1, j].plot(t, np.where(np.isfinite(jw), jw, np.nan), lw=1.2)
+        axes[0, j].set_title(title, fontsize=9)
+        axes[0, j].set_ylim(-0.05, 1.05)
+        axes[0, j].set_ylabel("eval success rate")
+        axes[1, j].set_yscale("log")
+        axes[1, j].set_ylabel("mean Jw of successes")
+        axes[1, j].set_xlabel("timesteps [k]")
+        axes[0, j].legend(fontsize=6)
+    fig.suptitle(f"made by: {command}", fontsize=7)
+    fig.tight_layout()
+    atomic_savefig(fig, path, dpi=100)
+    plt.close(fig)
+
+
+def write_report(runs: Sequence[Any], root: Path) -> Path:
+    """Write ``root/README.md`` and ``root/curves_*.png`` from the run directories."""
+    command = "python -m agents.shipped report"
+    prov = provenance(seed=None)
+    lines = [f"<!-- made by: {command}; commit {prov['commit']}; {prov['created_utc']} -->",
+             "# Shipped agents", "",
+             "Every run directory here was made by `python -m agents.shipped train` (the table "
+             "in `agents/shipped.py`; each run's `train.json` holds its exact `steer-env train` "
+             "settings and provenance) and evaluated by `python -m agents.shipped evaluate` "
+             "(`steer-env evaluate RUN --draws 200`: the paper's 3x3 freeplay x friction grid, "
+             "one deterministic episode per cell, and 200 random draws from the training "
+             "ranges). Policies load from `params.pt` with `torch.load(weights_only=True)`: "
+             "`steer-env evaluate results/agents/NAME`, `steer-env render --model "
+             "results/agents/NAME`.", ""]
+    by_track: dict[str, list[Any]] = {}
+    for r in runs:
+        by_track.setdefault(TRACK_OF[r.env_id], []).append(r)
+    summary = ["| run | algo | regime | mode | steps | wall [s] | env steps/s | grid cells "
+               "finished | draws finished | mean Jw / cell optimum |",
+               "|---|---|---|---|---:|---:|---:|---:|---:|---:|"]
+    for track, group in by_track.items():
+        ol = open_loop(track, root)
+        groups: dict[str, list[Path]] = {}
+        for r in group:
+            key = f"{r.algo} {r.regime} {r.mode} on {r.env_id}"
+            groups.setdefault(key, []).append(root / r.name)
+        png = f"curves_{track}.png"
+        if any((root / r.name / "curves.csv").is_file() for r in group):
+            plot_curves(groups, root / png, command)
+        lines += [f"## {group[0].env_id}", "", f"![learning curves]({png})", ""]
+        head = "| freeplay [rad] | friction [Nm] |"
+        sep = "|---:|---:|"
+        if ol:
+            head += " open-loop optimum for the cell | nominal optimum on the cell |"
+            sep += "---:|---:|"
+        evals = {r.name: _eval(root / r.name) for r in group}
+        shown = [r for r in group if evals[r.name]]
+        for r in shown:
+            head += f" {r.name} |"
+            sep += "---:|"
+        rows = [head, sep]
+        for i, (fp, fr) in enumerate(CELLS):
+            row = f"| {fp:g} | {fr:g} |"
+            if ol:
+                row += f" {fmt(ol['optimum'][i])} | {fmt(ol['nominal'][i])} |"
+            for r in shown:
+                c = evals[r.name]["cells"][i]
+                jw = _jw(c["mean_jw_success"])
+                ratio = (f" ({jw / ol['optimum'][i]:.1f}x)" if ol and math.isfinite(jw)
+                         and math.isfinite(ol["optimum"][i]) else "")
+                row += f" {fmt(jw)}{ratio} |"
+            rows.append(row)
+        lines += ["Jw per grid cell (∞ = infeasible: the episode violated a bound or a_y "
+                  "<= 4 m/s^2; in brackets the ratio to the cell's open-loop optimum)"
+                  + (f"; open-loop columns from `{ol['source']}`" if ol else "") + ":", "",
+                  *rows, ""]
+        for r in group:
+            ev = evals[r.name]
+            meta_p = root / r.name / "train.json"
+            if not meta_p.is_file():
+                continue
+            meta = json.loads(meta_p.read_text())
+            wall = float(meta.get("wall_time_s", float("nan")))
+            done = int(meta.get("timesteps_done", 0))
+            if ev:
+                cells = ev["cells"]
+                n_ok = sum(c["success_rate"] == 1.0 for c in cells)
+                ratios = [_jw(c["mean_jw_success"]) / ol["optimum"][i]
+                          for i, c in enumerate(cells) if ol and math.isfinite(
+                              _jw(c["mean_jw_success"])) and math.isfinite(ol["optimum"][i])]
+                d = ev.get("draws") or {}
+                draws = f"{d['success_rate']:.1%} of {d['draws']}" if d else "-"
+                mean_ratio = f"{np.mean(ratios):.2f}x" if ratios else "-"
+            else:
+                n_ok, draws, mean_ratio = "-", "-", "-"
+            summary.append(f"| {r.name} | {r.algo} | {r.regime} | {r.mode} | {done:,} | "
+                           f"{wall:.0f} | {done / wall if wall else float('nan'):,.0f} | "
+                           f"{n_ok}/9 | {draws} | {mean_ratio} |")
+    lines += ["## Summary", "", "Wall time and env steps/s of the whole training (learner "
+              "included) on 2 cores, one torch and numba thread per run:", "", *summary, ""]
+    path = root / "README.md"
+    atomic_write_text(path, "\n".join(lines) + "\n")
+    return path

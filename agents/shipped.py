@@ -1,0 +1,135 @@
+"""The shipped agents of ``results/agents/``: one table of runs drives their training, their
+evaluation and the report (``python -m agents.shipped train | evaluate | report``).
+
+Each run is an ordinary ``steer-env train`` run directory ``results/agents/<name>/``; training
+is resumable (a complete run is skipped, an interrupted one continues), evaluation writes
+``eval.*`` into the run directory with the paper's 3x3 grid and random draws from the training
+ranges, and the report (``agents.report``) compares them with the optimised open-loop signals
+of ``results/paper``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parent.parent / "results" / "agents"
+NOMINAL = {"freeplay_rad": 0.0, "friction_nm": 0.0}
+RESIDUAL = {"residual_signal": "default"}
+EVAL_DRAWS = 200
+
+
+@dataclass(frozen=True)
+class Run:
+    """One shipped training run (the keywords of ``agents.train.train``)."""
+
+    name: str
+    algo: str
+    env_id: str
+    seed: int
+    timesteps: int
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    overrides: dict[str, Any] = field(default_factory=dict)
+    regime: str = "randomised"  # or "nominal"
+    mode: str = "scratch"  # or "residual"
+
+    def command(self) -> str:
+        """The equivalent ``steer-env train`` command line."""
+        kw = " ".join(f"{k}={v}" for k, v in self.env_kwargs.items())
+        hp = " ".join(f"{k}={v}" for k, v in self.overrides.items())
+        return (f"steer-env train --algo {self.algo} --env-id {self.env_id} --seed {self.seed} "
+                f"--timesteps {self.timesteps} --run-dir results/agents/{self.name}"
+                + (f" --env-kwargs {kw}" if kw else "") + (f" --hyperparams {hp}" if hp else ""))
+
+
+def _seeds(prefix: str, n: int, **kw: Any) -> list[Run]:
+    return [Run(name=f"{prefix}_s{s}", seed=s, **kw) for s in range(n)]
+
+
+RUNS: list[Run] = [
+    *_seeds("ppo_overtaking_rand", 5, algo="ppo", env_id="steer_env/Overtaking-v1",
+            timesteps=200_000),
+    Run("ppo_overtaking_nominal_s0", "ppo", "steer_env/Overtaking-v1", 0, 200_000,
+        env_kwargs=NOMINAL, regime="nominal"),
+    Run("sac_overtaking_rand_s0", "sac", "steer_env/Overtaking-v1", 0, 100_000),
+    Run("rppo_overtaking_rand_s0", "recurrent_ppo", "steer_env/Overtaking-v1", 0, 200_000),
+    *_seeds("ppo_iso3888-1_residual", 3, algo="ppo", env_id="steer_env/ISO3888-1-v1",
+            timesteps=600_000, env_kwargs=RESIDUAL, mode="residual",
+            overrides={"curriculum": None}),
+    *_seeds("ppo_iso3888-1_curriculum", 3, algo="ppo", env_id="steer_env/ISO3888-1-v1",
+            timesteps=1_000_000),
+    Run("ppo_iso3888-2_curriculum_s0", "ppo", "steer_env/ISO3888-2-v1", 0, 1_000_000),
+    Run("ppo_iso3888-2_residual_s0", "ppo", "steer_env/ISO3888-2-v1", 0, 1_000_000,
+        env_kwargs=RESIDUAL, mode="residual",
+        overrides={"curriculum": None, "policy_kwargs": {"net_arch": [64, 64],
+                                                         "log_std_init": -1.5}}),
+]
+
+
+def _select(names: list[str] | None) -> list[Run]:
+    if not names:
+        return RUNS
+    by_name = {r.name: r for r in RUNS}
+    unknown = [n for n in names if n not in by_name]
+    if unknown:
+        raise SystemExit(f"unknown run(s) {unknown}; known: {sorted(by_name)}")
+    return [by_name[n] for n in names]
+
+
+def train_all(runs: list[Run], root: Path = ROOT) -> None:
+    """Train every run not complete yet (resuming interrupted ones), one after another."""
+    import json
+
+    from agents.train import train
+
+    for r in runs:
+        run_dir = root / r.name
+        meta = run_dir / "train.json"
+        if meta.is_file() and json.loads(meta.read_text()).get("complete"):
+            print(f"{r.name}: complete", flush=True)
+            continue
+        print(f"{r.name}: {r.command()}", flush=True)
+        train(r.algo, r.env_id, run_dir, timesteps=r.timesteps, seed=r.seed,
+              env_kwargs=r.env_kwargs or None, overrides=r.overrides or None,
+              resume=meta.is_file(), progress=False,
+              command=f"python -m agents.shipped train {r.name} (= {r.command()})")
+
+
+def evaluate_all(runs: list[Run], root: Path = ROOT) -> None:
+    from agents.evaluate import evaluate
+
+    for r in runs:
+        run_dir = root / r.name
+        if not (run_dir / "train.json").is_file():
+            print(f"{r.name}: not trained yet", flush=True)
+            continue
+        cells = evaluate(run_dir, draws=EVAL_DRAWS)
+        ok = sum(c.success_rate == 1.0 for c in cells)
+        print(f"{r.name}: {ok}/{len(cells)} cells", flush=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m agents.shipped", description=__doc__)
+    p.add_argument("action", choices=("train", "evaluate", "report", "list"))
+    p.add_argument("runs", nargs="*", help="run names (default: all)")
+    args = p.parse_args(argv)
+    runs = _select(args.runs)
+    if args.action == "list":
+        for r in runs:
+            print(r.command())
+    elif args.action == "train":
+        train_all(runs)
+    elif args.action == "evaluate":
+        evaluate_all(runs)
+    else:
+        from agents.report import write_report
+
+        print(write_report(RUNS, ROOT))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
