@@ -19,6 +19,7 @@ COMMAND_MODULES = (
     "steer_env.cli.optimise",
     "steer_env.cli.reproduce",
     "steer_env.cli.rl",
+    "steer_env.cli.grid",
 )
 
 

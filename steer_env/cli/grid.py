@@ -1,0 +1,104 @@
+"""``steer-env grid``: controllers x a freeplay x friction grid (x speeds x static ratios) x seeds.
+
+A thin front end over ``baselines.grid`` (the runner, its cache and outputs) and
+``baselines.controllers`` (the named controllers and the SB3 hook).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+
+DEFAULT_CONTROLLERS = ("optimum-nominal", "optimum-cell", "robust-worst", "robust-mean",
+                       "driver")
+# The extended sweep of the robustness frontier: up to 0.3 rad of freeplay and 30 Nm of
+# friction (SteeringParams allows 0.5 rad and 500 Nm; the env's defaults randomise 0.1 / 8.1).
+FRONTIER_FREEPLAY = "0:0.3:13"
+FRONTIER_FRICTION = "0:30:11"
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "grid",
+        help="benchmark controllers on a freeplay x friction grid (resumable)",
+        description="Run every controller on every cell of a freeplay x friction grid (optional "
+        "speed and static/kinetic friction axes) with fixed parameters per cell, and write "
+        "grid.json / grid.csv (long form), grid.md, heatmaps per controller and metric, an "
+        "overview figure and (for more than one freeplay) the robustness frontier. Axis values "
+        "are numbers or start:stop:num ranges (inclusive). Finished cells are cached in "
+        "OUT_DIR/cells: rerunning the command resumes a killed sweep.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--track", default="overtaking",
+                   choices=["iso3888-2", "iso3888-1", "overtaking"])
+    p.add_argument("--controllers", nargs="+", default=list(DEFAULT_CONTROLLERS),
+                   metavar="NAME_OR_RUN_DIR",
+                   help="optimum-nominal (alias optimum), optimum-cell, robust-worst, "
+                   "robust-mean, driver, or a path to an SB3 run directory")
+    p.add_argument("--freeplay-rad", nargs="+", default=None, metavar="V",
+                   help="freeplay values [rad] in [0, 0.5] (default: the paper's 0 0.05 0.1)")
+    p.add_argument("--friction-nm", nargs="+", default=None, metavar="V",
+                   help="kinetic king-pin friction values [Nm] (default: the paper's 0 4.05 8.1)")
+    p.add_argument("--speed-kmh", nargs="+", default=None, metavar="V",
+                   help="speeds [km/h] (default: the track's default speed)")
+    p.add_argument("--static-ratio", nargs="+", default=["1"], metavar="V",
+                   help="static / kinetic friction ratios in [1, 10]")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0],
+                   help="episode seeds (deterministic controllers run the first only)")
+    p.add_argument("--frontier", action="store_true",
+                   help=f"the extended frontier sweep: freeplay {FRONTIER_FREEPLAY} rad, "
+                   f"friction {FRONTIER_FRICTION} Nm (unless given)")
+    p.add_argument("--backend", default="local", help="where units run: local")
+    p.add_argument("--out-dir", default=None,
+                   help="output directory (default: results/grid/<track>)")
+    p.add_argument("--force", action="store_true", help="recompute cached cells")
+    p.add_argument("--no-plots", action="store_true", help="tables only, no figures")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from baselines.grid import BACKENDS, GridSpec, parse_axis, run_grid, write_outputs
+    from steer_env.cli import CliError
+    from steer_env.params import FREEPLAY_GRID_RAD, FRICTION_GRID_NM
+
+    if args.backend not in BACKENDS:
+        raise CliError(f"--backend = {args.backend!r} is not available: allowed "
+                       f"{sorted(BACKENDS)}")
+    fp = args.freeplay_rad or ([FRONTIER_FREEPLAY] if args.frontier
+                               else [str(v) for v in FREEPLAY_GRID_RAD])
+    fr = args.friction_nm or ([FRONTIER_FRICTION] if args.frontier
+                              else [str(v) for v in FRICTION_GRID_NM])
+    try:
+        ratio = parse_axis("--static-ratio", args.static_ratio, 1.0, 10.0)
+        spec = GridSpec(
+            track=args.track,
+            freeplay_rad=parse_axis("--freeplay-rad", fp, 0.0, 0.5),
+            friction_nm=parse_axis("--friction-nm", fr, 0.0, 500.0 / max(ratio)),
+            speed_kmh=None if args.speed_kmh is None
+            else parse_axis("--speed-kmh", args.speed_kmh, 5.0, 200.0),
+            static_ratio=ratio,
+            seeds=tuple(args.seeds),
+        )
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    out = Path(args.out_dir or f"results/grid/{spec.track}")
+    command = "steer-env " + shlex.join(sys.argv[1:]) if sys.argv[1:2] == ["grid"] \
+        else "steer-env grid (called from Python)"
+    result = run_grid(spec, args.controllers, out, backend=args.backend,
+                      progress=not args.no_progress, force=args.force)
+    paths = write_outputs(result, out, command=command, plots=not args.no_plots)
+    n_cells = len(spec.cells)
+    print(f"{spec.track}: {len(result.controllers)} controllers x {n_cells} cells; "
+          f"{result.computed} units computed, {result.cached} from the cache; "
+          f"{result.wall_s:.1f} s (preparation {result.prepare_s:.1f} s); wrote "
+          f"{paths['json']}, {paths['csv']}, {paths['md']}"
+          + ("" if args.no_plots else f" and {len(paths) - 3} figures"))
+    for name in result.controllers:
+        rows = [r for r in result.rows if r["controller"] == name]
+        ok = sum(r["success_rate"] >= 1.0 for r in rows)
+        print(f"  {name}: {ok} of {len(rows)} cells always successful")
+    return 0
