@@ -1,0 +1,77 @@
+"""The env's share of an SB3 learner's wall time: the shipped PPO (and SAC) settings on a v1 id,
+one torch and one numba thread, with the time spent inside the VecEnv's ``step`` / ``reset``
+measured around the adapter (everything else is the learner: rollout bookkeeping, the policy's
+forward passes and the gradient updates).
+
+    python benchmarks/bench_training.py --timesteps 50000
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Any
+
+from agents.config import load_config
+
+
+def _timed_env(venv: Any, clock: list[float]) -> Any:
+    """Wrap the adapter's step_wait / reset so that their wall time adds up in ``clock``."""
+    step_wait, reset = venv.step_wait, venv.reset
+
+    def timed_step_wait() -> Any:
+        t = time.perf_counter()
+        out = step_wait()
+        clock[0] += time.perf_counter() - t
+        return out
+
+    def timed_reset() -> Any:
+        t = time.perf_counter()
+        out = reset()
+        clock[0] += time.perf_counter() - t
+        return out
+
+    venv.step_wait, venv.reset = timed_step_wait, timed_reset
+    return venv
+
+
+def measure(algo: str, env_id: str, timesteps: int) -> dict[str, float]:
+    import numba
+    import torch
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from agents.config import algo_class
+    from steer_env.envs.sb3 import make_sb3_vec_env
+
+    torch.set_num_threads(1)
+    numba.set_num_threads(1)
+    cfg = load_config(algo, env_id)
+    clock = [0.0]
+    raw = _timed_env(make_sb3_vec_env(env_id, n_envs=cfg.n_envs, seed=0), clock)
+    venv = VecNormalize(VecMonitor(raw), norm_obs=cfg.normalize in (True, "obs"),
+                        norm_reward=cfg.normalize in (True, "reward"))
+    model = algo_class(algo)(cfg.policy, venv, seed=0, device="cpu", **cfg.algo_kwargs)
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=timesteps)
+    wall = time.perf_counter() - t0
+    return {"wall_s": wall, "env_s": clock[0], "steps_per_s": model.num_timesteps / wall,
+            "env_share": clock[0] / wall}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--env-id", default="steer_env/Overtaking-v1")
+    p.add_argument("--timesteps", type=int, default=50_000)
+    p.add_argument("--algos", nargs="+", default=["ppo", "sac"])
+    args = p.parse_args()
+    print(f"{args.env_id}, {args.timesteps:,} timesteps, shipped hyperparameters, 1 thread")
+    print("| algo | wall [s] | env steps/s | env time [s] | env share |")
+    print("|---|---:|---:|---:|---:|")
+    for algo in args.algos:
+        m = measure(algo, args.env_id, args.timesteps)
+        print(f"| {algo} | {m['wall_s']:.1f} | {m['steps_per_s']:,.0f} | {m['env_s']:.2f} | "
+              f"{m['env_share']:.1%} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
