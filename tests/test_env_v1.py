@@ -294,3 +294,9 @@ def test_vector_and_sb3_agree_with_single_on_v1():
         assert np.array_equal(ov, np.stack([o[0] for o in outs]))
         assert np.array_equal(rv, np.array([o[1] for o in outs]))
         assert np.array_equal(os_, ov) and np.array_equal(rs, rv.astype(np.float32))
+
+
+def test_unknown_keyword_uses_pythons_wording():
+    """TorchRL's GymEnv retries without ``frameskip`` only on Python's standard message."""
+    with pytest.raises(TypeError, match="got an unexpected keyword argument 'frameskip'"):
+        gym.make("steer_env/Overtaking-v1", frameskip=1)

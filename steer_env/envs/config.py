@@ -346,7 +346,9 @@ class EnvConfig:
         names = [f.name for f in fields(cls)]
         unknown = sorted(set(kwargs) - set(names))
         if unknown:
-            raise TypeError(f"{OWNER} got unknown keyword argument(s) {unknown}; allowed: "
+            # Python's own wording, which wrappers such as TorchRL's GymEnv look for
+            raise TypeError(f"{OWNER}.__init__() got an unexpected keyword argument "
+                            f"{unknown[0]!r} (unknown: {unknown}); allowed: "
                             f"{[*names, 'render_mode']}")
         return cls(**kwargs)
 
