@@ -56,7 +56,7 @@ FAMILIES = ("full", "symmetric")
 # candidate by the objective over all instances is the result.
 SURROGATES = ("count", "minimax")
 # The budget of a robust search: each candidate costs M (= 9) simulations.
-ROBUST_CONFIG = OptimiseConfig(popsize=12, n_starts=1, max_generations=80, n_screen=128)
+ROBUST_CONFIG = OptimiseConfig(popsize=12, n_starts=2, max_generations=80, n_screen=128)
 
 
 @dataclass
