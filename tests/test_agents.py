@@ -124,3 +124,21 @@ def test_curriculum_config_is_checked():
                     overrides={"curriculum": {"gate_widen_m": 1.0}})
     cfg = load_config("ppo", "steer_env/ISO3888-1-v1")
     assert cfg.curriculum == {"gate_widen_m": 1.0, "success_threshold": 0.8, "step_m": 0.1}
+
+
+def test_run_directory_is_a_grid_controller(tmp_path):
+    """``steer-env grid --controllers RUN``: the run's policy on its own v1 id, one row per
+    cell, the same outcome as ``steer-env evaluate`` on that cell."""
+    from baselines import grid as G
+
+    run = tmp_path / "ppo_ot"
+    train("ppo", "steer_env/Overtaking-v1", run, timesteps=64, overrides=TINY, eval_every=0,
+          eval_episodes=1, progress=False)
+    spec = G.GridSpec("overtaking", (0.0, 0.1), (0.0,))
+    res = G.run_grid(spec, [str(run)], tmp_path / "grid", progress=False)
+    assert [r["controller"] for r in res.rows] == [str(run)] * 2
+    cells = evaluate(run, freeplay_grid=(0.0, 0.1), friction_grid=(0.0,), plot=False)
+    for row, cell in zip(res.rows, cells, strict=True):
+        assert row["success_rate"] == cell.success_rate
+        if cell.success_rate:
+            assert row["jw"] == pytest.approx(cell.mean_jw_success, rel=1e-9)
