@@ -14,11 +14,31 @@ from typing import Any
 
 
 def atomic_write(path: str | os.PathLike[str], write: Callable[[str], None]) -> Path:
-    """Call ``write(tmp_path)`` and rename the result onto ``path``."""
+    """Call ``write(tmp_path)`` and rename the result onto ``path``.
+
+    A symlink is written through (its target is replaced, in the target's folder); anything
+    that exists and is not a regular file (a directory, a device, a FIFO) is refused with a
+    ValueError, as is an empty path.
+    """
+    if str(path) == "":
+        raise ValueError("output path is empty")
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix,
-                               dir=target.parent)
+    if target.is_symlink():
+        target = target.resolve()
+    if target.exists() and not target.is_file():
+        kind = "a directory" if target.is_dir() else "not a regular file"
+        raise ValueError(f"output path {str(path)!r} is {kind}; give a file name")
+    if target.parent.exists() and not target.parent.is_dir():
+        raise ValueError(f"output path {str(path)!r}: {str(target.parent)!r} is not a folder")
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"output path {str(path)!r}: cannot create its folder ({exc})") from exc
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix,
+                                   dir=target.parent)
+    except OSError as exc:
+        raise ValueError(f"output path {str(path)!r}: cannot write there ({exc})") from exc
     os.close(fd)
     try:
         write(tmp)
@@ -27,6 +47,10 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[str], None]) -> 
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, target)
+    except OSError as exc:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise ValueError(f"output path {str(path)!r}: writing failed ({exc})") from exc
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)

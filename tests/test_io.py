@@ -32,3 +32,21 @@ def test_permissions_follow_umask(tmp_path):
         os.umask(umask)
     assert stat.S_IMODE(p.stat().st_mode) == 0o644
     assert p.read_text().strip().startswith("{")
+
+
+def test_symlink_is_written_through_and_special_files_are_refused(tmp_path):
+    real = tmp_path / "real.txt"
+    real.write_text("old")
+    link = tmp_path / "link.txt"
+    link.symlink_to(real)
+    atomic_write_text(link, "new")
+    assert link.is_symlink() and real.read_text() == "new"
+    with pytest.raises(ValueError, match="not a regular file"):
+        atomic_write_text("/dev/null", "x")
+    with pytest.raises(ValueError, match="a directory"):
+        atomic_write_text(tmp_path, "x")
+    with pytest.raises(ValueError, match="empty"):
+        atomic_write_text("", "x")
+    with pytest.raises(ValueError, match="not a folder"):
+        atomic_write_text(real / "x.txt", "x")
+    assert real.read_text() == "new"
