@@ -119,3 +119,24 @@ def test_readme_training_example_runs():
     small = small.replace('"MlpPolicy", venv', '"MlpPolicy", venv, n_steps=32, batch_size=64')
     small = re.sub(r"\.save\([^)]*\)", ".policy", small)
     exec(compile(small, "README example", "exec"), {})
+
+
+def test_set_attr_and_set_params_are_validated_at_the_call():
+    from steer_env.envs.sb3 import make_sb3_vec_env
+
+    venv = make_sb3_vec_env("steer_env/Overtaking-v1", n_envs=2, seed=0)
+    with pytest.raises(ValueError, match=r"freeplay_rad.*\[0.0, 0.5\]"):
+        venv.set_attr("freeplay_rad", 5.0)
+    with pytest.raises(ValueError, match="must be a number"):
+        venv.env_method("set_params", freeplay_rad="x")
+    with pytest.raises(ValueError, match="must be a number"):
+        venv.set_attr("friction_nm", True)
+    assert venv.get_attr("freeplay_rad") == [None, None]  # nothing was stored
+
+
+def test_step_before_reset_is_refused():
+    from steer_env.envs.sb3 import make_sb3_vec_env
+
+    venv = make_sb3_vec_env("steer_env/Overtaking-v1", n_envs=2, seed=0)
+    with pytest.raises(RuntimeError, match="reset"):
+        venv.step(np.zeros((2, 1), dtype=np.float32))

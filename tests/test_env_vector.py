@@ -265,3 +265,18 @@ def test_module_id_form_in_subprocess_vector_env_matches_native():
             assert np.array_equal(o1, o2) and np.array_equal(r1, r2)
     finally:
         sub.close()
+
+
+def test_a_bad_option_in_one_row_consumes_no_draw():
+    """A reset refused for one row's option leaves every generator as it was: the next
+    episodes equal those of a clean run."""
+    a = gym.make_vec("steer_env/Overtaking-v1", num_envs=3, vectorization_mode="vector_entry_point")
+    b = gym.make_vec("steer_env/Overtaking-v1", num_envs=3, vectorization_mode="vector_entry_point")
+    a.reset(seed=4)
+    b.reset(seed=4)
+    with pytest.raises(ValueError, match="friction_static_nm"):
+        a.reset(options={"friction_static_nm": [None, None, -1.0]})
+    _, ia = a.reset()
+    _, ib = b.reset()
+    assert np.array_equal(ia["freeplay_rad"], ib["freeplay_rad"])
+    assert np.array_equal(ia["friction_kinetic_nm"], ib["friction_kinetic_nm"])

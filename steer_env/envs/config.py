@@ -497,6 +497,22 @@ def check_options(options: Mapping[str, Any] | None, extra: Sequence[str] = ()) 
     return dict(options)
 
 
+# the hard limits of each reset option's value (static friction must also be >= kinetic)
+OPTION_LIMITS = {"freeplay_rad": FREEPLAY_LIMITS_RAD, "friction_nm": FRICTION_LIMITS_NM,
+                 "friction_static_nm": FRICTION_LIMITS_NM, "speed_kmh": SPEED_RANGE_KMH}
+
+
+def check_option_value(key: str, value: Any, owner: str = "reset options") -> float | None:
+    """One option value checked against its limits (None = draw as usual); booleans are not
+    numbers here."""
+    if value is None:
+        return None
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
+        lo, hi = OPTION_LIMITS[key]
+        raise ValueError(f"{owner}.{key} must be a number in [{lo}, {hi}], got {value!r}")
+    return check_range(owner, key, value, *OPTION_LIMITS[key])
+
+
 def draw_episode(
     rng: np.random.Generator, cfg: EnvConfig, options: Mapping[str, Any] | None = None
 ) -> EpisodeParams:
@@ -518,16 +534,17 @@ def draw_episode(
         static = min(friction * cfg.friction_static_ratio, FRICTION_LIMITS_NM[1])
         return EpisodeParams(freeplay, friction, static, speed)
     if opts.get("freeplay_rad") is not None:
-        freeplay = check_range("reset options", "freeplay_rad", opts["freeplay_rad"],
-                               *FREEPLAY_LIMITS_RAD)
+        freeplay = check_option_value("freeplay_rad", opts["freeplay_rad"])
     if opts.get("friction_nm") is not None:
-        friction = check_range("reset options", "friction_nm", opts["friction_nm"],
-                               *FRICTION_LIMITS_NM)
+        friction = check_option_value("friction_nm", opts["friction_nm"])
     if opts.get("speed_kmh") is not None:
-        speed = check_range("reset options", "speed_kmh", opts["speed_kmh"], *SPEED_RANGE_KMH)
+        speed = check_option_value("speed_kmh", opts["speed_kmh"])
     if opts.get("friction_static_nm") is not None:
-        static = check_range("reset options", "friction_static_nm", opts["friction_static_nm"],
-                             friction, FRICTION_LIMITS_NM[1])
+        static = check_option_value("friction_static_nm", opts["friction_static_nm"])
+        if static < friction:
+            raise ValueError(f"reset options.friction_static_nm = {static!r} is below the "
+                             f"episode's kinetic friction {friction!r} Nm: static friction "
+                             "must be >= kinetic")
     else:
         static = min(friction * cfg.friction_static_ratio, FRICTION_LIMITS_NM[1])
     return EpisodeParams(float(freeplay), float(friction), float(static), float(speed))

@@ -293,10 +293,18 @@ class LaneChangeBatch:
         idx = np.flatnonzero(mask)
         eps = []
         for i in idx.tolist():
-            rng = self.rngs[i]
-            if rng is None:
+            if self.rngs[i] is None:
                 raise RuntimeError(f"row {i} has no random generator; seed it first")
-            eps.append(draw_episode(rng, self.cfg, None if options is None else options[i]))
+        # a bad option in any row leaves every generator as it was (no draw is consumed)
+        saved = [self.rngs[i].bit_generator.state for i in idx.tolist()]
+        try:
+            for i in idx.tolist():
+                eps.append(draw_episode(self.rngs[i], self.cfg,
+                                        None if options is None else options[i]))
+        except (ValueError, TypeError):
+            for i, st in zip(idx.tolist(), saved, strict=True):
+                self.rngs[i].bit_generator.state = st
+            raise
         self.set_rows_params(idx, eps)
         kb = self.kb
         cfg = self.cfg

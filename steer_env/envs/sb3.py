@@ -26,6 +26,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 )
 
 from steer_env.envs import ENV_IDS, env_kwargs
+from steer_env.envs.config import check_option_value
 from steer_env.envs.core import (
     OPTION_KEYS,
     EnvConfig,
@@ -74,6 +75,7 @@ class LaneChangeSB3VecEnv(VecEnv):
         self.render_mode = None
         self._fixed: list[dict[str, Any]] = [{} for _ in range(num_envs)]
         self._actions: NDArray[np.float64] | None = None
+        self._needs_reset = True
         super().__init__(num_envs, self.config.observation_space(), self.config.action_space())
         self.metadata = {"render_modes": [], "render_fps": round(self.config.control_hz)}
 
@@ -88,6 +90,7 @@ class LaneChangeSB3VecEnv(VecEnv):
             o = {**self._fixed[i], **check_options(self._options[i] or None)}
             opts.append(o)
         core.reset_rows(np.ones(self.num_envs, dtype=np.bool_), opts)
+        self._needs_reset = False
         self.reset_infos = self._infos(range(self.num_envs))
         self._reset_seeds()
         self._reset_options()
@@ -97,6 +100,8 @@ class LaneChangeSB3VecEnv(VecEnv):
         self._actions = actions
 
     def step_wait(self) -> VecEnvStepReturn:
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step()")
         if self._actions is None:
             raise RuntimeError("step_async() must be called before step_wait()")
         core = self._core
@@ -160,6 +165,7 @@ class LaneChangeSB3VecEnv(VecEnv):
         if attr_name not in OPTION_KEYS:
             raise AttributeError(f"only {list(OPTION_KEYS)} can be set on the sub-envs, not "
                                  f"{attr_name!r}")
+        check_option_value(attr_name, value, owner="set_attr")
         for i in self._get_indices(indices):
             if value is None:
                 self._fixed[i].pop(attr_name, None)
@@ -183,6 +189,8 @@ class LaneChangeSB3VecEnv(VecEnv):
                 if method_args:
                     raise TypeError("set_params takes keyword arguments only")
                 check_options(method_kwargs)
+                for k, v in method_kwargs.items():
+                    check_option_value(k, v, owner="set_params")
                 for k, v in method_kwargs.items():
                     self.set_attr(k, v, [i])
                 out.append(None)
