@@ -298,11 +298,17 @@ class GridResult:
 
 
 def _make_env(env_id: str, kwargs: Mapping[str, Any]) -> Any:
+    import warnings
+
     import gymnasium as gym
 
     import steer_env  # noqa: F401  (registers the ids)
 
-    return gym.make(env_id, **dict(kwargs))
+    with warnings.catch_warnings():
+        # the -v0 ids are the benchmark's on purpose (the paper's criterion as the reward);
+        # gymnasium warns that a -v1 exists
+        warnings.filterwarnings("ignore", message=".*is out of date.*")
+        return gym.make(env_id, **dict(kwargs))
 
 
 def _controller_meta(ctrl: Controller) -> dict[str, Any]:
@@ -389,12 +395,15 @@ def run_grid(
     force: bool = False,
     paper_dir: Path | None = None,
     on_unit_done: Callable[[str, tuple[float, float, float, float]], None] | None = None,
+    signals_dir: str | Path | None = None,
 ) -> GridResult:
     """Run (or resume) the sweep and return its rows; see the module docstring.
 
     ``controllers``: registry names (``baselines.controllers.CONTROLLERS``, aliases) or SB3 run
     directories. ``force``: recompute every unit. ``on_unit_done(name, cell)``: called after each
-    unit is written (tests use it to interrupt a sweep)."""
+    unit is written (tests use it to interrupt a sweep). ``signals_dir``: where optimised
+    signals (robust, per-cell) are cached (default ``out_dir/signals``; share it between
+    sweeps of the same track to optimise once)."""
     t_start = time.perf_counter()
     if backend not in BACKENDS:
         raise ValueError(f"--backend = {backend!r} is not available: allowed {sorted(BACKENDS)}")
@@ -407,7 +416,7 @@ def run_grid(
         if name in [n for n, _ in resolved]:
             raise ValueError(f"--controllers: {c!r} is given twice")
         resolved.append((name, factory))
-    signals_dir = out / "signals"
+    signals_dir = out / "signals" if signals_dir is None else Path(signals_dir)
 
     def context(cell: tuple[float, ...]) -> CellContext:
         speed, ratio, fp, fr = cell

@@ -48,13 +48,15 @@ from steer_env.simulate import TERM_NAMES
 
 OBJECTIVES = ("worst", "mean")
 FAMILIES = ("full", "symmetric")
-# The rankings that drive the CMA-ES instances (each family gets n_starts instances of each):
-# "count" is the objective itself (``aggregate``), "minimax" the plain max over the models of
-# the per-model ranking values. Neither alone finds the robust signal on every track (the
-# count ranking stalls at 6 of 9 feasible models on ISO 3888-1, where the minimax finds all 9;
-# the minimax balances the misses and ends infeasible everywhere on overtaking); the best
-# candidate by the objective over all instances is the result.
-SURROGATES = ("count", "minimax")
+# The rankings that drive the CMA-ES instances (each family gets n_starts instances of each);
+# the result is the best candidate by the objective (``aggregate``) over all of them. Where a
+# candidate is feasible on every model, both are the objective. Otherwise "geo" is
+# ``MISS_OFFSET * (1 + mean_m log(rank_m))`` (the objective without its count of infeasible
+# models, which makes plateaus) and "minimax" the plain max over the models of the per-model
+# ranking values. Neither alone finds the robust signal on every track: on ISO 3888-1 the geo
+# ranking stalls at 6 of 9 feasible models where the minimax finds all 9; on overtaking the
+# minimax balances the misses and ends infeasible everywhere, while geo reaches 5 of 9.
+SURROGATES = ("geo", "minimax")
 # The budget of a robust search: each candidate costs M (= 9) simulations.
 ROBUST_CONFIG = OptimiseConfig(popsize=12, n_starts=2, max_generations=80, n_screen=128)
 
@@ -175,8 +177,8 @@ def optimise_robust(
     evals = 0
 
     def score(x: NDArray[np.float64]) -> tuple[dict[str, NDArray[np.float64]], Any]:
-        """Both rankings of candidate rows x: the objective ('count', ``aggregate``) and the
-        plain minimax of the per-model ranking values ('minimax')."""
+        """The rankings of candidate rows x: the objective ('count', ``aggregate``), and the
+        two that drive the instances (``SURROGATES``)."""
         nonlocal evals
         sig = sample_rows(fams["full"], x, n_seg, cfg.signal_dt)
         ev = evaluate(np.repeat(sig, n_models, axis=0), specs * x.shape[0], cfg.signal_dt,
@@ -184,7 +186,9 @@ def optimise_robust(
         evals += x.shape[0] * n_models
         shape = (x.shape[0], n_models)
         rank = ev.rank_value.reshape(shape)
-        return {"count": aggregate(rank, ev.feasible.reshape(shape), objective),
+        agg = aggregate(rank, ev.feasible.reshape(shape), objective)
+        geo = MISS_OFFSET * (1.0 + np.mean(np.log(np.maximum(rank, 1e-12)), axis=1))
+        return {"count": agg, "geo": np.where(agg < MISS_OFFSET, agg, geo),
                 "minimax": rank.max(axis=1)}, ev
 
     best_val = math.inf

@@ -52,6 +52,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--backend", default="local", help="where units run: local")
     p.add_argument("--out-dir", default=None,
                    help="output directory (default: results/grid/<track>)")
+    p.add_argument("--signals-dir", default=None,
+                   help="cache of optimised signals (robust, per-cell; default OUT_DIR/signals)")
     p.add_argument("--force", action="store_true", help="recompute cached cells")
     p.add_argument("--no-plots", action="store_true", help="tables only, no figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -89,7 +91,8 @@ def run(args: argparse.Namespace) -> int:
     command = "steer-env " + shlex.join(sys.argv[1:]) if sys.argv[1:2] == ["grid"] \
         else "steer-env grid (called from Python)"
     result = run_grid(spec, args.controllers, out, backend=args.backend,
-                      progress=not args.no_progress, force=args.force)
+                      progress=not args.no_progress, force=args.force,
+                      signals_dir=args.signals_dir)
     paths = write_outputs(result, out, command=command, plots=not args.no_plots)
     n_cells = len(spec.cells)
     print(f"{spec.track}: {len(result.controllers)} controllers x {n_cells} cells; "
