@@ -140,3 +140,16 @@ def test_step_before_reset_is_refused():
     venv = make_sb3_vec_env("steer_env/Overtaking-v1", n_envs=2, seed=0)
     with pytest.raises(RuntimeError, match="reset"):
         venv.step(np.zeros((2, 1), dtype=np.float32))
+
+
+def test_curriculum_through_env_method_and_get_attr():
+    from steer_env.envs.sb3 import make_sb3_vec_env
+
+    venv = make_sb3_vec_env("steer_env/ISO3888-2-v1", n_envs=2, seed=0,
+                            freeplay_rad=0.0, friction_nm=0.0)
+    venv.reset()
+    d0 = [i["d_m"] for i in venv.reset_infos]
+    venv.env_method("set_curriculum", gate_widen_m=0.5, indices=[0])
+    assert venv.get_attr("gate_widen_m") == [0.5, 0.5]
+    venv.reset()
+    assert [i["d_m"] for i in venv.reset_infos] == pytest.approx([d + 0.5 for d in d0])

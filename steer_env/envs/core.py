@@ -214,10 +214,10 @@ class LaneChangeBatch:
         return (self.success_bound + cfg.penalty_base + cfg.penalty_progress
                 + 2.0 * cfg.shaping_weight * 25.0)
 
-    def set_gate_widen(self, widen_m: float) -> None:
-        """Curriculum: move every gate edge outwards by ``widen_m`` [m] (0 = the standard
+    def set_gate_widen(self, gate_widen_m: float) -> None:
+        """Curriculum: move every gate edge outwards by ``gate_widen_m`` [m] (0 = the standard
         track), from each row's next reset on."""
-        w = check_range("LaneChangeEnv", "gate_widen_m", widen_m, 0.0, 5.0)
+        w = check_range("LaneChangeEnv", "gate_widen_m", gate_widen_m, 0.0, 5.0)
         seg = self._seg_template.copy()
         gates = seg[:, 4] > 0.5
         seg[gates, 2] -= w
