@@ -210,3 +210,19 @@ def test_cli_runs_and_resumes(full, tmp_path, capsys):
     assert "0 units computed, 2 from the cache" in capsys.readouterr().out
     rows = json.loads((tmp_path / "grid.json").read_text())["rows"]
     assert [r["controller"] for r in rows] == ["driver", "driver"]
+
+
+def test_frontier_is_the_first_freeplay_below_95_percent():
+    spec = G.GridSpec("overtaking", (0.0, 0.1, 0.2), (0.0, 10.0))
+    success = {(0.0, 0.0): 1.0, (0.1, 0.0): 0.96, (0.2, 0.0): 0.5,
+               (0.0, 10.0): 0.9, (0.1, 10.0): 1.0, (0.2, 10.0): 1.0}
+    rows = [{"controller": "c", "speed_kmh": 80.0, "static_ratio": 1.0, "freeplay_rad": fp,
+             "friction_nm": fr, "success_rate": s} for (fp, fr), s in success.items()]
+    res = G.GridResult(spec=spec, controllers=["c"], rows=rows, computed=0, cached=6, wall_s=0.0)
+    f = {r["friction_nm"]: r for r in G.frontier(res)}
+    assert f[0.0]["first_failing_freeplay_rad"] == 0.2
+    assert f[0.0]["max_robust_freeplay_rad"] == 0.1
+    assert f[10.0]["first_failing_freeplay_rad"] == 0.0  # fails at once: later cells ignored
+    assert f[10.0]["max_robust_freeplay_rad"] is None
+    rows[2]["success_rate"] = 1.0
+    assert G.frontier(res)[0]["first_failing_freeplay_rad"] is None  # robust up to the edge
