@@ -145,14 +145,17 @@ def test_native_vector_env_matches_gymnasium_sync_vector_env(mode):
         assert np.array_equal(t1, t2) and np.array_equal(u1, u2)
         for key in (*INFO_FLOAT_KEYS, "failure_code", "is_success"):
             assert np.array_equal(i1[key], i2[key]), key
-        assert list(i1["failure"]) == list(i2["failure"])
+        assert "failure" not in i1  # numeric infos only (TorchRL); the codes name the cause
+        names = [LaneChangeVectorEnv.FAILURE_NAMES[c] for c in i1["failure_code"]]
+        assert names == list(i2["failure"])
         if mode == "same_step" and "final_obs" in i2:
             ends += 1
             assert np.array_equal(i1["_final_obs"], i2["_final_obs"])
             for j in np.flatnonzero(i2["_final_obs"]):
                 assert np.array_equal(i1["final_obs"][j], i2["final_obs"][j])
                 assert i1["final_info"]["jw_so_far"][j] == i2["final_info"]["jw_so_far"][j]
-                assert i1["final_info"]["failure"][j] == i2["final_info"]["failure"][j]
+                assert LaneChangeVectorEnv.FAILURE_NAMES[i1["final_info"]["failure_code"][j]] \
+                    == i2["final_info"]["failure"][j]
         elif mode == "same_step":
             assert "final_obs" not in i1
     if mode == "same_step":
@@ -167,7 +170,7 @@ def test_next_step_autoreset_semantics():
         _, rew, term, trunc, info = venv.step(straight)
         if term.any():
             break
-    assert term.all() and (info["failure"] == "boundary").all()
+    assert term.all() and (info["failure_code"] == 1).all()  # boundary
     _obs, rew, term, trunc, info = venv.step(straight)  # the autoreset step
     assert not term.any() and not trunc.any() and (rew == 0.0).all()
     assert (info["t_s"] == 0.0).all() and (info["progress"] == 0.0).all()

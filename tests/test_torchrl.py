@@ -3,8 +3,6 @@ native vector env (TorchRL's ``check_env_specs``)."""
 
 from __future__ import annotations
 
-from typing import Any
-
 import pytest
 
 pytest.importorskip(
@@ -25,29 +23,6 @@ def _vector_env(num_envs: int = 4) -> gym.vector.VectorEnv:
                         vectorization_mode="vector_entry_point", autoreset_mode="same_step")
 
 
-class _NumericInfo(gym.vector.VectorWrapper):
-    """Drops the object-dtype ``failure`` entry (None / names) from the vector info, keeping
-    ``failure_code``: what TorchRL's info reader needs (numeric arrays only)."""
-
-    @property
-    def autoreset_mode(self) -> Any:  # read by TorchRL's GymWrapper
-        return self.env.autoreset_mode
-
-    def _strip(self, info: dict[str, Any]) -> dict[str, Any]:
-        out = {k: v for k, v in info.items() if k not in ("failure", "_failure")}
-        if "final_info" in out:
-            out["final_info"] = self._strip(out["final_info"])
-        return out
-
-    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
-        obs, info = self.env.reset(**kwargs)
-        return obs, self._strip(info)
-
-    def step(self, actions: Any) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
-        obs, rew, term, trunc, info = self.env.step(actions)
-        return obs, rew, term, trunc, self._strip(info)
-
-
 def test_gymenv_on_a_registered_id():
     # README "Use it from your RL library", TorchRL: exactly this. GymEnv passes frameskip and
     # needs Python's "got an unexpected keyword argument" TypeError to drop it.
@@ -61,19 +36,14 @@ def test_gymenv_on_a_registered_id():
     assert env._env.unwrapped.episode_params["freeplay_rad"] == 0.05  # the keyword arrived
 
 
-def test_native_vector_env_with_numeric_info():
-    venv = GymWrapper(_NumericInfo(_vector_env()))
+def test_native_vector_env_check_env_specs_and_rollout():
+    """The vector info is numeric only (``failure_code``, no object arrays), so TorchRL's
+    reader stacks it; rollouts run through same-step autoresets."""
+    venv = GymWrapper(_vector_env())
     check_env_specs(venv)
     venv.set_seed(0)
-    rollout = venv.rollout(40, break_when_any_done=False)  # through same-step autoresets
+    rollout = venv.rollout(40, break_when_any_done=False)
     assert rollout.shape == (4, 40)
     assert rollout["next", "done"].sum().item() > 0
     assert rollout["next", "failure_code"].dtype == torch.int64
     assert np.isfinite(rollout["next", "reward"].numpy()).all()
-
-
-@pytest.mark.xfail(strict=True, raises=IndexError,
-                   reason="the vector info's object-dtype 'failure' entry (None / names) breaks "
-                          "TorchRL's info reader; numeric arrays only (failure_code) would pass")
-def test_native_vector_env_check_env_specs():
-    check_env_specs(GymWrapper(_vector_env()))

@@ -153,8 +153,6 @@ class LaneChangeBatch:
         self.episode: list[EpisodeParams] = [base] * b
         # the same numbers as arrays (B, 4): freeplay, friction kinetic / static, speed
         self._episode_arr = np.tile(list(base.as_info().values()), (b, 1))
-        self._failure_names = np.array([K.FAILURE_NAMES[c] for c in sorted(K.FAILURE_NAMES)],
-                                       dtype=object)
 
     # --- action scale, reward bound, curriculum ---------------------------------------------------
     def _scale_for(self, speed_kmh: float) -> float:
@@ -383,8 +381,9 @@ class LaneChangeBatch:
 
     # --- info ------------------------------------------------------------------------------------
     def info_arrays(self) -> dict[str, NDArray[Any]]:
-        """Per-row info as arrays (B,): the INFO_FLOAT_KEYS (float64), ``failure`` (object: None
-        or the failure's name), ``failure_code`` (int64), ``is_success`` (bool)."""
+        """Per-row info as numeric arrays (B,): the INFO_FLOAT_KEYS (float64), ``failure_code``
+        (int64: ``steer_env.kernel.FAILURE_NAMES`` names them) and ``is_success`` (bool); no
+        object arrays, so TensorDict-based readers (TorchRL) can stack them."""
         out = self.out
         arrays: dict[str, NDArray[Any]] = {
             k: out[:, O_INFO + j].copy() for j, k in enumerate(INFO_STATE_KEYS)
@@ -392,7 +391,6 @@ class LaneChangeBatch:
         for j, k in enumerate(EpisodeParams.__dataclass_fields__):
             arrays[k] = self._episode_arr[:, j].copy()
         codes = out[:, O_FAIL].astype(np.int64)
-        arrays["failure"] = self._failure_names[codes]
         arrays["failure_code"] = codes
         arrays["is_success"] = (out[:, O_TERMINATED] != 0.0) & (codes == K.FAIL_NONE)
         return arrays

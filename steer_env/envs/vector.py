@@ -11,6 +11,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
+from steer_env import kernel as K
 from steer_env.envs.core import OPTION_KEYS, EnvConfig, LaneChangeBatch, check_options
 
 
@@ -32,8 +33,11 @@ class LaneChangeVectorEnv(VectorEnv):
     ``info["final_info"]`` (masked by ``"_final_obs"`` / ``"_final_info"``).
     ``metadata["autoreset_mode"]`` declares the mode.
 
-    Info: a dict of arrays (num_envs,) with the single env's keys (``failure`` is an object
-    array of None / names) and Gymnasium's ``"_key"`` masks (all True).
+    Info: a dict of numeric arrays (num_envs,) with the single env's keys except the string
+    ``failure``, and Gymnasium's ``"_key"`` masks (all True). ``failure_code`` names the cause
+    (``LaneChangeVectorEnv.FAILURE_NAMES``, ``steer_env.kernel``'s table): 0 none, 1 boundary, 2
+    lateral_acceleration, 3 heading, 4 time_limit, 5 diverged; numeric only, so TorchRL's
+    TensorDict readers can stack the info.
 
     ``reset(options=...)``: the single env's keys (``freeplay_rad``, ``friction_nm``,
     ``friction_static_nm``, ``speed_kmh``), each a scalar for every sub-env or a sequence of
@@ -49,6 +53,7 @@ class LaneChangeVectorEnv(VectorEnv):
         **kwargs: the single env's keywords (``EnvConfig``).
     """
 
+    FAILURE_NAMES = K.FAILURE_NAMES
     metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP,  # noqa: RUF012
                                 "render_modes": []}
 
@@ -186,7 +191,7 @@ class LaneChangeVectorEnv(VectorEnv):
         for k, v in arrays.items():
             if mask is not None:
                 v = v.copy()
-                v[~mask] = None if v.dtype == object else 0
+                v[~mask] = 0
             out[k] = v
             out["_" + k] = m.copy()
         return out
