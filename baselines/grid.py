@@ -801,7 +801,7 @@ def _frontier_plot(result: GridResult, fr_rows: list[dict[str, Any]], path: Path
     ax.set_ylabel("freeplay where success first < 95 % [rad]")
     ax.set_title(f"Robustness frontier on {spec.track} (open triangle: no drop within the "
                  f"grid, up to {top:g} rad;\nlines offset by up to "
-                 f"{0.6 * 1.2 * (len(pairs) - 1):.1f} % of {top:g} rad to keep them apart)",
+                 f"{0.6 * (len(pairs) - 1):.1f} % of {top:g} rad to keep them apart)",
                  fontsize=9)
     ax.set_ylim(-0.06 * top, top * 1.12)
     ax.legend(fontsize=8)
