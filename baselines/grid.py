@@ -659,8 +659,8 @@ def _heat(ax: Any, result: GridResult, m: np.ndarray, metric: str, annotate: boo
             ax.imshow(np.where(inf, 1.0, np.nan), origin="lower", aspect="auto", cmap="Greys",
                       vmin=0, vmax=2.5)
     nx, ny = len(spec.friction_nm), len(spec.freeplay_rad)
-    step_x = max(1, nx // 8)
-    step_y = max(1, ny // 8)
+    step_x = max(1, math.ceil(nx / 6))
+    step_y = max(1, math.ceil(ny / 7))
     ax.set_xticks(range(0, nx, step_x), [f"{v:g}" for v in spec.friction_nm[::step_x]])
     ax.set_yticks(range(0, ny, step_y), [f"{v:g}" for v in spec.freeplay_rad[::step_y]])
     ax.set_xlabel("friction M_T0 [Nm]")
