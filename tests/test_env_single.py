@@ -102,9 +102,11 @@ def test_info_keys_single_and_vector_agree():
     assert list(info) == keys
     venv = LaneChangeVectorEnv(num_envs=2)
     _, vinfo = venv.reset(seed=0)
-    assert [k for k in vinfo if not k.startswith("_")] == keys
+    # the vector info is numeric only: the single env's keys without the string "failure"
+    assert [k for k in vinfo if not k.startswith("_")] == [k for k in keys if k != "failure"]
     for k in keys:
-        assert vinfo[k][0] == env.reset(seed=0)[1][k], k
+        if k != "failure":
+            assert vinfo[k][0] == env.reset(seed=0)[1][k], k
 
 
 def test_observation_stays_in_bounds_and_finite_over_episodes():
