@@ -55,6 +55,8 @@ RUNS: list[Run] = [
     Run("ppo_overtaking_nominal_s0", "ppo", "steer_env/Overtaking-v1", 0, 200_000,
         env_kwargs=NOMINAL, regime="nominal"),
     Run("sac_overtaking_rand_s0", "sac", "steer_env/Overtaking-v1", 0, 100_000),
+    Run("sac_overtaking_residual_s0", "sac", "steer_env/Overtaking-v1", 0, 100_000,
+        env_kwargs=RESIDUAL, mode="residual"),
     Run("rppo_overtaking_rand_s0", "recurrent_ppo", "steer_env/Overtaking-v1", 0, 200_000),
     *_seeds("ppo_iso3888-1_residual", 3, algo="ppo", env_id="steer_env/ISO3888-1-v1",
             timesteps=600_000, env_kwargs=RESIDUAL, mode="residual",
