@@ -707,8 +707,11 @@ def write_outputs(result: GridResult, out_dir: str | Path, command: str | None =
         "units_cached": result.cached,
         "wall_s": result.wall_s,
         "prepare_s": result.prepare_s,
+        "units_wall_s": float(sum(r["wall_s"] for r in result.rows)),
         "notes": "jw / jw_worst / regret: null = infinite (an infeasible episode); "
-                 "jw_optimum_cell: null where results/paper has no per-cell optimum.",
+                 "jw_optimum_cell: null where results/paper has no per-cell optimum; wall_s / "
+                 "prepare_s: this invocation (cached units cost nothing), units_wall_s: the "
+                 "episodes of every unit when it was computed.",
     }
     paths["json"] = atomic_write_json(out / "grid.json", data)
     paths["csv"] = atomic_write_text(out / "grid.csv", csv_text(result))
