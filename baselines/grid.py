@@ -517,13 +517,15 @@ def _slices(spec: GridSpec) -> list[tuple[float, float]]:
     return list(itertools.product(spec.speed_kmh, spec.static_ratio))
 
 
-def markdown(result: GridResult, title: str | None = None) -> str:
+def markdown(result: GridResult, title: str | None = None, command: str | None = None) -> str:
     """Tables per controller (rows freeplay, columns friction): success rate and Jw; the
     regret where the per-cell optimum exists; failures; the frontier."""
     spec = result.spec
     by = {(r["controller"], r["speed_kmh"], r["static_ratio"], r["freeplay_rad"],
            r["friction_nm"]): r for r in result.rows}
     lines = [f"# {title or f'Controller robustness on {spec.track}'}", ""]
+    if command:
+        lines += [f"Written by `{command}` (provenance in `grid.json`).", ""]
     lines += [f"Track `{spec.track}`; freeplay {list(spec.freeplay_rad)} rad x friction "
               f"{list(spec.friction_nm)} Nm; speeds {list(spec.speed_kmh)} km/h; static / "
               f"kinetic friction {list(spec.static_ratio)}; seeds {list(spec.seeds)} "
@@ -715,7 +717,7 @@ def write_outputs(result: GridResult, out_dir: str | Path, command: str | None =
     }
     paths["json"] = atomic_write_json(out / "grid.json", data)
     paths["csv"] = atomic_write_text(out / "grid.csv", csv_text(result))
-    paths["md"] = atomic_write_text(out / "grid.md", markdown(result))
+    paths["md"] = atomic_write_text(out / "grid.md", markdown(result, command=command))
     if not plots:
         return paths
     plt = _plt()
