@@ -93,6 +93,9 @@ def plot_curves(groups: dict[str, list[Path]], path: Path, command: str) -> None
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
+    groups = {k: v for k, v in groups.items() if any(read_curves(r) for r in v)}
+    if not groups:
+        return
     fig, axes = plt.subplots(2, len(groups), figsize=(4.2 * len(groups), 6.0), squeeze=False)
     for j, (title, runs) in enumerate(groups.items()):
         for run in runs:
