@@ -116,7 +116,8 @@ def test_readme_training_example_runs():
     code = readme_example()
     assert len(code.strip().splitlines()) <= 10
     small = re.sub(r"total_timesteps=[\d_]+", "total_timesteps=256", code)
-    small = small.replace('"MlpPolicy", venv', '"MlpPolicy", venv, n_steps=32, batch_size=64')
+    small = re.sub(r"n_steps=\d+", "n_steps=32", small)
+    small = re.sub(r"batch_size=\d+", "batch_size=64", small)
     small = re.sub(r"\.save\([^)]*\)", ".policy", small)
     exec(compile(small, "README example", "exec"), {})
 

@@ -300,3 +300,22 @@ def test_unknown_keyword_uses_pythons_wording():
     """TorchRL's GymEnv retries without ``frameskip`` only on Python's standard message."""
     with pytest.raises(TypeError, match="got an unexpected keyword argument 'frameskip'"):
         gym.make("steer_env/Overtaking-v1", frameskip=1)
+
+
+def test_constrained_mode_costs_a_violation_and_goes_on():
+    """terminate_on_violation=False: the violating episode continues without a penalty, each
+    step's cost is the increment of the violation measure, and the end reports Jw = inf."""
+    hard = gym.make("steer_env/ISO3888-1-v1", **ZERO)
+    soft = gym.make("steer_env/ISO3888-1-v1", terminate_on_violation=False, **ZERO)
+    rew_h, inf_h = play(hard, lambda o, k: 0.0)  # straight on: into the offset gate
+    rew_s, inf_s = play(soft, lambda o, k: 0.0)
+    assert inf_h[-1]["failure"] == "boundary" and len(rew_s) > len(rew_h)
+    costs = np.array([i["cost"] for i in inf_s[1:]])
+    assert np.all(costs >= 0.0) and costs.sum() > 0.0
+    assert np.all(costs[: len(rew_h) - 1] == 0.0)  # nothing before the first violation
+    assert np.all(rew_s >= -soft.unwrapped.success_bound)  # no penalty anywhere
+    end = inf_s[-1]
+    assert end["jw"] == np.inf and not end["is_success"] and end["failure"] == "boundary"
+    # a clean episode costs nothing
+    _, inf_c = play(soft, signal_policy(soft, "iso3888-1"))
+    assert inf_c[-1]["is_success"] and all(i["cost"] == 0.0 for i in inf_c)

@@ -85,6 +85,7 @@ INFO_FLOAT_KEYS = (
     "progress",
     "t_s",
     "jw",
+    "cost",
     "freeplay_rad",
     "friction_kinetic_nm",
     "friction_static_nm",
@@ -168,6 +169,11 @@ class EnvConfig:
         residual_gain: residual mode: the correction's share of the angle scale.
         gate_widen_m: curriculum: every gate edge moved outwards by this much [m] (0 = the
             standard track); changeable between episodes with ``set_curriculum``.
+        terminate_on_violation: True (default): a boundary or a_y violation ends the episode
+            with the penalty. False (constrained RL, Safety-Gymnasium's convention): the
+            episode goes on, without a penalty, and ``info["cost"]`` carries the violation;
+            at the end ``info["jw"]`` is still inf and ``is_success`` False if any violation
+            happened. A heading beyond 90 degrees always ends the episode.
         start_offset_range_m: start-state perturbation: the car starts laterally offset by
             U(-r, r) [m] from the first gate's centre (0 = the paper's start; the draw is
             made only when r > 0, so the random stream is unchanged otherwise).
@@ -206,6 +212,7 @@ class EnvConfig:
     residual_signal: str | tuple[float, ...] | None = None
     residual_gain: float = 0.3
     gate_widen_m: float = 0.0
+    terminate_on_violation: bool = True
     start_offset_range_m: float = 0.0
     steering: SteeringParams = field(default_factory=SteeringParams)
     vehicle: VehicleParams = field(default_factory=VehicleParams)
@@ -299,6 +306,10 @@ class EnvConfig:
             raise ValueError(f"{OWNER}.observation_scaling must be a bool, got "
                              f"{self.observation_scaling!r}")
         set_(self, "observation_scaling", bool(self.observation_scaling))
+        if not isinstance(self.terminate_on_violation, (bool, np.bool_)):
+            raise ValueError(f"{OWNER}.terminate_on_violation must be a bool, got "
+                             f"{self.terminate_on_violation!r}")
+        set_(self, "terminate_on_violation", bool(self.terminate_on_violation))
         set_(self, "residual_signal", self._check_residual())
         set_(self, "residual_gain", check_range(OWNER, "residual_gain", self.residual_gain,
                                                 0.0, 10.0))

@@ -98,7 +98,7 @@ class LaneChangeBatch:
             speed_kmh=cfg.base_speed_kmh,
             criterion=CriterionParams(a_y_limit_mps2=cfg.a_y_limit_mps2),
             excitation="torque" if cfg.action_mode == "torque" else "angle",
-            stop_on_violation=True,
+            stop_on_violation=cfg.terminate_on_violation,
             psi_max_rad=cfg.psi_max_rad,
         )
         self.kb = KernelBatch([self.base_spec] * b, dt=cfg.dt)
@@ -116,12 +116,14 @@ class LaneChangeBatch:
         self._C[C_MODE] = cfg.mode_code
         self._C[C_PSI_MAX] = cfg.psi_max_rad
         self._C[C_CONTROL_DT] = cfg.control_dt
-        self._C[C_PEN_BASE] = cfg.penalty_base
-        self._C[C_PEN_EXTRA] = cfg.penalty_progress
+        # without termination a violation is a cost, not a penalty
+        keep = 1.0 if cfg.terminate_on_violation else 0.0
+        self._C[C_PEN_BASE] = cfg.penalty_base * keep
+        self._C[C_PEN_EXTRA] = cfg.penalty_progress * keep
         self._C[C_PRIVILEGED] = 1.0 if cfg.privileged else 0.0
         self._C[C_KCAP2] = 1.0 / cfg.d_floor_m**2 if bounded else np.inf
         self._C[C_AYCAP] = cfg.a_y_limit_mps2 if bounded else np.inf
-        self._C[C_PEN_BOUND] = self.success_bound if bounded else 0.0
+        self._C[C_PEN_BOUND] = self.success_bound * keep if bounded else 0.0
         self._C[C_RESIDUAL] = 1.0 if cfg.residual_signal is not None else 0.0
         self._C[C_NFEAT] = cfg.n_preview_features
         self._preview = np.array(cfg.preview_m, dtype=np.float64)
@@ -147,6 +149,7 @@ class LaneChangeBatch:
         self.obs = np.zeros((b, cfg.obs_dim), dtype=np.float32)
         self.out = np.zeros((b, NO))
         self.terms = np.zeros((b, 3))
+        self._pen = np.zeros(b)
         self.rngs: list[np.random.Generator | None] = [None] * b
         base = EpisodeParams(cfg.steering.freeplay_rad, cfg.steering.friction_kinetic_nm,
                              float(cfg.steering.friction_static_nm), cfg.base_speed_kmh)
@@ -315,7 +318,8 @@ class LaneChangeBatch:
                 kb.P[i, K.P_Y0] = self._y0 + r * (2.0 * self.rngs[i].random() - 1.0)
         K.init_serial(kb.S, kb.P, kb.SEG, kb.NSEG, mask)
         observe_reset(kb.S, kb.P, kb.SEG, kb.NSEG, kb.W, kb.T_nominal, mask, self._preview,
-                      self._C, self._bounds, self._inv_scale, self.terms, self.obs, self.out)
+                      self._C, self._bounds, self._inv_scale, self.terms, self._pen, self.obs,
+                      self.out)
         if self.cfg.shaping_weight > 0.0:
             self._potential[mask] = self.potential()[mask]
 
@@ -348,7 +352,8 @@ class LaneChangeBatch:
                              "numbers in [-1, 1]")
         self._run(S, kb.P, kb.SEG, kb.NSEG, self.U, self.n_sub, kb.dt, self._rec, False)
         post_step(S, kb.P, kb.SEG, kb.NSEG, kb.W, kb.T_nominal, self.active, self.terms,
-                  self._preview, self._C, self._bounds, self._inv_scale, self.obs, self.out)
+                  self._pen, self._preview, self._C, self._bounds, self._inv_scale, self.obs,
+                  self.out)
         if self.cfg.shaping_weight > 0.0:
             pot = self.potential()
             self.out[:, O_REWARD] += np.where(self.active, pot - self._potential, 0.0)
@@ -413,6 +418,7 @@ class LaneChangeBatch:
             "progress": v[O_INFO + 6],
             "t_s": v[O_INFO + 7],
             "jw": v[O_INFO + 8],
+            "cost": v[O_INFO + 9],
             "freeplay_rad": ep.freeplay_rad,
             "friction_kinetic_nm": ep.friction_kinetic_nm,
             "friction_static_nm": ep.friction_static_nm,

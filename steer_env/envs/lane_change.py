@@ -160,7 +160,10 @@ class LaneChangeEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     ``jw`` (the paper's exact Jw at the episode's end: finite on success, inf on a violation or
     the time limit; the running criterion before), ``jw_so_far``, ``jw_steering``,
-    ``jw_precision``, ``jw_comfort`` (the exact terms, never capped), ``d_m`` (boundary
+    ``jw_precision``, ``jw_comfort`` (the exact terms, never capped), ``cost`` (the step's
+    increment of the violation measure: integral of boundary penetration [m s] plus of the
+    a_y excess [m/s]; with ``terminate_on_violation=False`` a violation continues the episode
+    without a penalty and is paid here only), ``d_m`` (boundary
     distance, inf when no corner is bounded), ``a_y_mps2``, ``progress``, ``t_s``, ``failure``
     (None or the cause), ``failure_code``, ``is_success``, and the episode's ``freeplay_rad``,
     ``friction_kinetic_nm``, ``friction_static_nm``, ``speed_kmh``.
@@ -175,7 +178,8 @@ class LaneChangeEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ``psi_max_rad``, ``psi_dot_max_rad_s``, ``torque_max_nm``, ``a_y_limit_mps2``,
     ``reward_mode``, ``d_floor_m``, ``penalty_base``, ``penalty_progress``, ``preview_m``,
     ``preview_features``, ``observation_scaling``, ``shaping_weight``, ``shaping_preview_m``,
-    ``residual_signal``, ``residual_gain``, ``gate_widen_m``, ``start_offset_range_m``,
+    ``residual_signal``, ``residual_gain``, ``gate_widen_m``, ``terminate_on_violation``,
+    ``start_offset_range_m``,
     ``corridor_m`` (overtaking), ``steering`` / ``vehicle`` (parameter objects). Unknown
     keywords raise ``TypeError``. ``render_mode``: None, ``"rgb_array"`` or ``"human"``
     (``render_fps`` = ``control_hz``).

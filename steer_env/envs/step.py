@@ -30,7 +30,7 @@ _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 NC = 11
 O_REWARD, O_TERMINATED, O_TRUNCATED = 0, 1, 2
 O_INFO = 3
-INFO_STATE_KEYS = INFO_FLOAT_KEYS[:9]  # jw_so_far .. jw
+INFO_STATE_KEYS = INFO_FLOAT_KEYS[:10]  # jw_so_far .. cost
 O_FAIL = O_INFO + len(INFO_STATE_KEYS)
 NO = O_FAIL + 1
 
@@ -157,8 +157,8 @@ def _rewarded_terms(st, w, tn, C):
 
 
 @njit(**_JIT)
-def observe_reset(S, P, SEG, NSEG, W, TN, rows, preview, C, bounds, inv_scale, TERMS, OBS,
-                  OUT):
+def observe_reset(S, P, SEG, NSEG, W, TN, rows, preview, C, bounds, inv_scale, TERMS, PEN,
+                  OBS, OUT):
     """After a reset of the rows where ``rows`` is True: TERMS <- 0, OUT's reward / flags <- 0,
     OUT's info part and the observations OBS (B, obs_dim) float32."""
     privileged = C[C_PRIVILEGED] != 0.0
@@ -166,6 +166,7 @@ def observe_reset(S, P, SEG, NSEG, W, TN, rows, preview, C, bounds, inv_scale, T
     for b in range(S.shape[0]):
         if rows[b]:
             TERMS[b, :] = 0.0
+            PEN[b] = S[b, K.S_PEN_D] + S[b, K.S_PEN_AY]
             OUT[b, :] = 0.0
             _info_row(S[b], W[b], TN[b], OUT[b])
             observe_row(S[b], P[b], SEG[b], NSEG[b], preview, nfeat, privileged, bounds,
@@ -173,14 +174,17 @@ def observe_reset(S, P, SEG, NSEG, W, TN, rows, preview, C, bounds, inv_scale, T
 
 
 @njit(**_JIT)
-def post_step(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, preview, C, bounds, inv_scale, OBS, OUT):
+def post_step(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, PEN, preview, C, bounds, inv_scale, OBS,
+              OUT):
     """After the kernel step: Jw terms, reward, episode-end flags and observation per row.
 
     ``W`` (B, 3) weights, ``TN`` (B,) nominal times T [s]. Reward: ``-(J_k - J_{k-1})`` with
     ``J = sum(TERMS)`` the rewarded criterion (``_rewarded_terms``); on the step that ends in a
     violation (boundary, a_y, heading) the precision increment is replaced by the penalty
     ``pen_bound + pen_base + pen_extra * (1 - progress)``. Rows not ACTIVE (already done
-    before the step) get reward 0.
+    before the step) get reward 0. ``PEN`` (B,) holds each row's violation measure after the
+    previous step (integral of boundary penetration [m s] plus of the a_y excess [m/s]); the
+    info's ``cost`` is its increment over this step.
     """
     pen_base = C[C_PEN_BOUND] + C[C_PEN_BASE]
     pen_extra = C[C_PEN_EXTRA]
@@ -206,5 +210,8 @@ def post_step(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, preview, C, bounds, inv_sca
         TERMS[b, 1] = t1
         TERMS[b, 2] = t2
         _info_row(st, W[b], TN[b], OUT[b])
+        pen = st[K.S_PEN_D] + st[K.S_PEN_AY]
+        OUT[b, O_INFO + 9] = pen - PEN[b] if ACTIVE[b] else 0.0
+        PEN[b] = pen
         observe_row(st, P[b], SEG[b], NSEG[b], preview, nfeat, privileged, bounds, inv_scale,
                     OBS[b])
