@@ -221,7 +221,10 @@ class CellContext:
 
 class ControllerFactory(Protocol):
     """``factory(ctx) -> Controller`` for one cell; an optional ``prepare(contexts)`` does the
-    expensive work for all cells of a sweep at once (e.g. optimise signals concurrently)."""
+    expensive work for all cells of a sweep at once (e.g. optimise signals concurrently).
+    An optional ``ship_controller = True`` tells the Ray backend (``baselines.grid_ray``) to
+    build the controller in the driver process and ship the (small, self-contained) object to
+    the worker; without it the factory itself is shipped and called on the worker."""
 
     def __call__(self, ctx: CellContext) -> Controller: ...
 
@@ -365,6 +368,8 @@ def cell_optimum_signal(ctx: CellContext) -> tuple[TwoPulse, dict[str, Any]]:
 class _OptimumCell:
     """Factory of ``optimum-cell``: each cell's own optimised signal."""
 
+    ship_controller = True  # small objects; their signals come from the driver's files
+
     def prepare(self, contexts: Iterable[CellContext]) -> None:
         optimise_cells([c for c in contexts if c.cache_dir is not None])
 
@@ -375,6 +380,8 @@ class _OptimumCell:
 
 class _OptimumNominal:
     """Factory of ``optimum-nominal``: the nominal model's optimised signal on every cell."""
+
+    ship_controller = True  # small objects; their signals come from the driver's files
 
     def prepare(self, contexts: Iterable[CellContext]) -> None:
         optimise_cells([_nominal(c) for c in contexts if c.cache_dir is not None])
@@ -391,6 +398,8 @@ def _nominal(ctx: CellContext) -> CellContext:
 
 class _Robust:
     """Factory of ``robust-worst`` / ``robust-mean``: one signal for the paper's whole grid."""
+
+    ship_controller = True  # small objects; their signals come from the driver's files
 
     def __init__(self, objective: str) -> None:
         self.objective = objective
@@ -421,6 +430,8 @@ class _Robust:
 
 class _Driver:
     """Factory of ``driver``: the preview LQR driver (gains depend on the speed only)."""
+
+    ship_controller = True  # a small object (gains are computed at reset)
 
     def __call__(self, ctx: CellContext) -> Controller:
         from baselines.driver import PreviewDriver

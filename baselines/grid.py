@@ -7,7 +7,9 @@ cell's freeplay [rad], kinetic friction [Nm], static friction (= ratio x kinetic
 is deterministic: the env is then deterministic too). Each finished unit is written at once,
 atomically, to ``DIR/cells/<controller>/<cell>.json``; a later run with the same ``DIR`` reuses
 every unit whose key (controller, track, cell, seeds) matches, so a killed sweep continues where
-it stopped, with no unit done twice and no half-written file. Results (``write_outputs``):
+it stopped, with no unit done twice and no half-written file. Units run on a backend
+(``BACKENDS``): ``local`` (this process) or ``ray`` (Ray tasks, ``baselines.grid_ray``; the
+same numbers, resumable the same way). Results (``write_outputs``):
 
 - ``grid.json``: ``rows[]`` (one per controller and cell: ``controller``, ``freeplay_rad``,
   ``friction_nm``, ``speed_kmh``, ``static_ratio``, ``success_rate``, ``jw`` (mean Jw over the
@@ -370,8 +372,10 @@ def _run_local(todo: Sequence[tuple[str, ControllerFactory, tuple[float, float, 
                spec: GridSpec, out_dir: Path, contexts: Callable[[tuple[float, ...]],
                                                                  CellContext],
                done: Callable[[str, tuple[float, float, float, float], dict[str, Any],
-                               dict[str, Any]], None]) -> None:
-    """The local backend: every unit in this process, one after another."""
+                               dict[str, Any]], None], **options: Any) -> None:
+    """The local backend: every unit in this process, one after another (no options)."""
+    if options:
+        raise ValueError(f"the local backend takes no options; got {sorted(options)}")
     envs: dict[tuple[str, str], Any] = {}
     try:
         for name, factory, cell in todo:
@@ -383,7 +387,19 @@ def _run_local(todo: Sequence[tuple[str, ControllerFactory, tuple[float, float, 
             env.close()
 
 
+def _run_ray(todo: Sequence[tuple[str, ControllerFactory, tuple[float, float, float, float]]],
+             spec: GridSpec, out_dir: Path, contexts: Callable[[tuple[float, ...]], CellContext],
+             done: Callable[[str, tuple[float, float, float, float], dict[str, Any],
+                             dict[str, Any]], None], **options: Any) -> None:
+    """The ray backend: every unit a Ray task (``baselines.grid_ray``; Ray imported only
+    here). ``options``: ``address`` (None: ``ray.init()``'s own resolution), ``max_in_flight``."""
+    from baselines.grid_ray import run_ray
+
+    run_ray(todo, spec, out_dir, contexts, done, **options)
+
+
 BACKENDS["local"] = _run_local
+BACKENDS["ray"] = _run_ray
 
 
 def run_grid(
@@ -396,6 +412,7 @@ def run_grid(
     paper_dir: Path | None = None,
     on_unit_done: Callable[[str, tuple[float, float, float, float]], None] | None = None,
     signals_dir: str | Path | None = None,
+    backend_options: Mapping[str, Any] | None = None,
 ) -> GridResult:
     """Run (or resume) the sweep and return its rows; see the module docstring.
 
@@ -403,7 +420,9 @@ def run_grid(
     directories. ``force``: recompute every unit. ``on_unit_done(name, cell)``: called after each
     unit is written (tests use it to interrupt a sweep). ``signals_dir``: where optimised
     signals (robust, per-cell) are cached (default ``out_dir/signals``; share it between
-    sweeps of the same track to optimise once)."""
+    sweeps of the same track to optimise once). ``backend``: ``"local"`` (this process) or
+    ``"ray"`` (Ray tasks, ``baselines.grid_ray``; the same numbers); ``backend_options``:
+    keywords of the backend (ray: ``address``, ``max_in_flight``)."""
     t_start = time.perf_counter()
     if backend not in BACKENDS:
         raise ValueError(f"--backend = {backend!r} is not available: allowed {sorted(BACKENDS)}")
@@ -464,7 +483,7 @@ def run_grid(
             on_unit_done(name, cell)
 
     try:
-        BACKENDS[backend](todo, spec, out, context, done)
+        BACKENDS[backend](todo, spec, out, context, done, **dict(backend_options or {}))
     finally:
         if bar is not None:
             bar.close()

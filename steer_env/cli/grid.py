@@ -49,7 +49,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--frontier", action="store_true",
                    help=f"the extended frontier sweep: freeplay {FRONTIER_FREEPLAY} rad, "
                    f"friction {FRONTIER_FRICTION} Nm (unless given)")
-    p.add_argument("--backend", default="local", help="where units run: local")
+    p.add_argument("--backend", default="local",
+                   help="where units run: local (this process, one after another) or ray (Ray "
+                   "tasks; the dist extra): the same numbers")
+    p.add_argument("--ray-address", default=None,
+                   help="with --backend ray: the cluster to use (default: ray.init()'s own "
+                   "choice: $RAY_ADDRESS, else a cluster that 'ray start' started here, else a "
+                   "new local Ray with one worker per core)")
     p.add_argument("--out-dir", default=None,
                    help="output directory (default: results/grid/<track>)")
     p.add_argument("--signals-dir", default=None,
@@ -67,6 +73,8 @@ def run(args: argparse.Namespace) -> int:
     from steer_env.cli import CliError
     from steer_env.params import FREEPLAY_GRID_RAD, FRICTION_GRID_NM
 
+    if args.ray_address is not None and args.backend != "ray":
+        raise CliError("--ray-address needs --backend ray")
     if args.backend not in BACKENDS:
         raise CliError(f"--backend = {args.backend!r} is not available: allowed "
                        f"{sorted(BACKENDS)}")
@@ -92,7 +100,9 @@ def run(args: argparse.Namespace) -> int:
         else "steer-env grid (called from Python)"
     result = run_grid(spec, args.controllers, out, backend=args.backend,
                       progress=not args.no_progress, force=args.force,
-                      signals_dir=args.signals_dir)
+                      signals_dir=args.signals_dir,
+                      backend_options={"address": args.ray_address}
+                      if args.backend == "ray" else None)
     paths = write_outputs(result, out, command=command, plots=not args.no_plots)
     n_cells = len(spec.cells)
     print(f"{spec.track}: {len(result.controllers)} controllers x {n_cells} cells; "

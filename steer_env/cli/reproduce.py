@@ -1,4 +1,5 @@
-"""``steer-env reproduce-paper``: the paper's Fig. 12 protocol, Fig. 10 and the speed check."""
+"""``steer-env reproduce`` (the main job: paper, grid benchmark on every track, results/README.md)
+and ``steer-env reproduce-paper`` (the paper's Fig. 12 protocol, Fig. 10 and the speed check)."""
 
 from __future__ import annotations
 
@@ -7,12 +8,13 @@ import shlex
 import sys
 
 PARTS = ("fig12", "fig10", "speeds")
+TRACKS = ("iso3888-2", "iso3888-1", "overtaking")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    _add_reproduce(sub)
     p = sub.add_parser(
         "reproduce-paper",
-        aliases=["reproduce"],
         help="Fig. 12 sensitivity tables (9 optimal signals x 9 models), Fig. 10, speeds",
         description="For avoiding (ISO 3888-2) and overtaking: optimise the two-pulse signal on "
         "each of the 9 models of the grid freeplay {0, 0.05, 0.10} rad x friction {0, 4.05, "
@@ -30,47 +32,104 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    choices=["avoiding", "overtaking"])
     p.add_argument("--force", action="store_true", help="ignore the cache and recompute")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    p.set_defaults(func=run)
+    p.set_defaults(func=run_paper)
 
 
-def run(args: argparse.Namespace) -> int:
+def _add_reproduce(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "reproduce",
+        help="the main job: the paper, every controller on every track's grid, "
+        "results/README.md",
+        description="The main job, on defaults: (1) the paper reproduction (steer-env "
+        "reproduce-paper into OUT/paper, cached in OUT/paper/cache); (2) per track, the "
+        "robustness benchmark (steer-env grid into OUT/grid/<track>) on the paper's 3x3 "
+        "freeplay x friction grid with the open-loop optimum (nominal and per cell), the "
+        "robust open-loop signals, the preview driver and the shipped RL agents of "
+        "results/agents that fit the track (needs the rl extra; skipped with a note without "
+        "it); (3) OUT/README.md and OUT/headline.png: which controllers stay feasible where "
+        "the open-loop optimum breaks, at what Jw cost, in words generated from the numbers. "
+        "Every stage is cached (a rerun or a killed run continues); files are written "
+        "atomically.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--out", default="results",
+                   help="results folder: OUT/paper, OUT/grid/<track>, OUT/README.md (a new "
+                   "folder has no caches: the paper and the signals are then optimised, "
+                   "several minutes)")
+    p.add_argument("--tracks", nargs="+", default=list(TRACKS), choices=TRACKS)
+    p.add_argument("--controllers", nargs="+", default=None, metavar="NAME",
+                   help="named controllers (default: optimum-nominal optimum-cell "
+                   "robust-worst robust-mean driver)")
+    p.add_argument("--agents", nargs="*", default=None, metavar="RUN",
+                   help="shipped run names in --agents-dir (default: one per track and mode; "
+                   "give none to skip agents)")
+    p.add_argument("--agents-dir", default=None,
+                   help="the run directories (default: OUT/agents if it exists, else this "
+                   "checkout's results/agents)")
+    p.add_argument("--freeplay-rad", nargs="+", default=None, metavar="V",
+                   help="freeplay values [rad] or start:stop:num (default: the paper's 0 0.05 "
+                   "0.1)")
+    p.add_argument("--friction-nm", nargs="+", default=None, metavar="V",
+                   help="kinetic friction values [Nm] or start:stop:num (default: the paper's "
+                   "0 4.05 8.1)")
+    p.add_argument("--skip-paper", action="store_true",
+                   help="no paper stage: use OUT/paper if there, else results/paper")
+    p.add_argument("--backend", default="local", choices=["local", "ray"],
+                   help="where the grid units run (ray: the dist extra)")
+    p.add_argument("--ray-address", default=None,
+                   help="with --backend ray: the cluster (default: ray.init()'s own choice)")
+    p.add_argument("--force", action="store_true",
+                   help="recompute the paper's stages and every grid cell")
+    p.add_argument("--force-signals", action="store_true",
+                   help="also re-optimise the robust and per-cell signals (minutes per track)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=run_main)
+
+
+def _command(name: str) -> str:
+    if sys.argv[1:2] == [name]:
+        return "steer-env " + shlex.join(sys.argv[1:])
+    return f"steer-env {name} (called from Python)"
+
+
+def run_main(args: argparse.Namespace) -> int:
     import time
-    from pathlib import Path
 
-    from baselines import paper
-    from steer_env.io import atomic_write_text
+    from baselines.grid import parse_axis
+    from baselines.reproduce import DEFAULT_CONTROLLERS, REPRESENTATIVE_AGENTS, run_reproduce
+    from steer_env.cli import CliError
+    from steer_env.params import FREEPLAY_GRID_RAD, FRICTION_GRID_NM
 
-    command = "steer-env " + shlex.join(sys.argv[1:]) if sys.argv[1:2] == ["reproduce-paper"] \
-        else "steer-env reproduce-paper (called from Python)"
-    out = Path(args.out)
-    progress = not args.no_progress
-    walls: dict[str, float] = {}
-    fig12 = {}
+    if args.ray_address is not None and args.backend != "ray":
+        raise CliError("--ray-address needs --backend ray")
+    try:
+        fp = parse_axis("--freeplay-rad", args.freeplay_rad or list(FREEPLAY_GRID_RAD), 0.0, 0.5)
+        fr = parse_axis("--friction-nm", args.friction_nm or list(FRICTION_GRID_NM), 0.0, 500.0)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
     t0 = time.perf_counter()
-    if "fig12" in args.parts:
-        for m in args.manoeuvres:
-            res = paper.run_fig12(m, out, seed=args.seed, progress=progress, force=args.force)
-            for path in paper.write_fig12(res, out, command):
-                print(f"wrote {path}")
-            fig12[m] = res
-            walls[f"fig12_{m}"] = res.wall_s
-        walls["fig12"] = time.perf_counter() - t0
-    fig10 = None
-    if "fig10" in args.parts:
-        fig10, walls["fig10"] = paper.run_fig10(out, seed=args.seed, progress=progress,
-                                                force=args.force)
-        for path in paper.write_fig10(fig10, out, command, args.seed):
-            print(f"wrote {path}")
-    speeds = None
-    if "speeds" in args.parts:
-        speeds, walls["speeds"] = paper.run_speed_check(out, seed=args.seed, progress=progress,
-                                                        force=args.force)
-        print(f"wrote {paper.write_speed_check(speeds, out, command, args.seed)}")
-    if set(fig12) == set(paper.MANOEUVRES) and fig10 is not None and speeds is not None:
-        text = paper.readme_text(fig12, fig10, speeds, walls, command, args.seed,
-                                 paper.compute_walls(out))
-        print(f"wrote {atomic_write_text(out / 'README.md', text)}")
-    else:
-        print("README.md not written: it needs all parts and both manoeuvres")
+    res = run_reproduce(
+        args.out, tracks=args.tracks,
+        controllers=args.controllers or list(DEFAULT_CONTROLLERS),
+        agents=REPRESENTATIVE_AGENTS if args.agents is None else args.agents,
+        agents_dir=args.agents_dir, freeplay_rad=fp, friction_nm=fr,
+        paper=not args.skip_paper, force=args.force, force_signals=args.force_signals,
+        progress=not args.no_progress, backend=args.backend,
+        backend_options={"address": args.ray_address} if args.backend == "ray" else None,
+        command=_command("reproduce"))
+    from baselines.results_readme import finding_sentences
+
+    print("\n".join(finding_sentences(res.finding)))
+    print(f"steer-env reproduce: {time.perf_counter() - t0:.1f} s; stages [s]: "
+          + ", ".join(f"{k} {v:.1f}" for k, v in res.walls.items()))
+    return 0
+
+
+def run_paper(args: argparse.Namespace) -> int:
+    from baselines.reproduce import reproduce_paper
+
+    walls = reproduce_paper(args.out, seed=args.seed, parts=args.parts,
+                            manoeuvres=args.manoeuvres, force=args.force,
+                            progress=not args.no_progress, command=_command("reproduce-paper"))
     print("wall times [s]: " + ", ".join(f"{k} {v:.1f}" for k, v in walls.items()))
     return 0

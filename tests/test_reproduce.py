@@ -1,0 +1,203 @@
+"""``steer-env reproduce``: the pipeline on one track's 2x2 grid (paper stage from a copied cache,
+two controllers and, with the rl extra, one shipped agent) into tmp_path; the README's table and
+its generated sentences against the grid's numbers; the headline's templates on synthetic
+grids; the CLI."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+
+from baselines import headline as H
+from baselines import reproduce as R
+from baselines import results_readme as W
+from steer_env.cli import build_parser, main
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "results" / "paper"
+AGENT = "ppo_overtaking_rand_s0"
+HAVE_RL = all(importlib.util.find_spec(m) is not None for m in ("torch", "stable_baselines3"))
+FP, FR = (0.0, 0.05), (0.0, 4.05)
+
+
+@pytest.fixture(scope="module")
+def job(tmp_path_factory):
+    if not (PAPER / "cache" / "fig12_overtaking.json").is_file():
+        pytest.skip("results/paper/cache is not in this checkout")
+    out = tmp_path_factory.mktemp("results")
+    shutil.copytree(PAPER, out / "paper")  # the committed cache: the paper stage is a replay
+    logs: list[str] = []
+    res = R.run_reproduce(out, tracks=["overtaking"], controllers=["optimum-nominal", "driver"],
+                          agents=[AGENT] if HAVE_RL else [], agents_dir=ROOT / "results" /
+                          "agents", freeplay_rad=FP, friction_nm=FR, progress=False,
+                          command="test reproduce", log=logs.append)
+    return out, res, logs
+
+
+def _rows(out: Path) -> dict[tuple[str, float, float], dict]:
+    data = json.loads((out / "grid" / "overtaking" / "grid.json").read_text())
+    return {(r["controller"], r["freeplay_rad"], r["friction_nm"]): r for r in data["rows"]}
+
+
+def test_pipeline_writes_every_stage(job):
+    out, res, logs = job
+    assert (out / "paper" / "README.md").is_file()
+    assert (out / "grid" / "overtaking" / "grid.json").is_file()
+    assert (out / "grid" / "overtaking" / "grid_overview.png").stat().st_size > 0
+    assert res.readme == out / "README.md" and res.figure.stat().st_size > 0
+    assert [s for s in logs if s.startswith("[reproduce")] == [
+        "[reproduce 1/3] paper reproduction -> " f"{out / 'paper'} (cached in "
+        f"{out / 'paper' / 'cache'})",
+        f"[reproduce 2/3] grid overtaking: {2 + HAVE_RL} controllers x 2 x 2 cells -> "
+        f"{out / 'grid' / 'overtaking'}",
+        f"[reproduce 3/3] headline -> {out / 'README.md'}"]
+    assert res.walls["paper"] < 60.0  # replayed from the cache
+    assert not list(out.glob(".*"))  # atomic writes leave no temporary files
+
+
+def test_readme_table_first_then_links(job):
+    out, res, _ = job
+    text = res.readme.read_text()
+    assert text.index("## Headline") < text.index("![headline](headline.png)") \
+        < text.index("| track | controller |") < text.index("## Detailed results")
+    assert "[The paper reproduction (Fig. 12, Fig. 10, speeds)](paper/README.md)" in text
+    assert "(grid/overtaking/grid.md)" in text
+    rows = _rows(out)
+    nominal_ok = sum(rows[("optimum-nominal", fp, fr)]["success_rate"] == 1.0
+                     for fp in FP for fr in FR)
+    assert f"| overtaking | optimum-nominal | open-loop | {nominal_ok} of 4 |" in text
+    if HAVE_RL:
+        assert f"| overtaking | {AGENT} (PPO, randomised, from scratch) | closed-loop (RL " \
+               "agent) |" in text
+
+
+def test_generated_sentences_match_the_numbers(job):
+    out, res, _ = job
+    text = res.readme.read_text()
+    rows = _rows(out)
+    cells = [(fp, fr) for fp in FP for fr in FR]
+    ok = {n: [c for c in cells if rows[(n, *c)]["success_rate"] == 1.0]
+          for n in ("optimum-nominal", "driver")}
+    fails = [c for c in cells if c not in ok["optimum-nominal"]]
+    assert fails  # Fig. 12: the nominal overtaking signal breaks with freeplay
+    drv = ok["driver"]
+    ratio = (sum(rows[("driver", *c)]["jw"] for c in drv) / len(drv)) / \
+        (sum(rows[("driver", *c)]["jw_optimum_cell"] for c in drv) / len(drv))
+    closed = "4 (driver)" + (f" and 4 ({AGENT})" if HAVE_RL and all(
+        rows[(AGENT, *c)]["success_rate"] == 1.0 for c in cells) else "")
+    if HAVE_RL and closed == "4 (driver)":
+        pytest.skip("the agent does not finish every cell: covered by the synthetic tests")
+    sentence = (f"**overtaking** (80 km/h, 4 cells): closed-loop control finishes {closed} of 4 "
+                f"cells where the nominal open-loop optimum finishes {len(ok['optimum-nominal'])}")
+    assert sentence in text
+    assert f"{ratio:.2f}x (driver)" in text
+    if len(drv) == 4:  # the driver finishes every cell: "yes"
+        assert res.finding.verdict == "yes"
+        assert (f"Closed-loop control removes the open-loop optimum's freeplay sensitivity on "
+                f"this grid: the nominal open-loop optimum breaks on {len(fails)} of the 4 "
+                "cells (all of them with freeplay > 0)") in text
+        assert f"the driver {len(fails)} of {len(fails)}" in text
+
+
+def test_rerun_is_cached(job, tmp_path):
+    out, res, _ = job
+    logs: list[str] = []
+    again = R.run_reproduce(out, tracks=["overtaking"], controllers=["optimum-nominal",
+                                                                     "driver"],
+                            agents=[AGENT] if HAVE_RL else [],
+                            agents_dir=ROOT / "results" / "agents", freeplay_rad=FP,
+                            friction_nm=FR, progress=False, command="test reproduce",
+                            log=logs.append)
+    assert f"  overtaking: 0 units computed, {4 * (2 + HAVE_RL)} from the cache" in logs
+    strip = re.compile(r"(commit `[^`]*`, [^)]*\)|Stage wall times.*)")
+    assert strip.sub("", again.readme.read_text()) == strip.sub("", res.readme.read_text())
+
+
+# --- the headline's templates on synthetic grids --------------------------------------------------
+def _synthetic(finish: dict[str, set[tuple[float, float]]], jw: float = 2.0) -> list[dict]:
+    rows = []
+    for name, done in finish.items():
+        for fp in FP:
+            for fr in FR:
+                ok = (fp, fr) in done
+                rows.append({"controller": name, "track": "overtaking", "speed_kmh": 80.0,
+                             "static_ratio": 1.0, "freeplay_rad": fp, "friction_nm": fr,
+                             "success_rate": 1.0 if ok else 0.0,
+                             "jw": (jw if name != "optimum-nominal" else 3.0) if ok
+                             else math.inf, "jw_optimum_cell": 1.0})
+    return rows
+
+
+ALL = {(fp, fr) for fp in FP for fr in FR}
+NO_FP = {(0.0, fr) for fr in FR}
+
+
+@pytest.mark.parametrize("finish, verdict, words", [
+    ({"optimum-nominal": NO_FP, "driver": ALL, "ppo_x": ALL}, "yes",
+     "every closed-loop controller finishes all of them: the driver 2 of 2 and the RL agents "
+     "2 of 2"),
+    ({"optimum-nominal": NO_FP, "driver": NO_FP | {(0.05, 0.0)}, "ppo_x": ALL}, "partly",
+     "removes most of the open-loop optimum's freeplay sensitivity: the nominal open-loop "
+     "optimum breaks on 2 of the 4 cells (all of them with freeplay > 0); of these, the driver "
+     "1 of 2 and the RL agents 2 of 2"),
+    ({"optimum-nominal": NO_FP, "driver": NO_FP}, "no", "does not remove"),
+    ({"optimum-nominal": ALL, "driver": ALL}, "untested",
+     "the nominal open-loop optimum finishes every cell"),
+])
+def test_templates_follow_the_numbers(finish, verdict, words):
+    t = H.summarise_track(_synthetic(finish))
+    f = H.finding([t])
+    assert f.verdict == verdict
+    text = " ".join(W.finding_sentences(f))
+    assert words in text
+    if verdict != "untested":
+        assert "2.00x" in text  # jw 2 against a per-cell optimum of 1
+    drv = t.get("driver")
+    assert drv.finished == len(finish["driver"]) and drv.jw_ratio == pytest.approx(2.0)
+    assert drv.mean_regret == pytest.approx(1.0)
+    table = W.comparison_table([t])
+    assert f"| overtaking | driver | closed-loop (driver) | {drv.finished} of 4 |" in table
+
+
+def test_reference_prefers_the_per_cell_controller():
+    rows = _synthetic({"optimum-nominal": NO_FP, "optimum-cell": ALL, "driver": ALL}, jw=4.0)
+    for r in rows:
+        if r["controller"] == "optimum-cell":
+            r["jw"] = 2.0
+    t = H.summarise_track(rows)
+    assert "optimum-cell" in t.reference and t.get("driver").jw_ratio == pytest.approx(2.0)
+
+
+def test_agents_need_a_run_and_the_rl_extra(tmp_path, monkeypatch):
+    found, notes = R.find_agents(["nobody"], tmp_path)
+    assert found == [] and "nobody: no trained run" in notes[0]
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "stable_baselines3" else real(name, *a))
+    found, notes = R.find_agents([AGENT], ROOT / "results" / "agents")
+    assert found == [] and len(notes) == 1
+    assert "the rl extra is not installed (pip install 'steer-env[rl]')" in notes[0]
+
+
+def test_cli_commands(tmp_path, capsys):
+    parser = build_parser()
+    assert parser.parse_args(["reproduce"]).func.__name__ == "run_main"
+    assert parser.parse_args(["reproduce-paper"]).func.__name__ == "run_paper"
+    argv = ["reproduce", "--out", str(tmp_path), "--tracks", "iso3888-2", "--controllers",
+            "optimum-nominal", "driver", "--agents", "--freeplay-rad", "0", "0.1",
+            "--friction-nm", "0", "--skip-paper", "--no-progress"]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "steer-env reproduce:" in printed
+    text = (tmp_path / "README.md").read_text()
+    assert "Written by `steer-env reproduce (called from Python)`" in text
+    assert "## Where the nominal open-loop optimum breaks" in text
+    with pytest.raises(SystemExit) as exc:
+        main([*argv[:-1], "--freeplay-rad", "0.1", "0"])
+    assert exc.value.code == 2 and "--freeplay-rad" in capsys.readouterr().err
