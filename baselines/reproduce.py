@@ -337,9 +337,11 @@ def run_reproduce(
         links[f"Grid {track}: tables per controller"] = rel(gdir / "grid.md")
         links[f"Grid {track}: overview figure"] = rel(gdir / "grid_overview.png")
         frontier = gdir.parent / f"{track}_frontier" / "grid.md"
-        if frontier.is_file():
-            links[f"Grid {track}: robustness frontier (freeplay to 0.3 rad, friction to "
-                  "30 Nm)"] = rel(frontier)
+        if frontier.is_file() and frontier.with_suffix(".json").is_file():
+            fspec = json.loads(frontier.with_suffix(".json").read_text(encoding="utf-8"))["spec"]
+            links[f"Grid {track}: robustness frontier (freeplay to "
+                  f"{max(fspec['freeplay_rad']):g} rad, friction to "
+                  f"{max(fspec['friction_nm']):g} Nm)"] = rel(frontier)
     walls["headline"] = time.perf_counter() - t0
     walls["total"] = time.perf_counter() - t_start
     text = W.readme_text(summaries, fnd, links=links, figure=rel(figure), command=command,
