@@ -1,0 +1,23 @@
+"""The local backend of ``baselines.grid``: torch and numba on one thread during a sweep,
+restored after (``_OneThread``)."""
+
+from __future__ import annotations
+
+import numba
+
+from baselines import grid as G
+
+
+def test_local_sweep_runs_on_one_thread_and_restores(tmp_path, monkeypatch):
+    seen = []
+    real = G.run_cell
+
+    def spy(ctrl, spec, cell, envs):
+        seen.append(numba.get_num_threads())
+        return real(ctrl, spec, cell, envs)
+
+    monkeypatch.setattr(G, "run_cell", spy)
+    before = numba.get_num_threads()
+    G.run_grid(G.GridSpec("iso3888-2", (0.0,), (0.0,)), ["driver"], tmp_path, progress=False)
+    assert seen == [1]
+    assert numba.get_num_threads() == before
