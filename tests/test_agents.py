@@ -142,3 +142,38 @@ def test_run_directory_is_a_grid_controller(tmp_path):
         assert row["success_rate"] == cell.success_rate
         if cell.success_rate:
             assert row["jw"] == pytest.approx(cell.mean_jw_success, rel=1e-9)
+
+
+class _Payload:
+    """Unpickling this runs code: it must never be unpickled from a run directory."""
+
+    def __init__(self, marker: str) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        import os
+
+        return (os.system, (f"touch {self.marker}",))
+
+
+def test_crafted_run_files_run_no_code(tmp_path):
+    """A run directory whose params.pt / vecnormalize.npz hold a malicious pickle: loading
+    refuses with a message naming the file, and the payload never runs."""
+    import pickle
+
+    import torch
+
+    run = tmp_path / "r"
+    train("ppo", "steer_env/Overtaking-v1", run, timesteps=64, overrides=TINY, eval_every=0,
+          eval_episodes=1, progress=False)
+    marker = tmp_path / "pwned"
+    torch.save({"policy": _Payload(str(marker))}, run / "params.pt")
+    with pytest.raises(ValueError, match=r"params\.pt"):
+        evaluate(run, plot=False)
+    assert not marker.exists()
+    train("ppo", "steer_env/Overtaking-v1", tmp_path / "r2", timesteps=64, overrides=TINY,
+          eval_every=0, eval_episodes=1, progress=False)
+    (tmp_path / "r2" / "vecnormalize.npz").write_bytes(pickle.dumps(_Payload(str(marker))))
+    with pytest.raises(ValueError, match=r"vecnormalize\.npz"):
+        evaluate(tmp_path / "r2", plot=False)
+    assert not marker.exists()
