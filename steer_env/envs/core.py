@@ -75,6 +75,36 @@ from steer_env.signals import two_pulse_samples
 
 _FAILURE_NAMES = K.FAILURE_NAMES
 
+# --- what every front end exposes of its batch --------------------------------------------------
+class BatchAccessors:
+    """The curriculum hook and the reward bounds of a front end over ``self._core`` (a
+    :class:`LaneChangeBatch`); shared by the single and the vector env."""
+
+    _core: LaneChangeBatch
+
+    def set_curriculum(self, *, gate_widen_m: float) -> None:
+        """Curriculum hook: widen every gate edge by ``gate_widen_m`` [m] (0 = the standard
+        track), in every sub-env from its next reset on (``steer-env train`` narrows it as
+        success grows: ``curriculum`` in the hyperparameter YAML)."""
+        self._core.set_gate_widen(gate_widen_m)
+
+    @property
+    def gate_widen_m(self) -> float:
+        """The curriculum's current gate widening [m]."""
+        return self._core.gate_widen_m
+
+    @property
+    def reward_bound(self) -> float:
+        """|reward| <= this on every step (bounded reward mode; inf in the paper mode)."""
+        return self._core.reward_bound
+
+    @property
+    def success_bound(self) -> float:
+        """Every successful episode returns at least ``-success_bound`` and every violating
+        one less than that (bounded reward mode)."""
+        return self._core.success_bound
+
+
 # --- the batch -----------------------------------------------------------------------------------
 class LaneChangeBatch:
     """``B`` lane-change episodes over one :class:`~steer_env.batch.KernelBatch`.
@@ -468,6 +498,7 @@ __all__ = [
     "PRIVILEGED_NAMES",
     "SENSOR_NAMES",
     "TRACK_NAMES",
+    "BatchAccessors",
     "EnvConfig",
     "EpisodeParams",
     "LaneChangeBatch",

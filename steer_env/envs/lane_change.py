@@ -13,6 +13,7 @@ from steer_env.envs.core import (
     O_REWARD,
     O_TERMINATED,
     O_TRUNCATED,
+    BatchAccessors,
     EnvConfig,
     LaneChangeBatch,
     check_options,
@@ -21,7 +22,7 @@ from steer_env.envs.core import (
 RENDER_MODES = ("rgb_array", "human")
 
 
-class LaneChangeEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+class LaneChangeEnv(BatchAccessors, gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     """Drive a car through a double lane change with a steering system that has freeplay
     (gear backlash) and dry king-pin friction with stick-slip (Więckowski & Żardecki).
 
@@ -278,27 +279,6 @@ class LaneChangeEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def episode_params(self) -> dict[str, float]:
         """The current episode's freeplay, friction and speed (SI units, km/h)."""
         return self._core.episode[0].as_info()
-
-    def set_curriculum(self, *, gate_widen_m: float) -> None:
-        """Curriculum hook: widen every gate edge by ``gate_widen_m`` [m] (0 = the standard
-        track) from the next reset on (``agents.curriculum`` lowers it as success grows)."""
-        self._core.set_gate_widen(gate_widen_m)
-
-    @property
-    def gate_widen_m(self) -> float:
-        """The curriculum's current gate widening [m]."""
-        return self._core.gate_widen_m
-
-    @property
-    def reward_bound(self) -> float:
-        """|reward| <= this on every step (bounded reward mode; inf in the paper mode)."""
-        return self._core.reward_bound
-
-    @property
-    def success_bound(self) -> float:
-        """Every successful episode returns at least ``-success_bound`` and every violating
-        one less than that (bounded reward mode)."""
-        return self._core.success_bound
 
     @property
     def batch(self) -> LaneChangeBatch:

@@ -12,10 +12,16 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from steer_env import kernel as K
-from steer_env.envs.core import OPTION_KEYS, EnvConfig, LaneChangeBatch, check_options
+from steer_env.envs.core import (
+    OPTION_KEYS,
+    BatchAccessors,
+    EnvConfig,
+    LaneChangeBatch,
+    check_options,
+)
 
 
-class LaneChangeVectorEnv(VectorEnv):
+class LaneChangeVectorEnv(BatchAccessors, VectorEnv):
     """``num_envs`` independent :class:`~steer_env.envs.lane_change.LaneChangeEnv` episodes,
     stepped together by the numba kernel (threaded over rows from 8 envs on).
 
@@ -204,23 +210,6 @@ class LaneChangeVectorEnv(VectorEnv):
     def batch(self) -> LaneChangeBatch:
         """The underlying batch (kernel state ``batch.kb.S`` etc.)."""
         return self._core
-
-    def set_curriculum(self, *, gate_widen_m: float) -> None:
-        """Widen every gate edge by ``gate_widen_m`` [m] in every sub-env from its next reset
-        (see ``LaneChangeEnv.set_curriculum``)."""
-        self._core.set_gate_widen(gate_widen_m)
-
-    @property
-    def gate_widen_m(self) -> float:
-        return self._core.gate_widen_m
-
-    @property
-    def reward_bound(self) -> float:
-        return self._core.reward_bound
-
-    @property
-    def success_bound(self) -> float:
-        return self._core.success_bound
 
     def episode_params(self) -> list[dict[str, float]]:
         """Every sub-env's current freeplay, friction and speed."""
