@@ -22,12 +22,15 @@ from typing import Any
 
 import numpy as np
 
-from agents.policy_io import NORM, load_normalisation, load_run_policy, read_meta
+from agents.policy_io import (
+    RANDOMISED_KEYS,
+    load_run_policy,
+    read_meta,
+    with_run_normalisation,
+)
 from steer_env.io import atomic_savefig, atomic_write_json, atomic_write_text
 from steer_env.params import FREEPLAY_GRID_RAD, FRICTION_GRID_NM
 from steer_env.provenance import provenance
-
-RANDOMISED_KEYS = ("freeplay_rad", "friction_nm", "freeplay_range_rad", "friction_range_nm")
 
 
 @dataclass(frozen=True)
@@ -79,14 +82,7 @@ def _venv(meta: dict[str, Any], run: Path, kwargs: dict[str, Any], n: int, seed:
     from steer_env.envs.sb3 import make_sb3_vec_env
 
     raw = make_sb3_vec_env(meta["env_id"], n_envs=n, seed=seed, **kwargs)
-    if not meta["config"].get("normalize", True):
-        return raw
-    if not (run / NORM).is_file():
-        raise ValueError(f"{run / NORM}: missing; the run was trained with normalisation and "
-                         "cannot be evaluated without its statistics")
-    venv = load_normalisation(raw, run / NORM, training=False)
-    venv.norm_reward = False
-    return venv
+    return with_run_normalisation(run, meta, raw)
 
 
 def evaluate(

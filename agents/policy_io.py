@@ -144,6 +144,58 @@ def load_run_policy(run: Path, venv: Any) -> Any:
     return model
 
 
+# env keywords of a run that an evaluation replaces with its own freeplay / friction
+RANDOMISED_KEYS = ("freeplay_rad", "friction_nm", "freeplay_range_rad", "friction_range_nm")
+
+
+def with_run_normalisation(run: Path, meta: dict[str, Any], venv: Any) -> Any:
+    """``venv`` wrapped in the run's frozen normalisation statistics (observations as in
+    training, raw rewards), or ``venv`` itself when the run trained without; a run trained with
+    normalisation whose ``vecnormalize.npz`` is missing is a ValueError naming the file."""
+    if not meta["config"].get("normalize", True):
+        return venv
+    if not (run / NORM).is_file():
+        raise ValueError(f"{run / NORM}: missing; the run was trained with normalisation and "
+                         "cannot act without its statistics")
+    norm = load_normalisation(venv, run / NORM, training=False)
+    norm.norm_reward = False
+    return norm
+
+
+def acting_policy(run: Path) -> tuple[dict[str, Any], Any, Any]:
+    """A run's deterministic policy for one env at a time: (train.json, ``policy(obs) ->
+    action``, ``restart()``) with the run's observation normalisation; ``restart()`` begins a
+    new episode (a recurrent policy's state is cleared)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from steer_env.envs.sb3 import make_sb3_vec_env
+
+    meta = read_meta(run)
+    kwargs = {k: v for k, v in meta["env_kwargs"].items() if k not in RANDOMISED_KEYS}
+    dummy = with_run_normalisation(run, meta, make_sb3_vec_env(meta["env_id"], n_envs=1,
+                                                               **kwargs))
+    model = load_run_policy(run, dummy)
+    normalise = dummy.normalize_obs if isinstance(dummy, VecNormalize) else _identity
+    state: dict[str, Any] = {"lstm": None, "start": True}
+
+    def policy(obs: Any) -> Any:
+        x = normalise(np.asarray(obs, dtype=np.float32)[None])
+        action, state["lstm"] = model.predict(x, state=state["lstm"],
+                                              episode_start=np.array([state["start"]]),
+                                              deterministic=True)
+        state["start"] = False
+        return action[0]
+
+    def restart() -> None:
+        state["lstm"], state["start"] = None, True
+
+    return meta, policy, restart
+
+
+def _identity(obs: Any) -> Any:
+    return obs
+
+
 def load_foreign_zip(path: Path, algo: str | None) -> Any:
     """An SB3 ``.zip`` saved elsewhere: SB3's loader unpickles parts of it (code can run), so
     the CLI calls this only with ``--trust-pickle``."""

@@ -1,8 +1,8 @@
 """The report of the shipped agents (``results/agents/README.md`` and its figures): learning
 curves, the 3x3 grid per agent, and the cell-by-cell comparison with the optimised open-loop
-signals of ``results/paper`` (the Fig. 12 diagonal, and the nominal optimum played on every
-cell). ISO 3888-1 is not in ``results/paper``; its per-cell open-loop optima are computed here
-with the same optimiser and cached in ``openloop_iso3888-1.json``.
+signals as ``steer-env grid`` measured them (``results/grid/<track>/grid.json``: the
+``optimum-cell`` controller, Fig. 12's diagonal where ``results/paper`` has the cell, and
+``optimum-nominal``, the nominal optimum played on every cell).
 """
 
 from __future__ import annotations
@@ -16,12 +16,11 @@ from typing import Any
 import numpy as np
 
 from agents.train import read_curves
-from steer_env.io import atomic_savefig, atomic_write_json, atomic_write_text
+from steer_env.io import atomic_savefig, atomic_write_text
 from steer_env.params import FREEPLAY_GRID_RAD, FRICTION_GRID_NM
 from steer_env.provenance import provenance
 
-PAPER = Path(__file__).resolve().parent.parent / "results" / "paper"
-PAPER_FILES = {"overtaking": "fig12_overtaking.json", "iso3888-2": "fig12_avoiding.json"}
+GRID = Path(__file__).resolve().parent.parent / "results" / "grid"
 TRACK_OF = {"steer_env/Overtaking-v1": "overtaking", "steer_env/ISO3888-1-v1": "iso3888-1",
             "steer_env/ISO3888-2-v1": "iso3888-2"}
 CELLS = [(fp, fr) for fp in FREEPLAY_GRID_RAD for fr in FRICTION_GRID_NM]
@@ -39,46 +38,22 @@ def fmt(v: float, digits: int = 3) -> str:
     return "∞" if not math.isfinite(v) else f"{v:.{digits}g}"
 
 
-def open_loop(track: str, root: Path) -> dict[str, list[float]] | None:
+def open_loop(track: str) -> dict[str, Any] | None:
     """Per cell (``CELLS`` order): ``optimum`` (the signal optimised for that cell, on it) and
-    ``nominal`` (the nominal model's optimum played on that cell)."""
-    if track in PAPER_FILES:
-        path = PAPER / PAPER_FILES[track]
-        if not path.is_file():
+    ``nominal`` (the nominal model's optimum played on that cell), from the track's grid sweep;
+    None when the sweep or a cell is missing."""
+    path = GRID / track / "grid.json"
+    if not path.is_file():
+        return None
+    rows = json.loads(path.read_text())["rows"]
+    out: dict[str, Any] = {"source": f"results/grid/{track}/grid.json"}
+    for key, name in (("optimum", "optimum-cell"), ("nominal", "optimum-nominal")):
+        by_cell = {(r["freeplay_rad"], r["friction_nm"]): _jw(r["jw"]) for r in rows
+                   if r["controller"] == name}
+        if any(c not in by_cell for c in CELLS):
             return None
-        d = json.loads(path.read_text())
-        m = [[_jw(v) for v in row] for row in d["jw_signal_by_model"]]
-        return {"optimum": [m[i][i] for i in range(9)], "nominal": list(m[0]),
-                "source": f"results/paper/{PAPER_FILES[track]}"}
-    cache = root / f"openloop_{track}.json"
-    if cache.is_file():
-        d = json.loads(cache.read_text())
-        return {k: [_jw(v) for v in d[k]] for k in ("optimum", "nominal")} | {
-            "source": f"results/agents/{cache.name}"}
-    from baselines.optimise import optimise
-    from baselines.sinusoid import TwoPulse
-    from steer_env import SteeringParams
-    from steer_env.simulate import simulate
-
-    opt, nominal, params = [], [], []
-    best0 = None
-    for i, (fp, fr) in enumerate(CELLS):
-        st = SteeringParams(freeplay_rad=fp, friction_kinetic_nm=fr, friction_static_nm=fr)
-        r = optimise(track, steering=st)
-        opt.append(float(r.jw))
-        params.append(r.param_dict)
-        if i == 0:
-            best0 = r
-    for fp, fr in CELLS:
-        st = SteeringParams(freeplay_rad=fp, friction_kinetic_nm=fr, friction_static_nm=fr)
-        sig = TwoPulse.from_array(best0.params)
-        nominal.append(float(simulate(sig, track=track, steering=st).jw))
-    atomic_write_json(cache, {"optimum": [v if math.isfinite(v) else None for v in opt],
-                              "nominal": [v if math.isfinite(v) else None for v in nominal],
-                              "cells": CELLS, "params": params,
-                              "note": "null = infeasible (Jw = inf)",
-                              "provenance": provenance(seed=0)})
-    return {"optimum": opt, "nominal": nominal, "source": f"results/agents/{cache.name}"}
+        out[key] = [by_cell[c] for c in CELLS]
+    return out
 
 
 def _eval(run_dir: Path) -> dict[str, Any] | None:
@@ -140,7 +115,7 @@ def write_report(runs: Sequence[Any], root: Path) -> Path:
                "finished | draws finished | mean Jw / cell optimum |",
                "|---|---|---|---|---:|---:|---:|---:|---:|---:|"]
     for track, group in by_track.items():
-        ol = open_loop(track, root)
+        ol = open_loop(track)
         groups: dict[str, list[Path]] = {}
         for r in group:
             key = f"{r.algo} {r.regime} {r.mode} on {r.env_id}"

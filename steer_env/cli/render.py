@@ -6,7 +6,6 @@ import argparse
 import importlib.util
 import json
 from collections.abc import Callable, Sequence
-from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
@@ -138,54 +137,40 @@ def _run_dir(model: str) -> Path:
 
 
 def _model_policy(args: argparse.Namespace, env: Any) -> Policy:
-    """The policy of ``--model``: a run directory's weights (no unpickling), or with
-    ``--trust-pickle`` an SB3 .zip; observations normalised as in training."""
+    """The policy of ``--model``: a run directory's weights (no unpickling,
+    ``agents.policy_io.acting_policy``: observations normalised as in training), or with
+    ``--trust-pickle`` an SB3 .zip."""
     try:
-        from agents.policy_io import (
-            NORM,
-            load_foreign_zip,
-            load_normalisation,
-            load_run_policy,
-            read_meta,
-        )
-        from steer_env.envs.sb3 import LaneChangeSB3VecEnv
+        from agents.policy_io import acting_policy, load_foreign_zip
     except ImportError as exc:
         raise CliError(f"--model needs stable-baselines3 (pip install 'steer-env[rl]'): {exc}"
                        ) from None
     path = Path(args.model)
     if not path.exists():
         raise CliError(f"--model {args.model!r}: no such file or directory")
-    cfg = env.unwrapped.config
-    dummy = LaneChangeSB3VecEnv(1, **{f.name: getattr(cfg, f.name) for f in fields(cfg)})
-    normalise: Callable[[np.ndarray], np.ndarray] = _identity
-    if path.suffix == ".zip":
-        if not args.trust_pickle:
-            raise CliError(f"--model {args.model!r} is an SB3 .zip: loading it unpickles parts "
-                           "of it, which can run code; use a steer-env train run directory, "
-                           "or pass --trust-pickle if you trust the file's source")
-        model = load_foreign_zip(path, None if args.algo == "auto" else args.algo.lower())
-    else:
-        run = _run_dir(args.model)
-        meta = read_meta(run)
-        model = load_run_policy(run, dummy)
-        if meta["config"].get("normalize", True):
-            if not (run / NORM).is_file():
-                raise CliError(f"{run / NORM}: missing; the run was trained with "
-                               "normalisation and cannot act without its statistics")
-            normalise = load_normalisation(dummy, run / NORM, training=False).normalize_obs
     shape = env.action_space.shape
+    if path.suffix != ".zip":
+        _, policy, restart = acting_policy(_run_dir(args.model))
+
+        def act_run(obs: np.ndarray, k: int) -> np.ndarray:
+            if k == 0:
+                restart()
+            return np.asarray(policy(obs), dtype=np.float32).reshape(shape)
+
+        return act_run
+    if not args.trust_pickle:
+        raise CliError(f"--model {args.model!r} is an SB3 .zip: loading it unpickles parts of "
+                       "it, which can run code; use a steer-env train run directory, or pass "
+                       "--trust-pickle if you trust the file's source")
+    model = load_foreign_zip(path, None if args.algo == "auto" else args.algo.lower())
     state: list[Any] = [None]
 
-    def act_model(obs: np.ndarray, k: int) -> np.ndarray:
-        action, state[0] = model.predict(normalise(obs[None]), state=None if k == 0 else state[0],
+    def act_zip(obs: np.ndarray, k: int) -> np.ndarray:
+        action, state[0] = model.predict(obs[None], state=None if k == 0 else state[0],
                                          episode_start=np.array([k == 0]), deterministic=True)
         return np.asarray(action, dtype=np.float32).reshape(shape)
 
-    return act_model
-
-
-def _identity(obs: np.ndarray) -> np.ndarray:
-    return obs
+    return act_zip
 
 
 def _training_run(model_path: str) -> dict[str, Any] | None:
