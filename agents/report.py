@@ -68,15 +68,14 @@ def plot_curves(groups: dict[str, list[Path]], path: Path, command: str) -> None
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    groups = {k: v for k, v in groups.items() if any(read_curves(r) for r in v)}
-    if not groups:
+    curves = {k: [(run, rows) for run in v if (rows := read_curves(run))]
+              for k, v in groups.items()}
+    curves = {k: v for k, v in curves.items() if v}
+    if not curves:
         return
-    fig, axes = plt.subplots(2, len(groups), figsize=(4.2 * len(groups), 6.0), squeeze=False)
-    for j, (title, runs) in enumerate(groups.items()):
-        for run in runs:
-            rows = read_curves(run)
-            if not rows:
-                continue
+    fig, axes = plt.subplots(2, len(curves), figsize=(4.2 * len(curves), 6.0), squeeze=False)
+    for j, (title, runs) in enumerate(curves.items()):
+        for run, rows in runs:
             t = np.array([r["timesteps"] for r in rows]) / 1e3
             axes[0, j].plot(t, [r["eval_success_rate"] for r in rows], lw=1.2, label=run.name)
             jw = np.array([r["eval_mean_jw_success"] for r in rows])

@@ -17,8 +17,6 @@ POLICIES = ("signal", "zero", "random")
 SB3_ALGOS = ("PPO", "SAC", "TD3", "RECURRENT_PPO")
 VIDEO_SUFFIXES = (".gif", ".mp4")
 DEFAULT_ENV_ID = "steer_env/ISO3888-2-v0"
-# env keywords of a training run that this command's --freeplay-rad / --friction-nm replace
-RANDOMISATION_KEYS = ("freeplay_rad", "friction_nm", "freeplay_range_rad", "friction_range_nm")
 
 Policy = Callable[[np.ndarray, int], np.ndarray]
 
@@ -210,13 +208,15 @@ def run(args: argparse.Namespace) -> int:
     kwargs: dict[str, Any] = {}
     meta = _training_run(args.model) if args.model else None
     if meta is not None:
+        from agents.policy_io import RANDOMISED_KEYS
+
         # the env the model was trained on (observation layout, action mode), with this
         # command's freeplay and friction
         if meta["env_id"] != args.env_id and args.env_id != DEFAULT_ENV_ID:
             raise CliError(f"--model was trained on {meta['env_id']}, not {args.env_id}")
         args.env_id = meta["env_id"]
         kwargs.update({k: v for k, v in meta["env_kwargs"].items()
-                       if k not in RANDOMISATION_KEYS})
+                       if k not in RANDOMISED_KEYS})
         if action_mode and kwargs.get("action_mode", "rate") != action_mode:
             raise CliError(f"--action-mode {action_mode}: the model was trained with "
                            f"{kwargs.get('action_mode', 'rate')!r}")
