@@ -122,13 +122,15 @@ def read_meta(run: Path) -> dict[str, Any]:
     return meta
 
 
-def build_model(meta: dict[str, Any], venv: Any, *, for_training: bool, seed: int | None = None
-                ) -> Any:
-    """An untrained model of the run's algorithm and keywords on ``venv``."""
+def build_model(meta: dict[str, Any], venv: Any, *, for_training: bool, seed: int | None = None,
+                tensorboard_log: str | None = None) -> Any:
+    """An untrained model of the run's algorithm and keywords on ``venv`` (TensorBoard logs to
+    ``tensorboard_log`` when given)."""
     cfg = AgentConfig.from_dict(meta["algo"], dict(meta["config"]))
     kwargs = dict(cfg.algo_kwargs)
+    if tensorboard_log is not None:
+        kwargs["tensorboard_log"] = tensorboard_log
     if not for_training:
-        kwargs.pop("tensorboard_log", None)
         if cfg.algo in _OFF_POLICY:
             kwargs["buffer_size"] = 1
             kwargs["learning_starts"] = 0

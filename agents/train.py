@@ -289,13 +289,11 @@ def train(
             except ImportError as exc:
                 raise ValueError("tensorboard=True needs the tensorboard package: pip install "
                                  "'steer-env[rl]'") from exc
-            cfg = AgentConfig.from_dict(cfg.algo, {**meta["config"],
-                                                   "tensorboard_log": str(run / "tb")})
         resuming = (run / PARAMS).is_file() and resume
         venv = make_training_env(meta["env_id"], cfg, meta["seed"], meta["env_kwargs"],
                                  run / NORM if resuming and cfg.normalize else None)
-        model = build_model({**meta, "config": {**meta["config"], **cfg.algo_kwargs}}, venv,
-                            for_training=True, seed=meta["seed"])
+        model = build_model(meta, venv, for_training=True, seed=meta["seed"],
+                            tensorboard_log=str(run / "tb") if tensorboard else None)
         if resuming:
             load_params(model, run / PARAMS)
             model.num_timesteps = int(meta.get("timesteps_done", 0))
