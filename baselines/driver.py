@@ -53,10 +53,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from steer_env.params import SteeringParams, VehicleParams, check_range
+from steer_env.params import (
+    SteeringParams,
+    VehicleParams,
+    check_range,
+    ranged_field,
+    validate_ranges,
+)
 from steer_env.tracks import Track, get_track
-
-OWNER = "DriverConfig"
 
 
 # --- linear algebra helpers (no scipy dependency) -------------------------------------------------
@@ -118,20 +122,16 @@ class DriverConfig:
         control_hz: the env's control rate the driver is built for [Hz].
     """
 
-    preview_s: float = 2.0
-    q_y: float = 300.0
-    q_ay: float = 0.2
-    q_rate: float = 1.0
-    q_psi: float = 0.0
-    observer_gain: float = 0.5
-    control_hz: float = 20.0
+    preview_s: float = ranged_field(2.0, 0.05, 20.0, "preview horizon [s]")
+    q_y: float = ranged_field(300.0, 1e-6, 1e9, "lateral tracking weight [1/m^2]")
+    q_ay: float = ranged_field(0.2, 0.0, 1e9, "lateral acceleration weight [s^4/m^2]")
+    q_rate: float = ranged_field(1.0, 1e-9, 1e9, "steering-wheel rate weight [s/rad^2]")
+    q_psi: float = ranged_field(0.0, 0.0, 1e9, "steering-wheel angle weight [1/rad^2]")
+    observer_gain: float = ranged_field(0.5, 1e-3, 1.0, "v_y observer gain per step")
+    control_hz: float = ranged_field(20.0, 1.0, 1000.0, "control rate [Hz]")
 
     def __post_init__(self) -> None:
-        for name, lo, hi in (("preview_s", 0.05, 20.0), ("q_y", 1e-6, 1e9), ("q_ay", 0.0, 1e9),
-                             ("q_rate", 1e-9, 1e9), ("q_psi", 0.0, 1e9),
-                             ("observer_gain", 1e-3, 1.0), ("control_hz", 1.0, 1000.0)):
-            object.__setattr__(self, name, check_range(OWNER, name, getattr(self, name), lo,
-                                                       hi))
+        validate_ranges(self)
 
 
 # --- the design model -----------------------------------------------------------------------------

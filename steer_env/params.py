@@ -26,7 +26,9 @@ def check_range(owner: str, name: str, value: Any, lo: float, hi: float) -> floa
     return v
 
 
-def _validate(obj: Any) -> None:
+def validate_ranges(obj: Any) -> None:
+    """Check (and coerce to float) every field of the dataclass ``obj`` declared with
+    ``ranged_field``; a value out of its range is a ValueError naming the field."""
     owner = type(obj).__name__
     for f in fields(obj):
         rng = f.metadata.get("range")
@@ -36,7 +38,9 @@ def _validate(obj: Any) -> None:
         object.__setattr__(obj, f.name, check_range(owner, f.name, value, *rng))
 
 
-def _field(default: float, lo: float, hi: float, doc: str) -> Any:
+def ranged_field(default: float, lo: float, hi: float, doc: str) -> Any:
+    """A dataclass field with its allowed range [lo, hi] and a description (units), checked by
+    ``validate_ranges`` in ``__post_init__``."""
     return field(default=default, metadata={"range": (lo, hi), "doc": doc})
 
 
@@ -60,26 +64,29 @@ class SteeringParams:
     ratio of about 0.5: ``0.5 * 2 * sqrt(p^2 K I_phi)``.
     """
 
-    freeplay_rad: float = _field(0.0, 0.0, 0.5, "half dead zone of the gear, steering-wheel rad")
-    friction_kinetic_nm: float = _field(0.0, 0.0, 500.0, "kinetic dry friction M_T0K, Nm")
+    freeplay_rad: float = ranged_field(0.0, 0.0, 0.5,
+                                       "half dead zone of the gear, steering-wheel rad")
+    friction_kinetic_nm: float = ranged_field(0.0, 0.0, 500.0, "kinetic dry friction M_T0K, Nm")
     friction_static_nm: float | None = None
-    gear_ratio: float = _field(18.0, 1.0, 100.0, "p, steering-wheel rad per steered-wheel rad")
-    stiffness_nm_per_rad: float = _field(115.0, 1.0, 1e5, "K_psiphi, steering-wheel side")
-    inertia_kgm2: float = _field(4.0, 0.01, 100.0, "I_phi, both wheels about the king-pins")
-    damping_nms_per_rad: float = _field(386.0, 0.0, 1e5, "mu_phi, viscous, wheel side")
-    centring_stiffness_nm_per_rad: float = _field(0.0, 0.0, 1e5, "k_sc, self-centring, wheel side")
-    stribeck_velocity_rad_s: float = _field(
+    gear_ratio: float = ranged_field(18.0, 1.0, 100.0,
+                                     "p, steering-wheel rad per steered-wheel rad")
+    stiffness_nm_per_rad: float = ranged_field(115.0, 1.0, 1e5, "K_psiphi, steering-wheel side")
+    inertia_kgm2: float = ranged_field(4.0, 0.01, 100.0, "I_phi, both wheels about the king-pins")
+    damping_nms_per_rad: float = ranged_field(386.0, 0.0, 1e5, "mu_phi, viscous, wheel side")
+    centring_stiffness_nm_per_rad: float = ranged_field(0.0, 0.0, 1e5,
+                                                        "k_sc, self-centring, wheel side")
+    stribeck_velocity_rad_s: float = ranged_field(
         0.0, 0.0, 100.0, "Stribeck velocity of the kinetic law; 0 = Coulomb (default)"
     )
-    steering_wheel_inertia_kgm2: float = _field(0.04, 1e-4, 10.0, "I_psi (torque excitation)")
-    steering_wheel_damping_nms_per_rad: float = _field(
+    steering_wheel_inertia_kgm2: float = ranged_field(0.04, 1e-4, 10.0, "I_psi (torque excitation)")
+    steering_wheel_damping_nms_per_rad: float = ranged_field(
         0.3, 0.0, 100.0, "c_psi (torque excitation)"
     )
 
     def __post_init__(self) -> None:
         if self.friction_static_nm is None:
             object.__setattr__(self, "friction_static_nm", self.friction_kinetic_nm)
-        _validate(self)
+        validate_ranges(self)
         ms = check_range(type(self).__name__, "friction_static_nm", self.friction_static_nm, 0, 500)
         if ms < self.friction_kinetic_nm:
             raise ValueError(
@@ -135,26 +142,26 @@ class VehicleParams:
     about the king-pins is ``M_phi = -trail_m * F_yf``.
     """
 
-    mass_kg: float = _field(1500.0, 100.0, 50000.0, "m")
-    yaw_inertia_kgm2: float = _field(2500.0, 10.0, 1e6, "I_z")
-    l_front_m: float = _field(1.2, 0.2, 10.0, "CG to front axle")
-    l_rear_m: float = _field(1.5, 0.2, 10.0, "CG to rear axle")
-    width_m: float = _field(1.8, 0.5, 3.0, "body width w")
-    length_m: float = _field(4.6, 1.0, 20.0, "body length")
-    trail_m: float = _field(0.04, 0.0, 0.5, "pneumatic + caster trail")
+    mass_kg: float = ranged_field(1500.0, 100.0, 50000.0, "m")
+    yaw_inertia_kgm2: float = ranged_field(2500.0, 10.0, 1e6, "I_z")
+    l_front_m: float = ranged_field(1.2, 0.2, 10.0, "CG to front axle")
+    l_rear_m: float = ranged_field(1.5, 0.2, 10.0, "CG to rear axle")
+    width_m: float = ranged_field(1.8, 0.5, 3.0, "body width w")
+    length_m: float = ranged_field(4.6, 1.0, 20.0, "body length")
+    trail_m: float = ranged_field(0.04, 0.0, 0.5, "pneumatic + caster trail")
     tyre: Literal["magic", "linear"] = "magic"
-    cornering_stiffness_front_n_per_rad: float = _field(100e3, 1e3, 2e6, "front axle C_alpha")
-    cornering_stiffness_rear_n_per_rad: float = _field(110e3, 1e3, 2e6, "rear axle C_alpha")
-    friction_coefficient: float = _field(1.0, 0.05, 2.0, "road friction mu")
-    shape_factor: float = _field(1.3, 1.0, 2.0, "Magic Formula C")
-    curvature_factor: float = _field(0.0, -10.0, 1.0, "Magic Formula E")
+    cornering_stiffness_front_n_per_rad: float = ranged_field(100e3, 1e3, 2e6, "front axle C_alpha")
+    cornering_stiffness_rear_n_per_rad: float = ranged_field(110e3, 1e3, 2e6, "rear axle C_alpha")
+    friction_coefficient: float = ranged_field(1.0, 0.05, 2.0, "road friction mu")
+    shape_factor: float = ranged_field(1.3, 1.0, 2.0, "Magic Formula C")
+    curvature_factor: float = ranged_field(0.0, -10.0, 1.0, "Magic Formula E")
 
     def __post_init__(self) -> None:
         if self.tyre not in ("magic", "linear"):
             raise ValueError(
                 f"VehicleParams.tyre = {self.tyre!r} is not allowed: use 'magic' or 'linear'"
             )
-        _validate(self)
+        validate_ranges(self)
         if self.length_m < self.l_front_m + self.l_rear_m:
             raise ValueError(
                 f"VehicleParams.length_m = {self.length_m} is out of range: allowed "
@@ -227,13 +234,13 @@ class CriterionParams:
     ``w3=None`` takes Table 1's value at the run's speed (linear between rows, clamped outside).
     """
 
-    w1: float = _field(0.8, 0.0, 1e3, "steering weight, s^2/rad^2")
-    w2: float = _field(1.0, 0.0, 1e3, "precision weight, 1/m^2")
+    w1: float = ranged_field(0.8, 0.0, 1e3, "steering weight, s^2/rad^2")
+    w2: float = ranged_field(1.0, 0.0, 1e3, "precision weight, 1/m^2")
     w3: float | None = None
-    a_y_limit_mps2: float = _field(4.0, 0.1, 50.0, "lateral acceleration constraint")
+    a_y_limit_mps2: float = ranged_field(4.0, 0.1, 50.0, "lateral acceleration constraint")
 
     def __post_init__(self) -> None:
-        _validate(self)
+        validate_ranges(self)
         if self.w3 is not None:
             object.__setattr__(
                 self, "w3", check_range(type(self).__name__, "w3", self.w3, 0.0, 1e3)
