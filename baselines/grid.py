@@ -214,7 +214,7 @@ def run_episode(env: Any, controller: Controller, seed: int, options: Mapping[st
             break
     success = bool(info["is_success"])
     return Episode(seed=seed, success=success,
-                   jw=float(info["jw_so_far"]) if success else math.inf,
+                   jw=float(info["jw"]),  # the env's Jw: inf unless the episode succeeded
                    steering=float(info["jw_steering"]), precision=float(info["jw_precision"]),
                    comfort=float(info["jw_comfort"]), failure=info["failure"],
                    progress=float(info["progress"]), t_s=float(info["t_s"]), ret=ret,
