@@ -26,6 +26,7 @@ from steer_env.params import (
 from steer_env.tracks import Track
 
 K = lazy_module("steer_env.kernel")  # numba: imported when a batch first runs
+KL = lazy_module("steer_env.kernel_lanes")
 
 # Runs end at the latest after this many nominal manoeuvre times (failure "time_limit").
 TIME_LIMIT_FACTOR = 2.0
@@ -328,7 +329,7 @@ class KernelBatch:
         record = rec is not None
         if rec is None:
             rec = np.zeros((self.size, 1, K.NREC))
-        run = K.run_parallel if self.size >= PARALLEL_MIN_ROWS else K.run_serial
+        run = KL.run_lanes_parallel if self.size >= PARALLEL_MIN_ROWS else KL.run_lanes_serial
         run(self.S, self.P, self.SEG, self.NSEG, u, int(n_sub), self.dt, rec, record)
 
     # --- criterion ------------------------------------------------------------------------------

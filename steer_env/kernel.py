@@ -37,6 +37,11 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from steer_env import kernel_math as KM
+
+# the kernel_math sources compiled in here (``steer_env.jit_sources``; a test checks)
+COMPILED_AGAINST = "a7123cf91e23"
+
 # --- state columns -------------------------------------------------------------------------------
 S_T = 0
 S_PSI = 1
@@ -195,17 +200,6 @@ def layout() -> dict[str, int]:
             or k in ("NS", "NP", "NREC")}
 
 
-def layout_fingerprint() -> str:
-    """A short hash of ``layout()``. Numba's ``cache=True`` keys a compiled function by its own
-    source file only, so a module that compiles against these constants (``envs/step.py``)
-    writes this value down: a renumbered layout changes the hash, a test then fails until
-    that module is edited, and editing it is what invalidates its cache."""
-    import hashlib
-
-    text = ",".join(f"{k}={v}" for k, v in sorted(layout().items()))
-    return hashlib.sha1(text.encode()).hexdigest()[:12]
-
-
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 # small functions of the hot loop are inlined into it at numba's IR level: measured 12 %
 # faster than leaving the calls to LLVM
@@ -231,10 +225,10 @@ def tyre_force(alpha, c_alpha, b, c, d, e, linear):
     if linear:
         return c_alpha * alpha
     ba = b * alpha
-    at = math.atan(ba)
+    at = KM.atan(ba)
     if e != 0.0:
-        at = math.atan(ba - e * (ba - at))
-    return d * math.sin(c * at)
+        at = KM.atan(ba - e * (ba - at))
+    return d * KM.sin(c * at)
 
 
 @njit(**_INLINE)
@@ -254,11 +248,11 @@ def wheel_torque(m_psi, m_phi, phi, p, ksc):
 def vehicle_forces(phi, vy, r, v, inv_v, lf, lr, cf, cr, bf, br, csh, ee, df, dr, linear,
                    inv_mass, inv_iz, trail):
     """Axle forces of the single-track model at one state, as (a_y, v_y', r', M_phi)."""
-    af = phi - math.atan((vy + lf * r) * inv_v)
-    ar = -math.atan((vy - lr * r) * inv_v)
+    af = phi - KM.atan((vy + lf * r) * inv_v)
+    ar = -KM.atan((vy - lr * r) * inv_v)
     ff = tyre_force(af, cf, bf, csh, df, ee, linear)
     fr = tyre_force(ar, cr, br, csh, dr, ee, linear)
-    cphi = math.cos(phi)
+    cphi = KM.cos(phi)
     ay = (ff * cphi + fr) * inv_mass
     return ay, ay - v * r, (lf * ff * cphi - lr * fr) * inv_iz, -trail * ff
 
@@ -272,7 +266,7 @@ def wheel_force(alpha, fz, c_norm, a4, a5, csh, ee, road_mu, linear):
     """
     if fz <= 0.0:
         return 0.0
-    c_alpha = c_norm * math.sin(a4 * math.atan(a5 * fz))
+    c_alpha = c_norm * KM.sin(a4 * KM.atan(a5 * fz))
     if linear:
         return c_alpha * alpha
     d = road_mu * fz
@@ -294,8 +288,8 @@ def ackermann(phi, k):
     [rad], with k = t_f / (2 L): ``tan(delta) = tan(phi) / (1 -+ k tan(phi))``, the left wheel
     steering more when phi > 0 (the inner wheel of a left turn); in atan2 form, finite at any
     phi. Returns (delta, cos, sin) of the left wheel, then of the right one."""
-    sp = math.sin(phi)
-    cp = math.cos(phi)
+    sp = KM.sin(phi)
+    cp = KM.cos(phi)
     nl = cp - k * sp
     nr = cp + k * sp
     hl = math.sqrt(sp * sp + nl * nl)
@@ -333,13 +327,13 @@ def twin_track_forces(phi, vy, r, roll, roll_rate, ay_est, v, lf, lr, inv_mass, 
     va = vy + mh * inv_mass * roll_rate
     vf = va + lf * r
     vr = va - lr * r
-    f_fl = wheel_force(dl - math.atan(vf / (v - 0.5 * tf * r)), fz_fl, cw_f, a4, a5, csh, ee,
+    f_fl = wheel_force(dl - KM.atan(vf / (v - 0.5 * tf * r)), fz_fl, cw_f, a4, a5, csh, ee,
                        road_mu, linear)
-    f_fr = wheel_force(dr - math.atan(vf / (v + 0.5 * tf * r)), fz_fr, cw_f, a4, a5, csh, ee,
+    f_fr = wheel_force(dr - KM.atan(vf / (v + 0.5 * tf * r)), fz_fr, cw_f, a4, a5, csh, ee,
                        road_mu, linear)
-    f_rl = wheel_force(-math.atan(vr / (v - 0.5 * tr * r)), fz_rl, cw_r, a4, a5, csh, ee,
+    f_rl = wheel_force(-KM.atan(vr / (v - 0.5 * tr * r)), fz_rl, cw_r, a4, a5, csh, ee,
                        road_mu, linear)
-    f_rr = wheel_force(-math.atan(vr / (v + 0.5 * tr * r)), fz_rr, cw_r, a4, a5, csh, ee,
+    f_rr = wheel_force(-KM.atan(vr / (v + 0.5 * tr * r)), fz_rr, cw_r, a4, a5, csh, ee,
                        road_mu, linear)
     # body-frame lateral forces; the front wheels' longitudinal parts -F sin(delta) at y = +-t/2
     # also yaw the car (the drive that holds the speed is taken to act along the body)
@@ -356,7 +350,7 @@ def twin_track_forces(phi, vy, r, roll, roll_rate, ay_est, v, lf, lr, inv_mass, 
 def wheel_stiffness_scale(c_axle, fz_axle, a4, a5):
     """``c_norm`` of ``wheel_force`` for an axle: each wheel gives half the axle's cornering
     stiffness at its static load (half the axle load)."""
-    return 0.5 * c_axle / math.sin(a4 * math.atan(a5 * 0.5 * fz_axle))
+    return 0.5 * c_axle / KM.sin(a4 * KM.atan(a5 * 0.5 * fz_axle))
 
 
 @njit(**_INLINE)
@@ -555,7 +549,7 @@ def _failure(d_all, ay_abs, yaw, phi, ay_limit):
 @njit(**_INLINE)
 def _progress(x, x0, inv_span):
     """How far along the track the CG is, 0 at the start to 1 when the body has left it."""
-    return min(max((x - x0) * inv_span, 0.0), 1.0)
+    return KM.minimum(KM.maximum((x - x0) * inv_span, 0.0), 1.0)
 
 
 @njit(**_INLINE)

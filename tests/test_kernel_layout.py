@@ -1,11 +1,14 @@
-"""The kernel's column contract checks itself (issue 10 item 5)."""
+"""The kernel's column contract and its compiled dependencies check themselves."""
+
+import importlib
 
 import numpy as np
+import pytest
 
 import steer_env as se
 from steer_env import kernel as K
 from steer_env.batch import RunSpec, pack_params
-from steer_env.envs import step
+from steer_env.jit_sources import JIT_DEPENDENCIES, expected, source_fingerprint
 
 
 def test_each_layout_is_unique_and_contiguous_up_to_its_size():
@@ -24,17 +27,17 @@ def test_pack_params_writes_every_column():
         assert row.shape == (K.NP,) and not np.isnan(row).any()
 
 
-def test_compiled_modules_name_the_layout_they_were_built_for():
-    """numba's cache=True keys envs/step.py by its own file: a renumbered kernel column must
-    come with an edit there (its KERNEL_LAYOUT), which recompiles it."""
-    assert step.KERNEL_LAYOUT == K.layout_fingerprint()
+@pytest.mark.parametrize("module", sorted(JIT_DEPENDENCIES))
+def test_compiled_modules_name_the_sources_they_were_built_from(module):
+    """numba's cache=True keys a module by its own file: an edit to the kernel code it compiles
+    in must come with an edit there (its COMPILED_AGAINST), which recompiles it."""
+    assert importlib.import_module(module).COMPILED_AGAINST == expected(module), (
+        f"{module}.COMPILED_AGAINST is stale: set it to {expected(module)!r}")
 
 
-def test_the_fingerprint_moves_with_any_column():
-    before = K.layout_fingerprint()
-    K.S_T, saved = 99, K.S_T
-    try:
-        assert K.layout_fingerprint() != before
-    finally:
-        K.S_T = saved
-    assert K.layout_fingerprint() == before
+def test_the_fingerprint_moves_with_the_sources(tmp_path, monkeypatch):
+    (tmp_path / "fp_a.py").write_text("X = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    before = source_fingerprint(("fp_a",))
+    (tmp_path / "fp_a.py").write_text("X = 2\n")
+    assert source_fingerprint(("fp_a",)) != before

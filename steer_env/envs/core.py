@@ -13,8 +13,8 @@ kernel):
 
 1. ``step.actions_to_inputs`` turns the actions in [-1, 1] into the kernel's input (the
    steering-wheel angle at the end of the step, or the driver torque), applying the lock;
-2. ``kernel.run_serial`` / ``kernel.run_parallel`` integrates the rows (a row that is done is
-   frozen by the kernel);
+2. ``kernel_lanes.run_lanes_serial`` / ``run_lanes_parallel`` integrates the rows (a row
+   that is done is frozen by the kernel);
 3. ``step.post_step`` computes the reward (criterion increments, penalty on a violation), the
    terminated / truncated flags, the Jw terms and the observation.
 """
@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from steer_env import kernel as K
+from steer_env import kernel_lanes as KL
 from steer_env.batch import PARALLEL_MIN_ROWS, KernelBatch, RunSpec, pack_params
 from steer_env.envs.config import (
     TORQUE_PSI_DOT_BOUND_RAD_S,
@@ -403,8 +404,8 @@ class LaneChangeBatch:
             bad = actions_to_inputs(S, self.actions, self._C, self.scale, self._base,
                                     self.active, self.U)
             if bad < 0:
-                K.run_parallel(S, kb.P, kb.SEG, kb.NSEG, self.U, self.n_sub, kb.dt, self._rec,
-                               False)
+                KL.run_lanes_parallel(S, kb.P, kb.SEG, kb.NSEG, self.U, self.n_sub, kb.dt,
+                                      self._rec, False)
                 post_step(S, kb.P, kb.SEG, kb.NSEG, kb.W, kb.T_nominal, self.active,
                           self.terms, self._pen, self._preview, self._C, self._bounds,
                           self._inv_scale, self.obs, self.out)

@@ -18,15 +18,15 @@ import numpy as np
 from numba import njit
 
 from steer_env import kernel as K
+from steer_env import kernel_lanes as KL
 from steer_env.envs.config import INFO_FLOAT_KEYS
 from steer_env.envs.observation import N_PRIVILEGED, N_SENSOR
 
 MODE_RATE, MODE_ANGLE, MODE_TORQUE = 0, 1, 2
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
-# The kernel layout these functions are compiled against (``kernel.layout_fingerprint()``,
-# checked by a test): after renumbering a kernel column, update it here, which also makes
-# numba recompile this module instead of loading a cache built for the old columns.
-KERNEL_LAYOUT = "7c3563b393b2"
+# numba caches this module by its own file: the kernel sources it compiles in (checked by a
+# test, ``steer_env.jit_sources``); after editing them, update the value, which recompiles it.
+COMPILED_AGAINST = "ad60a6fa7d19"
 
 # Scalar settings, packed into one float64 array ``C`` (fewer arguments make the per-step
 # dispatch cheaper).
@@ -229,12 +229,12 @@ def post_step(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, PEN, preview, C, bounds, in
 @njit(**_JIT)
 def env_step_serial(S, P, SEG, NSEG, a, C, SCALE, BASE, ACTIVE, U, n_sub, dt, REC, W, TN, TERMS,
                     PEN, preview, bounds, inv_scale, OBS, OUT):
-    """``actions_to_inputs``, ``kernel.run_serial`` and ``post_step`` in one call; returns the
-    index of the first non-finite action (nothing is stepped then), or -1."""
+    """``actions_to_inputs``, ``kernel_lanes.run_lanes_serial`` and ``post_step`` in one call;
+    returns the index of the first non-finite action (nothing is stepped then), or -1."""
     bad = actions_to_inputs(S, a, C, SCALE, BASE, ACTIVE, U)
     if bad >= 0:
         return bad
-    K.run_serial(S, P, SEG, NSEG, U, n_sub, dt, REC, False)
+    KL.run_lanes_serial(S, P, SEG, NSEG, U, n_sub, dt, REC, False)
     post_step(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, PEN, preview, C, bounds, inv_scale, OBS,
               OUT)
     return -1

@@ -1,0 +1,446 @@
+"""The kernel vectorised across rows: blocks of ``LANES`` rows advance one substep at a time,
+every quantity a row of a (quantity, lane) array, so that LLVM compiles the per-lane loops to
+SIMD instructions. Same arithmetic as ``kernel.run_row`` in the same order, branches written as
+selects: the results are bitwise those of ``run_row`` (``tests/test_kernel_lanes.py``).
+
+Rows of the single-track model with Coulomb friction run here; twin-track rows and Stribeck
+friction (an ``exp`` per substep, which would keep the loop scalar) take ``run_row``. Per
+substep of a block:
+
+1. dynamics and forces of every active lane, and the boundary distance where the body is inside
+   one segment or in a gap far from every cone (vectorised);
+2. the exact boundary distance (``kernel.boundary_distance``) of the other lanes, one by one;
+3. criterion, failure codes and the end of each run (vectorised).
+
+A lane that ends keeps its state: later substeps select the old values.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from steer_env import kernel as K
+from steer_env import kernel_math as KM
+
+# the kernel and kernel_math sources compiled in here (``steer_env.jit_sources``)
+COMPILED_AGAINST = "a86229e3d693"
+
+LANES = 32  # rows per block: 8 AVX2 vectors
+MIN_LANES = 4  # fewer rows than this run one by one (``run_row``): the block costs more
+_JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+_INLINE = {**_JIT, "inline": "always"}
+
+# rows of the per-lane scratch array X
+(X_ACT, X_PSI0, X_INV_V, X_INV_MASS, X_INV_IZ, X_INV_SPAN, X_D_ALL, X_D_GATE, X_MIN_CX, X_FULL,
+ X_XP, X_YP, X_CP, X_SP, X_CUR, X_CUR_X0, X_CUR_X1, X_CUR_YR, X_CUR_YL, X_CUR_GATE,
+ X_PREV_X1) = range(21)
+NX = 21
+
+
+@njit(**_INLINE)
+def _tyre_force(alpha, c_alpha, b, c, d, e, linear):
+    """``kernel.tyre_force`` in select form."""
+    ba = b * alpha
+    at = KM.atan_lanes(ba)
+    at2 = KM.atan_lanes(ba - e * (ba - at))
+    at = at2 if e != 0.0 else at
+    nonlin = d * KM.sin_lanes(c * at)
+    return c_alpha * alpha if linear else nonlin
+
+
+@njit(**_INLINE)
+def _wheel_step(phi, w, m, mk, ms, inertia, mu, dt):
+    """``kernel.wheel_step`` (Coulomb friction) in select form: the three cases' numerators
+    are selected before the one division, which leaves every value as the branches give it."""
+    half = 0.5 * dt * mu
+    denom = inertia + half
+    sgn_m = 1.0 if m > 0.0 else -1.0
+    num_break = dt * (m - mk * sgn_m)
+    sgn = 1.0 if w > 0.0 else -1.0
+    z = (inertia - half) * w + dt * m
+    slip = z * sgn > dt * mk
+    num_slip = z - dt * mk * sgn
+    s2 = 1.0 if z > 0.0 else -1.0
+    rev = abs(m) > ms and z * m > 0.0 and abs(z) > dt * mk
+    num_rev = z - dt * mk * s2
+    stuck = w == 0.0
+    moves = abs(m) > ms if stuck else (slip or rev)
+    num = num_break if stuck else (num_slip if slip else num_rev)
+    wn = num / denom
+    return (phi + dt * wn, wn) if moves else (phi, 0.0)
+
+
+@njit(**_INLINE)
+def _cursor(seg, nseg, lo, X, ln):
+    """Point lane ln's segment cursor at the first segment ending at or beyond lo."""
+    j = 0
+    while j < nseg and seg[j, 1] < lo:
+        j += 1
+    X[X_CUR, ln] = j
+    X[X_PREV_X1, ln] = seg[j - 1, 1] if j > 0 else -np.inf
+    if j < nseg:
+        X[X_CUR_X0, ln] = seg[j, 0]
+        X[X_CUR_X1, ln] = seg[j, 1]
+        X[X_CUR_YR, ln] = seg[j, 2]
+        X[X_CUR_YL, ln] = seg[j, 3]
+        X[X_CUR_GATE, ln] = seg[j, 4]
+    else:
+        X[X_CUR_X0, ln] = np.inf
+        X[X_CUR_X1, ln] = np.inf
+        X[X_CUR_YR, ln] = 0.0
+        X[X_CUR_YL, ln] = 0.0
+        X[X_CUR_GATE, ln] = 0.0
+
+
+@njit(**_INLINE)
+def _load(S, P, SEG, NSEG, rows, nl, L, Q, X):
+    for ln in range(nl):
+        b = rows[ln]
+        for q in range(K.NS):
+            L[q, ln] = S[b, q]
+        for q in range(K.NP):
+            Q[q, ln] = P[b, q]
+        X[X_INV_V, ln] = 1.0 / P[b, K.P_V]
+        X[X_INV_MASS, ln] = 1.0 / P[b, K.P_MASS]
+        X[X_INV_IZ, ln] = 1.0 / P[b, K.P_IZ]
+        X[X_INV_SPAN, ln] = 1.0 / (P[b, K.P_X_FINISH] + P[b, K.P_HALF_LEN] - P[b, K.P_X0])
+        _cursor(SEG[b], NSEG[b], -np.inf, X, ln)
+
+
+@njit(**_INLINE)
+def _integrate(L, Q, X, nl, i, dt):
+    """Phase 1a: ``run_row``'s integration of the steering and of the vehicle over a substep,
+    with the forces of the previous state."""
+    for ln in range(nl):
+        act = X[X_ACT, ln] != 0.0
+        p = Q[K.P_GEAR, ln]
+        ipsi = Q[K.P_IPSI, ln]
+        cpsi = Q[K.P_CPSI, ln]
+        v = Q[K.P_V, ln]
+        psi_max = Q[K.P_PSI_MAX, ln]
+        torque_mode = Q[K.P_TORQUE_MODE, ln] > 0.5
+        psi = L[K.S_PSI, ln]
+        psid = L[K.S_PSI_DOT, ln]
+        phi = L[K.S_PHI, ln]
+        w = L[K.S_PHI_DOT, ln]
+        vy = L[K.S_VY, ln]
+        r = L[K.S_R, ln]
+        x = L[K.S_X, ln]
+        y = L[K.S_Y, ln]
+        yaw = L[K.S_YAW, ln]
+        c = L[K.S_COS, ln]
+        s = L[K.S_SIN, ln]
+        xd = L[K.S_XDOT, ln]
+        yd = L[K.S_YDOT, ln]
+        fvy = L[K.S_FVY, ln]
+        fyaw = L[K.S_FYAW, ln]
+        fvy_prev = L[K.S_FVY_PREV, ln]
+        fyaw_prev = L[K.S_FYAW_PREV, ln]
+        nsub = L[K.S_NSUB, ln]
+        md = L[K.S_MD, ln]
+        psi0 = X[X_PSI0, ln]
+        t = L[K.S_T, ln]
+        int_psid2 = L[K.S_INT_PSIDOT2, ln]
+        m_phi = L[K.S_MPHI, ln]
+
+        m_psi = K.gear_torque(psi, phi, p, Q[K.P_STIFFNESS, ln], Q[K.P_FREEPLAY, ln])
+        # torque excitation (leapfrog, trapezoidal damping, lock) or the kinematic ramp
+        psid_t = ((ipsi - 0.5 * dt * cpsi) * psid + dt * (md - m_psi)) / (ipsi + 0.5 * dt * cpsi)
+        psi_t = psi + dt * psid_t
+        over = psi_t > psi_max
+        under = psi_t < -psi_max
+        psi_t = psi_max if over else (-psi_max if under else psi_t)
+        psid_t = 0.0 if (over or under) else psid_t
+        psi_n = psi_t if torque_mode else psi0 + (i + 1) * dt * psid
+        psid_n = psid_t if torque_mode else psid
+        m_tot = K.wheel_torque(m_psi, m_phi, phi, p, Q[K.P_KSC, ln])
+        phi_n, w_n = _wheel_step(phi, w, m_tot, Q[K.P_MK, ln], Q[K.P_MS, ln], Q[K.P_IPHI, ln],
+                                 Q[K.P_MU, ln], dt)
+        vy_n = vy + dt * (1.5 * fvy - 0.5 * fvy_prev)
+        r_n = r + dt * (1.5 * fyaw - 0.5 * fyaw_prev)
+        dyaw = 0.5 * dt * (r + r_n)
+        c_n, s_n = K.rotate(c, s, dyaw)
+        xd_n = v * c_n - vy_n * s_n
+        yd_n = v * s_n + vy_n * c_n
+        nsub_n = nsub + 1.0
+
+        X[X_XP, ln] = x
+        X[X_YP, ln] = y
+        X[X_CP, ln] = c
+        X[X_SP, ln] = s
+        L[K.S_PSI, ln] = psi_n if act else psi
+        L[K.S_PSI_DOT, ln] = psid_n if act else psid
+        L[K.S_PHI, ln] = phi_n if act else phi
+        L[K.S_PHI_DOT, ln] = w_n if act else w
+        L[K.S_VY, ln] = vy_n if act else vy
+        L[K.S_R, ln] = r_n if act else r
+        L[K.S_FVY_PREV, ln] = fvy if act else fvy_prev
+        L[K.S_FYAW_PREV, ln] = fyaw if act else fyaw_prev
+        L[K.S_YAW, ln] = yaw + dyaw if act else yaw
+        L[K.S_COS, ln] = c_n if act else c
+        L[K.S_SIN, ln] = s_n if act else s
+        L[K.S_XDOT, ln] = xd_n if act else xd
+        L[K.S_YDOT, ln] = yd_n if act else yd
+        L[K.S_X, ln] = x + 0.5 * dt * (xd + xd_n) if act else x
+        L[K.S_Y, ln] = y + 0.5 * dt * (yd + yd_n) if act else y
+        L[K.S_NSUB, ln] = nsub_n if act else nsub
+        L[K.S_T, ln] = nsub_n * dt if act else t
+        L[K.S_INT_PSIDOT2, ln] = int_psid2 + psid_n * psid_n * dt if act else int_psid2
+
+
+@njit(**_INLINE)
+def _forces(L, Q, X, nl):
+    """Phase 1b: the tyre forces on the new state (``kernel.vehicle_forces``)."""
+    for ln in range(nl):
+        act = X[X_ACT, ln] != 0.0
+        phi = L[K.S_PHI, ln]
+        vy = L[K.S_VY, ln]
+        r = L[K.S_R, ln]
+        lf = Q[K.P_LF, ln]
+        lr = Q[K.P_LR, ln]
+        inv_v = X[X_INV_V, ln]
+        linear = Q[K.P_LINEAR, ln] > 0.5
+        csh = Q[K.P_CSHAPE, ln]
+        ee = Q[K.P_CURVATURE, ln]
+        ay_old = L[K.S_AY, ln]
+        fvy_old = L[K.S_FVY, ln]
+        fyaw_old = L[K.S_FYAW, ln]
+        m_phi_old = L[K.S_MPHI, ln]
+        af = phi - KM.atan_lanes((vy + lf * r) * inv_v)
+        ar = -KM.atan_lanes((vy - lr * r) * inv_v)
+        ff = _tyre_force(af, Q[K.P_CF, ln], Q[K.P_BF, ln], csh, Q[K.P_DF, ln], ee, linear)
+        fr = _tyre_force(ar, Q[K.P_CR, ln], Q[K.P_BR, ln], csh, Q[K.P_DR, ln], ee, linear)
+        cphi = KM.cos_lanes(phi)
+        ay = (ff * cphi + fr) * X[X_INV_MASS, ln]
+        L[K.S_AY, ln] = ay if act else ay_old
+        L[K.S_FVY, ln] = ay - Q[K.P_V, ln] * r if act else fvy_old
+        L[K.S_FYAW, ln] = (lf * ff * cphi - lr * fr) * X[X_INV_IZ, ln] if act else fyaw_old
+        L[K.S_MPHI, ln] = -Q[K.P_TRAIL, ln] * ff if act else m_phi_old
+
+
+@njit(**_INLINE)
+def _fast_boundary(L, Q, X, nl):
+    """Phase 1c: the boundary distance where the body is inside the cursor's segment or in a
+    gap, clear of every cone (``kernel.boundary_distance``'s fast path); ``X_FULL`` = 1.0 for
+    the active lanes where neither holds."""
+    for ln in range(nl):
+        act = X[X_ACT, ln] != 0.0
+        half_len = Q[K.P_HALF_LEN, ln]
+        half_w = Q[K.P_HALF_W, ln]
+        x = L[K.S_X, ln]
+        y = L[K.S_Y, ln]
+        c = L[K.S_COS, ln]
+        s = L[K.S_SIN, ln]
+        x0 = X[X_CUR_X0, ln]
+        x1 = X[X_CUR_X1, ln]
+        prev_x1 = X[X_PREV_X1, ln]
+        yr = X[X_CUR_YR, ln]
+        yl = X[X_CUR_YL, ln]
+        gate = X[X_CUR_GATE, ln] > 0.5
+        ext = half_len * abs(c) + half_w * abs(s)
+        ext_p = half_len * abs(X[X_CP, ln]) + half_w * abs(X[X_SP, ln])
+        xp = X[X_XP, ln]
+        lo = KM.minimum(x - ext, xp - ext_p)
+        hi = KM.maximum(x + ext, xp + ext_p)
+        valid = x1 >= lo and prev_x1 < lo
+        ey = half_len * abs(s) + half_w * abs(c)
+        dd = KM.minimum((y - ey) - yr, yl - (y + ey))
+        m = KM.minimum(KM.maximum(dd, 0.0), K.CONE_RANGE_M) if gate else K.CONE_RANGE_M
+        inside = valid and x0 < lo and hi < x1 and x0 < lo - m and hi + m < x1
+        gap = valid and x0 - hi > K.CONE_RANGE_M and lo - prev_x1 > K.CONE_RANGE_M
+        X[X_D_ALL, ln] = dd if inside else np.inf
+        X[X_D_GATE, ln] = dd if (inside and gate) else np.inf
+        X[X_MIN_CX, ln] = x - ext
+        # 1.0: the exact path (the cursor is right), 2.0: the cursor moved (``_boundary``)
+        X[X_FULL, ln] = 0.0 if (inside or gap or not act) else (1.0 if valid else 2.0)
+
+
+@njit(**_INLINE)
+def _boundary(L, Q, X, SEG, NSEG, rows, nl):
+    """Phase 2: the exact boundary distance of the lanes phase 1 left to it."""
+    for ln in range(nl):
+        if X[X_FULL, ln] == 0.0:
+            continue
+        b = rows[ln]
+        half_len = Q[K.P_HALF_LEN, ln]
+        half_w = Q[K.P_HALF_W, ln]
+        x = L[K.S_X, ln]
+        c = L[K.S_COS, ln]
+        s = L[K.S_SIN, ln]
+        xp = X[X_XP, ln]
+        cp = X[X_CP, ln]
+        sp = X[X_SP, ln]
+        # with the cursor right, phase 1 has already found the fast path closed
+        y = L[K.S_Y, ln]
+        yp = X[X_YP, ln]
+        if X[X_FULL, ln] == 1.0:
+            d_all, d_gate, min_cx = K.boundary_distance_full(x, y, c, s, xp, yp, cp, sp,
+                                                             half_len, half_w, SEG[b], NSEG[b])
+        else:
+            d_all, d_gate, min_cx = K.boundary_distance(x, y, c, s, xp, yp, cp, sp, half_len,
+                                                        half_w, SEG[b], NSEG[b])
+        X[X_D_ALL, ln] = d_all
+        X[X_D_GATE, ln] = d_gate
+        X[X_MIN_CX, ln] = min_cx
+        ext = half_len * abs(c) + half_w * abs(s)
+        ext_p = half_len * abs(cp) + half_w * abs(sp)
+        _cursor(SEG[b], NSEG[b], min(x - ext, xp - ext_p), X, ln)
+
+
+@njit(**_INLINE)
+def _criterion(L, Q, X, nl, dt):
+    """Phase 3: ``run_row``'s criterion, constraints and run ends; returns the lanes still
+    active."""
+    n_act = 0
+    for ln in range(nl):
+        act = X[X_ACT, ln] != 0.0
+        d_all = X[X_D_ALL, ln]
+        d_gate = X[X_D_GATE, ln]
+        ay_abs = abs(L[K.S_AY, ln])
+        ay_limit = Q[K.P_AYLIM, ln]
+        t = L[K.S_T, ln]
+        dgate_min = L[K.S_DGATE_MIN, ln]
+        aymax = L[K.S_AYMAX, ln]
+        pen_d = L[K.S_PEN_D, ln]
+        pen_ay = L[K.S_PEN_AY, ln]
+        fail = L[K.S_FAIL, ln]
+        fail_t = L[K.S_FAIL_T, ln]
+        fail_prog = L[K.S_FAIL_PROGRESS, ln]
+        d_old = L[K.S_D, ln]
+        dgate_old = L[K.S_DGATE, ln]
+        yaw = L[K.S_YAW, ln]
+        phi = L[K.S_PHI, ln]
+        x = L[K.S_X, ln]
+        dgate_min_n = d_gate if (d_gate > 0.0 and d_gate < dgate_min) else dgate_min
+        aymax_n = ay_abs if ay_abs > aymax else aymax
+        pen_d_n = pen_d - d_all * dt if d_all <= 0.0 else pen_d
+        pen_ay_n = pen_ay + (ay_abs - ay_limit) * dt if ay_abs > ay_limit else pen_ay
+        code = K._failure(d_all, ay_abs, yaw, phi, ay_limit)
+        # ``kernel._ends``: a hard failure, the finish, then the time limit
+        hard = code >= K.FAIL_HEADING or (code != K.FAIL_NONE and
+                                          Q[K.P_STOP_ON_VIOLATION, ln] > 0.5)
+        finished = X[X_MIN_CX, ln] > Q[K.P_X_FINISH, ln]
+        timeout = t >= Q[K.P_TMAX, ln] - 1e-9
+        end = hard or finished or timeout
+        late = K.FAIL_TIME_LIMIT if (timeout and not (hard or finished)) else K.FAIL_NONE
+        code = late if code == K.FAIL_NONE else code
+        first = act and code != K.FAIL_NONE and (fail == K.FAIL_NONE or code == K.FAIL_DIVERGED)
+        prog = K._progress(x, Q[K.P_X0, ln], X[X_INV_SPAN, ln])
+        L[K.S_FAIL, ln] = code if first else fail
+        L[K.S_FAIL_T, ln] = t if first else fail_t
+        L[K.S_FAIL_PROGRESS, ln] = prog if first else fail_prog
+        L[K.S_D, ln] = d_all if act else d_old
+        L[K.S_DGATE, ln] = d_gate if act else dgate_old
+        L[K.S_DGATE_MIN, ln] = dgate_min_n if act else dgate_min
+        L[K.S_AYMAX, ln] = aymax_n if act else aymax
+        L[K.S_PEN_D, ln] = pen_d_n if act else pen_d
+        L[K.S_PEN_AY, ln] = pen_ay_n if act else pen_ay
+        still = act and not end
+        X[X_ACT, ln] = 1.0 if still else 0.0
+        n_act += 1 if still else 0
+    return n_act
+
+
+@njit(**_JIT)
+def run_block(S, P, SEG, NSEG, U, n_sub, dt, REC, record, rows):
+    """``kernel.run_row`` for the rows ``rows`` (at most ``LANES``), in lanes."""
+    nl = rows.shape[0]
+    L = np.empty((K.NS, LANES))
+    Q = np.empty((K.NP, LANES))
+    X = np.zeros((NX, LANES))
+    _load(S, P, SEG, NSEG, rows, nl, L, Q, X)
+    seg_time = n_sub * dt
+    if record:
+        for ln in range(nl):
+            K._record(S[rows[ln]], REC[rows[ln], 0])
+    for k in range(U.shape[1]):
+        n_act = 0
+        for ln in range(nl):
+            b = rows[ln]
+            act = L[K.S_DONE, ln] == 0.0
+            X[X_ACT, ln] = 1.0 if act else 0.0
+            if not act:
+                continue
+            n_act += 1
+            X[X_PSI0, ln] = L[K.S_PSI, ln]
+            if Q[K.P_TORQUE_MODE, ln] > 0.5:
+                L[K.S_MD, ln] = U[b, k]
+            else:
+                L[K.S_PSI_DOT, ln] = (U[b, k] - L[K.S_PSI, ln]) / seg_time
+            if L[K.S_STARTED, ln] == 0.0:
+                L[K.S_STARTED, ln] = 1.0
+                L[K.S_FVY_PREV, ln] = L[K.S_FVY, ln]  # first substep: Euler start for AB2
+                L[K.S_FYAW_PREV, ln] = L[K.S_FYAW, ln]
+                L[K.S_FROLL_PREV, ln] = L[K.S_FROLL, ln]
+                L[K.S_AY_PREV, ln] = L[K.S_AY, ln]
+        started = np.empty(nl, np.bool_)
+        for ln in range(nl):
+            started[ln] = X[X_ACT, ln] != 0.0
+        for i in range(n_sub):
+            if n_act == 0:
+                break
+            _integrate(L, Q, X, nl, i, dt)
+            _forces(L, Q, X, nl)
+            _fast_boundary(L, Q, X, nl)
+            _boundary(L, Q, X, SEG, NSEG, rows, nl)
+            n_act = _criterion(L, Q, X, nl, dt)
+        for ln in range(nl):
+            b = rows[ln]
+            if started[ln]:
+                done = X[X_ACT, ln] == 0.0
+                if Q[K.P_TORQUE_MODE, ln] <= 0.5 and not done:
+                    L[K.S_PSI, ln] = U[b, k]
+                dgate_min = L[K.S_DGATE_MIN, ln]
+                L[K.S_KMAX2, ln] = 0.0 if dgate_min == np.inf else 1.0 / (dgate_min * dgate_min)
+                L[K.S_PROGRESS, ln] = K._progress(L[K.S_X, ln], Q[K.P_X0, ln],
+                                                 X[X_INV_SPAN, ln])
+                L[K.S_DONE, ln] = 1.0 if done else 0.0
+                for q in range(K.NS):
+                    S[b, q] = L[q, ln]
+            if record:
+                K._record(S[b], REC[b, k + 1])
+
+
+@njit(**_INLINE)
+def _split(P, n_rows):
+    """(rows for the lanes, rows for ``run_row``)."""
+    lanes = np.empty(n_rows, np.int64)
+    single = np.empty(n_rows, np.int64)
+    nl = 0
+    ns = 0
+    for b in range(n_rows):
+        if P[b, K.P_MODEL] < 0.5 and P[b, K.P_WSTRIBECK] == 0.0:
+            lanes[nl] = b
+            nl += 1
+        else:
+            single[ns] = b
+            ns += 1
+    if nl < MIN_LANES:
+        single[ns:ns + nl] = lanes[:nl]
+        ns += nl
+        nl = 0
+    return lanes[:nl], single[:ns]
+
+
+@njit(**_JIT)
+def run_lanes_serial(S, P, SEG, NSEG, U, n_sub, dt, REC, record):
+    """All rows of ``kernel.run_serial``'s arguments: blocks of lanes, then the rest by row."""
+    lanes, single = _split(P, S.shape[0])
+    for j in range(0, lanes.shape[0], LANES):
+        run_block(S, P, SEG, NSEG, U, n_sub, dt, REC, record, lanes[j:j + LANES])
+    for b in single:
+        K.run_row(S[b], P[b], SEG[b], NSEG[b], U[b], n_sub, dt, REC[b], record)
+
+
+@njit(parallel=True, **_JIT)
+def run_lanes_parallel(S, P, SEG, NSEG, U, n_sub, dt, REC, record):
+    """``run_lanes_serial`` with the blocks and the single rows spread over the cores."""
+    lanes, single = _split(P, S.shape[0])
+    n_blocks = (lanes.shape[0] + LANES - 1) // LANES
+    for j in prange(n_blocks):
+        run_block(S, P, SEG, NSEG, U, n_sub, dt, REC, record,
+                  lanes[j * LANES:min((j + 1) * LANES, lanes.shape[0])])
+    for q in prange(single.shape[0]):
+        b = single[q]
+        K.run_row(S[b], P[b], SEG[b], NSEG[b], U[b], n_sub, dt, REC[b], record)

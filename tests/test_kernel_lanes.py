@@ -1,0 +1,154 @@
+"""The lanes kernel (``kernel_lanes``) against the row kernel (``kernel.run_row``): bitwise the
+same rows whatever the mix of models, modes, tracks and block fill; and kernel_math's functions
+against numpy."""
+
+import numpy as np
+import pytest
+from numba import njit
+
+import steer_env as se
+from steer_env import kernel as K
+from steer_env import kernel_lanes as KL
+from steer_env import kernel_math as KM
+from steer_env.batch import KernelBatch, RunSpec
+from steer_env.params import VEHICLES
+from steer_env.tracks import get_track
+
+
+def _mixed_specs(n, seed=0):
+    """Kinematic and torque excitation, Magic Formula and linear tyres, Coulomb and Stribeck
+    friction, both vehicle models, every track and open ground, stopping or not."""
+    rng = np.random.default_rng(seed)
+    tracks = [get_track(name) for name in ("iso3888-2", "iso3888-1", "overtaking")]
+    specs = []
+    for i in range(n):
+        steering = se.SteeringParams(freeplay_rad=rng.uniform(0, 0.1),
+                                     friction_kinetic_nm=rng.uniform(0, 8.1),
+                                     stribeck_velocity_rad_s=0.5 if i % 11 == 5 else 0.0)
+        vehicle = VEHICLES["twin_track" if i % 13 == 7 else "single_track"]
+        if i % 7 == 3:
+            vehicle = vehicle.replace(tyre="linear")
+        torque = i % 5 == 2
+        track = None if i % 17 == 9 else tracks[i % 3]
+        specs.append(RunSpec(steering=steering, vehicle=vehicle, track=track,
+                             speed_kmh=rng.uniform(35, 70) if track is not tracks[2] else 80.0,
+                             excitation="torque" if torque else "angle",
+                             psi_max_rad=6.0 if torque else np.inf,
+                             duration_s=4.0 if track is None else None,
+                             stop_on_violation=bool(i % 2)))
+    return specs
+
+
+def _inputs(specs, k, seed=1):
+    rng = np.random.default_rng(seed)
+    t = np.arange(1, k + 1) * 0.05
+    u = np.empty((len(specs), k))
+    for i, s in enumerate(specs):
+        amp = rng.uniform(0.8, 1.8)
+        if s.excitation == "torque":
+            u[i] = 3.0 * amp * np.sin(np.pi * t)
+        else:
+            u[i] = amp * np.where(t < 2.0, np.sin(np.pi * t), -0.7 * np.sin(np.pi * (t - 2.0)))
+    return u
+
+
+def _run(run, specs, u, n_sub=50, pieces=1):
+    batch = KernelBatch(specs)
+    rec = np.zeros((len(specs), u.shape[1] + 1, K.NREC))
+    step = u.shape[1] // pieces
+    for j in range(pieces):
+        part = np.ascontiguousarray(u[:, j * step:(j + 1) * step])
+        r = np.zeros((len(specs), part.shape[1] + 1, K.NREC))
+        run(batch.S, batch.P, batch.SEG, batch.NSEG, part, n_sub, 1e-3, r, True)
+        rec[:, j * step:(j + 1) * step + 1] = r
+    return batch.S, rec
+
+
+@pytest.mark.parametrize("n", [1, 3, KL.MIN_LANES, KL.LANES + 5, 3 * KL.LANES])
+def test_lanes_equal_rows_bitwise(n):
+    specs = _mixed_specs(n)
+    u = _inputs(specs, 140)
+    s_rows, rec_rows = _run(K.run_serial, specs, u)
+    for run in (KL.run_lanes_serial, KL.run_lanes_parallel):
+        s, rec = _run(run, specs, u)
+        np.testing.assert_array_equal(s, s_rows)
+        np.testing.assert_array_equal(rec, rec_rows)
+
+
+def test_lanes_in_pieces_and_with_ended_rows_equal_rows():
+    """Control steps one call at a time (as the envs call it), rows ending at different
+    times inside a block, later calls skipping the ended rows."""
+    specs = _mixed_specs(2 * KL.LANES, seed=4)
+    u = _inputs(specs, 120, seed=5)
+    s_rows, rec_rows = _run(K.run_serial, specs, u)
+    s, rec = _run(KL.run_lanes_serial, specs, u, pieces=120)
+    ended = s_rows[:, K.S_DONE] != 0.0
+    assert ended.any() and not ended.all()
+    assert len(np.unique(s_rows[ended, K.S_NSUB])) > 3  # rows ended at several times
+    np.testing.assert_array_equal(s, s_rows)
+    np.testing.assert_array_equal(rec, rec_rows)
+
+
+def test_most_rows_of_a_batch_run_in_lanes():
+    specs = _mixed_specs(64)
+    lanes, single = KL._split(KernelBatch(specs).P, 64)
+    assert len(lanes) + len(single) == 64 and len(lanes) > 48
+    assert sorted(np.concatenate([lanes, single]).tolist()) == list(range(64))
+
+
+# --- kernel_math ---------------------------------------------------------------------------------
+
+def _vectorised(fn):
+    @njit(error_model="numpy")
+    def apply(x, out):
+        for i in range(x.shape[0]):
+            out[i] = fn(x[i])
+    return apply
+
+
+_X = np.concatenate([
+    np.random.default_rng(0).uniform(-10, 10, 200_000),
+    np.random.default_rng(1).normal(0, 0.1, 200_000),
+    np.random.default_rng(2).uniform(-1e4, 1e4, 100_000),
+    np.logspace(-300, 300, 2_000), -np.logspace(-300, 300, 2_000),
+    [0.0, 0.66, 2.414213562373095, np.pi / 4, np.pi / 2, np.pi],
+])
+
+
+@pytest.mark.parametrize(("rows", "lanes", "ref", "max_ulp"), [
+    (KM.atan, KM.atan_lanes, np.arctan, 1.0),
+    (KM.sin, KM.sin_lanes, np.sin, 2.0),
+    (KM.cos, KM.cos_lanes, np.cos, 2.0),
+])
+def test_kernel_math_against_numpy_and_its_two_forms_bitwise(rows, lanes, ref, max_ulp):
+    a = np.empty_like(_X)
+    b = np.empty_like(_X)
+    _vectorised(rows)(_X, a)
+    _vectorised(lanes)(_X, b)
+    np.testing.assert_array_equal(a.view(np.int64), b.view(np.int64))
+    m = np.abs(_X) <= 1e4
+    want = ref(_X[m])
+    # near the zeros of sin and cos (x close to k pi/2) the three-part reduction leaves an
+    # absolute error of ~1e-31, many ulp of a result that small
+    err = np.abs(a[m] - want)
+    assert np.all(err <= max_ulp * np.spacing(np.abs(want)) + 1e-30)
+    assert np.mean(err <= max_ulp * np.spacing(np.abs(want))) > 0.9999
+
+
+@pytest.mark.parametrize("fn", [KM.atan, KM.atan_lanes, KM.sin, KM.sin_lanes, KM.cos,
+                                KM.cos_lanes])
+def test_kernel_math_special_values(fn):
+    x = np.array([np.nan, np.inf, -np.inf, 1e16, -1e300])
+    out = np.empty_like(x)
+    _vectorised(fn)(x, out)
+    assert np.isnan(out[0])
+    if fn in (KM.atan, KM.atan_lanes):
+        np.testing.assert_array_equal(out[1:], [np.pi / 2, -np.pi / 2, np.pi / 2, -np.pi / 2])
+    else:  # beyond 1e15 rad the reduction has no digits left: NaN, not a wrong number
+        assert np.isnan(out[1:]).all()
+
+
+def test_minimum_and_maximum_are_pythons():
+    for a, b in ((1.0, 2.0), (2.0, 1.0), (np.nan, 1.0), (1.0, np.nan), (-0.0, 0.0)):
+        assert repr(KM.minimum(a, b)) == repr(min(a, b))
+        assert repr(KM.maximum(a, b)) == repr(max(a, b))
