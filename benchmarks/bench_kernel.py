@@ -3,9 +3,11 @@
 Full model (Magic Formula tyres, freeplay, stick-slip friction, aligning moment, boundary
 distance and Jw accumulation) on ISO 3888-2 at 40 km/h, a two-pulse steering signal per row,
 for batches of 1 and 4096, on one core and on all cores (numba threads), for each vehicle model
-(``--vehicles``, names of ``steer_env.params.VEHICLES``). Each figure is the best of
-``--repeat`` timed runs after a warm-up run that compiles; ns/substep also shows the median and
-the worst, and the cost relative to the first vehicle of the same batch and cores.
+(``--vehicles``, names of ``steer_env.params.VEHICLES``), through the lanes kernel that
+batches use (``kernel_lanes``) and the row-by-row reference (``kernel.run_serial`` /
+``run_parallel``), alternately in each repeat so that load on the machine hits both alike.
+Each figure is the median of ``--repeat`` timed runs after a warm-up run that compiles, with
+the range over the repeats; "vs rows" is the rows path's median time over this path's.
 
     python benchmarks/bench_kernel.py --vehicles single_track twin_track
 """
@@ -19,7 +21,7 @@ import time
 import numba
 import numpy as np
 
-from steer_env import SteeringParams, kernel
+from steer_env import SteeringParams, kernel, kernel_lanes
 from steer_env.batch import KernelBatch, RunSpec
 from steer_env.params import VEHICLES
 from steer_env.tracks import iso3888_2
@@ -51,21 +53,27 @@ def make_batch(b: int, vehicle: str = "single_track",
     return batch, np.ascontiguousarray(u)
 
 
+PATHS = {  # name -> (serial, parallel)
+    "lanes": (kernel_lanes.run_lanes_serial, kernel_lanes.run_lanes_parallel),
+    "rows": (kernel.run_serial, kernel.run_parallel),
+}
+
+
 def timed(batch: KernelBatch, u: np.ndarray, parallel: bool,
-          repeat: int) -> tuple[list[float], float]:
-    """Wall times of ``repeat`` runs and the substeps actually taken per run."""
-    run = kernel.run_parallel if parallel else kernel.run_serial
+          repeat: int) -> tuple[dict[str, list[float]], float]:
+    """Wall times of ``repeat`` runs of each path (alternating), and the substeps per run."""
     rec = np.zeros((batch.size, 1, kernel.NREC))
-    walls = []
+    walls: dict[str, list[float]] = {name: [] for name in PATHS}
     nsub = 0.0
     for k in range(repeat + 1):
-        batch.reset()
-        t0 = time.perf_counter()
-        run(batch.S, batch.P, batch.SEG, batch.NSEG, u, N_SUB, DT, rec, False)
-        el = time.perf_counter() - t0
-        nsub = float(batch.n_substeps.sum())
-        if k > 0:  # the first run compiles / warms caches
-            walls.append(el)
+        for name, runs in PATHS.items():
+            batch.reset()
+            t0 = time.perf_counter()
+            runs[parallel](batch.S, batch.P, batch.SEG, batch.NSEG, u, N_SUB, DT, rec, False)
+            el = time.perf_counter() - t0
+            nsub = float(batch.n_substeps.sum())
+            if k > 0:  # the first run compiles / warms caches
+                walls[name].append(el)
     return walls, nsub
 
 
@@ -79,24 +87,23 @@ def main() -> None:
     cores = numba.config.NUMBA_NUM_THREADS
     print(f"numba {numba.__version__}, {os.cpu_count()} CPUs, numba threads {cores}, "
           f"{args.repeat} repeats")
-    print("| batch | cores | vehicle | substeps/s | vehicle-s per wall-s | ns/substep best "
-          "(median, worst) | cost vs first |")
-    print("|---:|---:|---|---:|---:|---:|---:|")
+    print("| batch | cores | vehicle | path | M substeps/s, median (range) | ns/substep | "
+          "vs rows |")
+    print("|---:|---:|---|---|---:|---:|---:|")
     for b in args.sizes:
         for label, parallel, threads in (("1", False, 1), (str(cores), True, cores)):
             if parallel and b == 1:
                 continue
             numba.set_num_threads(threads)
-            base = None
             for name in args.vehicles:
                 batch, u = make_batch(b, name)
                 walls, nsub = timed(batch, u, parallel, args.repeat)
-                ns = np.array(walls) / nsub * 1e9
-                base = ns.min() if base is None else base
-                rate = nsub / min(walls)
-                print(f"| {b} | {label} | {name} | {rate / 1e6:.2f} M | {rate * DT:,.0f} | "
-                      f"{ns.min():.1f} ({np.median(ns):.1f}, {ns.max():.1f}) | "
-                      f"{ns.min() / base:.2f} |")
+                rows = np.median(walls["rows"])
+                for path, w in walls.items():
+                    rate = nsub / np.array(w) / 1e6
+                    print(f"| {b} | {label} | {name} | {path} | {np.median(rate):.1f} "
+                          f"({rate.min():.1f}-{rate.max():.1f}) | "
+                          f"{np.median(w) / nsub * 1e9:.1f} | {rows / np.median(w):.2f} |")
         numba.set_num_threads(cores)
 
 

@@ -1,10 +1,11 @@
 """The kernel of another git revision against this checkout's, side by side in one run.
 
 The other revision's ``steer_env/kernel.py`` is loaded as a separate module (numba compiles it
-on first use) and both run the same batch of ``bench_kernel.make_batch`` (full model, ISO
-3888-2, random freeplay and friction, 20 Hz segments) on one core, alternately, so load on the
-machine hits both alike. CPU time per substep (``time.process_time``) is reported as the
-median and the range over the repeats.
+on first use) and runs the same batch of ``bench_kernel.make_batch`` (full model, ISO 3888-2,
+random freeplay and friction, 20 Hz segments) on one core as this checkout's row path
+(``kernel.run_serial``) and lanes path (``kernel_lanes.run_lanes_serial``, what batches use),
+alternately, so load on the machine hits them alike. CPU time per substep
+(``time.process_time``) is reported as the median and the range over the repeats.
 
     python benchmarks/bench_kernel_ab.py --rev 0066d54   # before the exact contact (issue 11)
 """
@@ -25,7 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_kernel as B
 
-from steer_env import kernel
+from steer_env import kernel, kernel_lanes
 
 
 def kernel_at(rev: str) -> ModuleType:
@@ -51,12 +52,14 @@ def main() -> None:
     other = kernel_at(args.rev)
     batch, u = B.make_batch(args.batch)
     rec = np.zeros((batch.size, 1, kernel.NREC))
-    times: dict[str, list[float]] = {args.rev: [], "this checkout": []}
+    runs = {args.rev: other.run_serial, "this checkout, rows": kernel.run_serial,
+            "this checkout, lanes": kernel_lanes.run_lanes_serial}
+    times: dict[str, list[float]] = {name: [] for name in runs}
     for rep in range(args.repeat + 1):  # the first round compiles
-        for name, k in ((args.rev, other), ("this checkout", kernel)):
+        for name, run in runs.items():
             batch.reset()
             t0 = time.process_time()
-            k.run_serial(batch.S, batch.P, batch.SEG, batch.NSEG, u, B.N_SUB, B.DT, rec, False)
+            run(batch.S, batch.P, batch.SEG, batch.NSEG, u, B.N_SUB, B.DT, rec, False)
             el = time.process_time() - t0
             if rep:
                 times[name].append(el / batch.n_substeps.sum() * 1e9)
@@ -65,9 +68,9 @@ def main() -> None:
     print("|---|---:|---:|")
     for name, v in times.items():
         print(f"| {name} | {np.median(v):.1f} | {min(v):.1f}-{max(v):.1f} |")
-    ratio = np.median(times["this checkout"]) / np.median(times[args.rev])
-    print(f"\nthis checkout / {args.rev}: {ratio:.2f}")
-
+    for name in list(runs)[1:]:
+        ratio = np.median(times[args.rev]) / np.median(times[name])
+        print(f"{name}: {ratio:.2f}x the speed of {args.rev}")
 
 if __name__ == "__main__":
     main()
