@@ -9,8 +9,8 @@
 Every env gets uniform random actions drawn in advance (before the clock starts) and is reset
 whenever an episode ends (the resets are inside the timing). Each env is warmed up first (the
 numba kernel compiles or loads its cache), then the measurements are interleaved over
-``--rounds`` rounds and the best round of each is reported, which is the fairest figure on a
-shared machine.
+``--rounds`` rounds; each figure is the median over the rounds with their range, and each ratio
+the ratio of the medians.
 
     python benchmarks/bench_env.py
 """
@@ -99,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
                    help="steps of lane-keeping-v0 (about 100x slower)")
     p.add_argument("--num-envs", type=int, default=1024, help="sub-envs of the vector envs")
     p.add_argument("--vec-steps", type=int, default=100, help="steps of the vector envs")
-    p.add_argument("--rounds", type=int, default=3, help="interleaved rounds (best reported)")
+    p.add_argument("--rounds", type=int, default=5, help="interleaved rounds (median reported)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-highway", action="store_true", help="skip lane-keeping-v0")
     p.add_argument("--no-sb3", action="store_true", help="skip the SB3 adapter")
@@ -122,32 +122,34 @@ def main(argv: list[str] | None = None) -> int:
         runners[f"{STEER_ID} SB3 VecEnv adapter"] = (sb3_runner(
             args.num_envs, args.vec_steps, args.seed), args.num_envs)
 
-    best = dict.fromkeys(runners, 0.0)
+    rates: dict[str, list[float]] = {name: [] for name in runners}
     for _ in range(args.rounds):
         for name, (run, _) in runners.items():
-            best[name] = max(best[name], run())
-
-    lk = best.get("highway-env lane-keeping-v0 (gymnasium.make)")
-    pend = best["Pendulum-v1 (gymnasium.make)"]
-    print(f"# env steps/s, best of {args.rounds} interleaved rounds; {os.cpu_count()} cores, "
-          f"numba threads {os.environ.get('NUMBA_NUM_THREADS', 'default')}, "
+            rates[name].append(run())
+    med = {name: float(np.median(v)) for name, v in rates.items()}
+    lk = med.get("highway-env lane-keeping-v0 (gymnasium.make)")
+    pend = med["Pendulum-v1 (gymnasium.make)"]
+    print(f"# env steps/s, median (range) of {args.rounds} interleaved rounds; "
+          f"{os.cpu_count()} cores, numba threads "
+          f"{os.environ.get('NUMBA_NUM_THREADS', 'default')}, "
           f"{platform.processor() or platform.machine()}")
     print("| env | envs | env steps/s | x lane-keeping-v0 | x Pendulum-v1 |")
     print("|-----|-----:|------------:|------------------:|--------------:|")
     for name, (_, n) in runners.items():
-        v = best[name]
+        v = med[name]
         x_lk = f"{v / lk:.1f}" if lk else "-"
-        print(f"| {name} | {n} | {v:,.0f} | {x_lk} | {v / pend:.2f} |")
-    single = best[f"{STEER_ID} (gymnasium.make)"]
-    vec = best[f"{STEER_ID} native VectorEnv (make_vec)"]
+        print(f"| {name} | {n} | {v:,.0f} ({min(rates[name]):,.0f}-{max(rates[name]):,.0f}) | "
+              f"{x_lk} | {v / pend:.2f} |")
+    single = med[f"{STEER_ID} (gymnasium.make)"]
+    vec = med[f"{STEER_ID} native VectorEnv (make_vec)"]
     print()
     if lk:
         print(f"target single >= 20x lane-keeping-v0: {single / lk:.1f}x "
               f"({'met' if single >= 20 * lk else 'NOT met'})")
-    print(f"target single faster than Pendulum-v1: {single / pend:.2f}x "
-          f"({'met' if single > pend else 'NOT met'})")
-    print(f"target vector >= 500k env steps/s: {vec:,.0f} "
-          f"({'met' if vec >= 5e5 else 'NOT met'})")
+    print(f"target single >= 1.5x Pendulum-v1: {single / pend:.2f}x "
+          f"({'met' if single >= 1.5 * pend else 'NOT met'})")
+    print(f"target vector >= 1M env steps/s at {args.num_envs} envs: {vec:,.0f} "
+          f"({'met' if vec >= 1e6 else 'NOT met'})")
     return 0
 
 

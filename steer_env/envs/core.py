@@ -15,8 +15,9 @@ kernel):
    steering-wheel angle at the end of the step, or the driver torque), applying the lock;
 2. ``kernel_lanes.run_lanes_serial`` / ``run_lanes_parallel`` integrates the rows (a row
    that is done is frozen by the kernel);
-3. ``step.post_step`` computes the reward (criterion increments, penalty on a violation), the
-   terminated / truncated flags, the Jw terms and the observation.
+3. ``step.post_step`` (``post_step_parallel`` for a large batch) computes the reward
+   (criterion increments, penalty on a violation), the terminated / truncated flags, the Jw
+   terms and the observation.
 """
 
 from __future__ import annotations
@@ -66,7 +67,7 @@ from steer_env.envs.step import (
     actions_to_inputs,
     env_step_serial,
     observe_reset,
-    post_step,
+    post_step_parallel,
 )
 from steer_env.params import CriterionParams, check_range, table1_w3
 from steer_env.signals import two_pulse_samples
@@ -406,9 +407,9 @@ class LaneChangeBatch:
             if bad < 0:
                 KL.run_lanes_parallel(S, kb.P, kb.SEG, kb.NSEG, self.U, self.n_sub, kb.dt,
                                       self._rec, False)
-                post_step(S, kb.P, kb.SEG, kb.NSEG, kb.W, kb.T_nominal, self.active,
-                          self.terms, self._pen, self._preview, self._C, self._bounds,
-                          self._inv_scale, self.obs, self.out)
+                post_step_parallel(S, kb.P, kb.SEG, kb.NSEG, kb.W, kb.T_nominal, self.active,
+                                   self.terms, self._pen, self._preview, self._C, self._bounds,
+                                   self._inv_scale, self.obs, self.out)
         else:
             bad = env_step_serial(S, kb.P, kb.SEG, kb.NSEG, self.actions, self._C, self.scale,
                                   self._base, self.active, self.U, self.n_sub, kb.dt,

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from steer_env import kernel as K
 from steer_env import kernel_lanes as KL
@@ -179,6 +179,39 @@ def observe_reset(S, P, SEG, NSEG, W, TN, rows, preview, C, bounds, inv_scale, T
 
 
 @njit(**_JIT)
+def post_row(b, S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, PEN, preview, C, bounds, inv_scale, OBS,
+             OUT):
+    """``post_step`` for row b."""
+    pen_base = C[C_PEN_BOUND] + C[C_PEN_BASE]
+    pen_extra = C[C_PEN_EXTRA]
+    privileged = C[C_PRIVILEGED] != 0.0
+    nfeat = int(C[C_NFEAT])
+    st = S[b]
+    j_prev = TERMS[b, 0] + TERMS[b, 1] + TERMS[b, 2]
+    t0, t1, t2 = _rewarded_terms(st, W[b], TN[b], C)
+    done = st[K.S_DONE] != 0.0
+    code = int(st[K.S_FAIL])
+    r = 0.0
+    if ACTIVE[b]:
+        if done and code != K.FAIL_NONE and code != K.FAIL_TIME_LIMIT:
+            pen = pen_base + pen_extra * (1.0 - st[K.S_PROGRESS])
+            r = -((t0 - TERMS[b, 0]) + (t2 - TERMS[b, 2])) - pen
+        else:
+            r = -((t0 + t1 + t2) - j_prev)
+    OUT[b, O_REWARD] = r
+    OUT[b, O_TERMINATED] = 1.0 if done and code != K.FAIL_TIME_LIMIT else 0.0
+    OUT[b, O_TRUNCATED] = 1.0 if done and code == K.FAIL_TIME_LIMIT else 0.0
+    TERMS[b, 0] = t0
+    TERMS[b, 1] = t1
+    TERMS[b, 2] = t2
+    _info_row(st, W[b], TN[b], OUT[b])
+    pen = st[K.S_PEN_D] + st[K.S_PEN_AY]
+    OUT[b, O_INFO + 9] = pen - PEN[b] if ACTIVE[b] else 0.0
+    PEN[b] = pen
+    observe_row(st, P[b], SEG[b], NSEG[b], preview, nfeat, privileged, bounds, inv_scale, OBS[b])
+
+
+@njit(**_JIT)
 def post_step(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, PEN, preview, C, bounds, inv_scale, OBS,
               OUT):
     """After the kernel step: Jw terms, reward, episode-end flags and observation per row.
@@ -191,35 +224,18 @@ def post_step(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, PEN, preview, C, bounds, in
     previous step (integral of boundary penetration [m s] plus of the a_y excess [m/s]); the
     info's ``cost`` is its increment over this step.
     """
-    pen_base = C[C_PEN_BOUND] + C[C_PEN_BASE]
-    pen_extra = C[C_PEN_EXTRA]
-    privileged = C[C_PRIVILEGED] != 0.0
-    nfeat = int(C[C_NFEAT])
     for b in range(S.shape[0]):
-        st = S[b]
-        j_prev = TERMS[b, 0] + TERMS[b, 1] + TERMS[b, 2]
-        t0, t1, t2 = _rewarded_terms(st, W[b], TN[b], C)
-        done = st[K.S_DONE] != 0.0
-        code = int(st[K.S_FAIL])
-        r = 0.0
-        if ACTIVE[b]:
-            if done and code != K.FAIL_NONE and code != K.FAIL_TIME_LIMIT:
-                pen = pen_base + pen_extra * (1.0 - st[K.S_PROGRESS])
-                r = -((t0 - TERMS[b, 0]) + (t2 - TERMS[b, 2])) - pen
-            else:
-                r = -((t0 + t1 + t2) - j_prev)
-        OUT[b, O_REWARD] = r
-        OUT[b, O_TERMINATED] = 1.0 if done and code != K.FAIL_TIME_LIMIT else 0.0
-        OUT[b, O_TRUNCATED] = 1.0 if done and code == K.FAIL_TIME_LIMIT else 0.0
-        TERMS[b, 0] = t0
-        TERMS[b, 1] = t1
-        TERMS[b, 2] = t2
-        _info_row(st, W[b], TN[b], OUT[b])
-        pen = st[K.S_PEN_D] + st[K.S_PEN_AY]
-        OUT[b, O_INFO + 9] = pen - PEN[b] if ACTIVE[b] else 0.0
-        PEN[b] = pen
-        observe_row(st, P[b], SEG[b], NSEG[b], preview, nfeat, privileged, bounds, inv_scale,
-                    OBS[b])
+        post_row(b, S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, PEN, preview, C, bounds, inv_scale,
+                 OBS, OUT)
+
+
+@njit(parallel=True, **_JIT)
+def post_step_parallel(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, PEN, preview, C, bounds,
+                       inv_scale, OBS, OUT):
+    """``post_step`` with the rows spread over the cores (the rows are independent)."""
+    for b in prange(S.shape[0]):
+        post_row(b, S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, PEN, preview, C, bounds, inv_scale,
+                 OBS, OUT)
 
 
 # One compiled call per env step of a small batch (the single env): actions -> kernel -> reward,
