@@ -184,9 +184,6 @@ def plot_episode(run: Path, meta: dict[str, Any], kwargs: dict[str, Any], path: 
     ax.set_ylabel("Y [m]")
     fig.tight_layout()
     atomic_savefig(fig, path, dpi=110)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
 
 
 def write_tables(cells: list[CellResult], meta: dict[str, Any], out: Path, seed: int,

@@ -21,7 +21,9 @@ constraints fail, Jw = inf. Here:
 from __future__ import annotations
 
 import math
+import sys
 import time
+import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -231,6 +233,27 @@ def _cma_seed(seed: int, start: int, restart: int) -> int:
     return int(ss.generate_state(1)[0] % (2**31 - 2)) + 1
 
 
+
+def import_cma() -> Any:
+    """``cma``, imported without its optional ``scipy.stats`` and ``matplotlib.pyplot`` (about
+    1.2 s of a 5 s ``steer-env optimise``): cma uses the first only for Kendall's tau in its
+    surrogate models, which we do not use (it falls back to its own code), and the second for
+    its plots. Both stay importable as usual afterwards."""
+    if "cma" in sys.modules:
+        return sys.modules["cma"]
+    blocked = [m for m in ("scipy.stats", "matplotlib.pyplot") if m not in sys.modules]
+    for m in blocked:
+        sys.modules[m] = None  # type: ignore[assignment]  # an import of it then fails
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # cma's "could not import matplotlib.pyplot"
+            import cma
+    finally:
+        for m in blocked:
+            if m in sys.modules and sys.modules[m] is None:
+                del sys.modules[m]
+    return cma
+
 def optimise_many(
     problems: Sequence[Problem],
     config: OptimiseConfig | None = None,
@@ -242,8 +265,7 @@ def optimise_many(
     ``progress``: a tqdm bar over generations (a string sets its label). Deterministic for given
     problems (their seeds) and config. Returns one OptimResult per problem, in order.
     """
-    import cma
-
+    cma = import_cma()
     cfg = config or OptimiseConfig()
     problems = list(problems)
     if not problems:

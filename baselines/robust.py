@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.evaluation import MISS_OFFSET, evaluate, make_spec, sample_rows
-from baselines.optimise import OptimiseConfig, _cma_seed, _own_rng, _Slot
+from baselines.optimise import OptimiseConfig, _cma_seed, _own_rng, _Slot, import_cma
 from baselines.sinusoid import SignalBounds, SymmetricTwoPulseFamily, TwoPulse, TwoPulseFamily
 from steer_env.batch import RunSpec, control_segments
 from steer_env.io import atomic_write_json
@@ -144,7 +144,7 @@ def optimise_robust(
     side by side with ``config.n_starts`` instances per ranking (``SURROGATES``). ``x0``:
     signals (e.g. the per-model optima) screened with the random points, so that the result
     is never worse than the best of them. Deterministic for a config seed and x0."""
-    import cma
+    cma = import_cma()
 
     if objective not in OBJECTIVES:
         raise ValueError(f"objective = {objective!r} is not allowed: use one of {OBJECTIVES}")

@@ -37,3 +37,27 @@ def source_fingerprint(modules: tuple[str, ...]) -> str:
 def expected(module: str) -> str:
     """The ``COMPILED_AGAINST`` value ``module`` should hold now."""
     return source_fingerprint(JIT_DEPENDENCIES[module])
+
+
+def update() -> list[str]:
+    """Rewrite every stale ``COMPILED_AGAINST`` in the table's order (a module's own value is
+    part of the sources of the modules after it); returns the modules changed."""
+    import re
+
+    changed = []
+    for module in JIT_DEPENDENCIES:
+        spec = importlib.util.find_spec(module)
+        assert spec is not None and spec.origin is not None
+        with open(spec.origin, encoding="utf-8") as f:
+            text = f.read()
+        new = re.sub(r'^COMPILED_AGAINST = "[^"]*"$', f'COMPILED_AGAINST = "{expected(module)}"',
+                     text, count=1, flags=re.M)
+        if new != text:
+            with open(spec.origin, "w", encoding="utf-8") as f:
+                f.write(new)
+            changed.append(module)
+    return changed
+
+
+if __name__ == "__main__":
+    print("updated:", ", ".join(update()) or "nothing (all current)")

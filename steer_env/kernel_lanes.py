@@ -17,6 +17,7 @@ A lane that ends keeps its state: later substeps select the old values.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -28,6 +29,9 @@ COMPILED_AGAINST = "a86229e3d693"
 
 LANES = 32  # rows per block: 8 AVX2 vectors
 MIN_LANES = 4  # fewer rows than this run one by one (``run_row``): the block costs more
+# numba's thread count, frozen into the compiled code (numba.get_num_threads() would make it
+# uncacheable); it only decides how a small batch is cut into blocks
+_CORES = numba.config.NUMBA_NUM_THREADS
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 _INLINE = {**_JIT, "inline": "always"}
 
@@ -435,12 +439,16 @@ def run_lanes_serial(S, P, SEG, NSEG, U, n_sub, dt, REC, record):
 
 @njit(parallel=True, **_JIT)
 def run_lanes_parallel(S, P, SEG, NSEG, U, n_sub, dt, REC, record):
-    """``run_lanes_serial`` with the blocks and the single rows spread over the cores."""
+    """``run_lanes_serial`` with the blocks and the single rows spread over the cores; a batch
+    of fewer than ``LANES`` rows per core is cut into one block per core (of at least
+    ``MIN_LANES`` rows) so that every core has a share."""
     lanes, single = _split(P, S.shape[0])
-    n_blocks = (lanes.shape[0] + LANES - 1) // LANES
+    n = lanes.shape[0]
+    n_blocks = max((n + LANES - 1) // LANES, min(_CORES, n // MIN_LANES))
+    size = (n + n_blocks - 1) // n_blocks if n_blocks > 0 else 0
     for j in prange(n_blocks):
         run_block(S, P, SEG, NSEG, U, n_sub, dt, REC, record,
-                  lanes[j * LANES:min((j + 1) * LANES, lanes.shape[0])])
+                  lanes[j * size:min((j + 1) * size, n)])
     for q in prange(single.shape[0]):
         b = single[q]
         K.run_row(S[b], P[b], SEG[b], NSEG[b], U[b], n_sub, dt, REC[b], record)

@@ -14,13 +14,14 @@ from steer_env.simulate import SimResult
 from steer_env.tracks import Track
 
 
-def _figure(*args: Any, **kwargs: Any) -> Any:
-    import matplotlib
+def _figure(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float] | None = None,
+            **kwargs: Any) -> Any:
+    """(figure, axes) like ``pyplot.subplots``, on a figure of its own: no pyplot import
+    (a quarter of a second) and nothing to close."""
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    return plt.subplots(*args, **kwargs)
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(nrows, ncols, **kwargs)
 
 
 def draw_track(ax: Any, track: Track) -> None:
@@ -80,8 +81,4 @@ def plot_runs(
     head = title or ""
     fig.suptitle((head + "\n" if head else "") + jw_title(first), fontsize=10)
     fig.tight_layout()
-    out = atomic_savefig(fig, path, dpi=110)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
-    return out
+    return atomic_savefig(fig, path, dpi=110)

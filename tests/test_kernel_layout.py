@@ -32,7 +32,7 @@ def test_compiled_modules_name_the_sources_they_were_built_from(module):
     """numba's cache=True keys a module by its own file: an edit to the kernel code it compiles
     in must come with an edit there (its COMPILED_AGAINST), which recompiles it."""
     assert importlib.import_module(module).COMPILED_AGAINST == expected(module), (
-        f"{module}.COMPILED_AGAINST is stale: set it to {expected(module)!r}")
+        f"{module}.COMPILED_AGAINST is stale: run python -m steer_env.jit_sources")
 
 
 def test_the_fingerprint_moves_with_the_sources(tmp_path, monkeypatch):
