@@ -1,6 +1,6 @@
 """Wall time of one ISO 3888-2 optimisation and of the Fig. 12 reproduction (both manoeuvres).
 
-Targets on 2 cores: <= 2 s and <= 60 s. Run: ``python benchmarks/bench_optimise.py``
+Targets on 2 cores (issue 9): <= 2 s and <= 45 s. Run: ``python benchmarks/bench_optimise.py``
 (``--quick`` skips the reproduction). The reproduction runs from scratch in a temporary
 directory (no cache), exactly as ``steer-env reproduce-paper --parts fig12`` does; Fig. 10 and
 the speed check are extra parts, timed with ``--fig10``.
@@ -46,7 +46,7 @@ def main() -> None:
             print(f"  fig12 {m}: {res.wall_s:.1f} s")
         total = time.perf_counter() - t0
         print(f"Fig. 12 reproduction, both manoeuvres (9 optimisations + polish + 9x9 "
-              f"each): {total:.1f} s   [target <= 60 s]")
+              f"each): {total:.1f} s   [target <= 45 s]")
         if args.fig10:
             pts, w10 = paper.run_fig10(tmp, log=lambda _s: None)
             _, ws = paper.run_speed_check(tmp, log=lambda _s: None)
