@@ -348,25 +348,45 @@ def _criterion(L, Q, X, nl, dt):
 
 @njit(**_JIT)
 def run_block(S, P, SEG, NSEG, U, n_sub, dt, REC, record, rows):
-    """``kernel.run_row`` for the rows ``rows`` (at most ``LANES``), in lanes."""
+    """``kernel.run_row`` for the rows ``rows`` (at most ``LANES``), in lanes.
+
+    At each control segment's start the rows that have ended leave the block (their lanes are
+    filled by moving the others down), so that the vector loops only run lanes still moving;
+    an ended row's state is already in ``S``, from which its records are taken.
+    """
     nl = rows.shape[0]
+    lane_rows = rows.copy()  # the row in each lane
+    gone = np.empty(nl, np.int64)  # rows that have left the block
+    n_gone = 0
     L = np.empty((K.NS, LANES))
     Q = np.empty((K.NP, LANES))
     X = np.zeros((NX, LANES))
-    _load(S, P, SEG, NSEG, rows, nl, L, Q, X)
+    _load(S, P, SEG, NSEG, lane_rows, nl, L, Q, X)
     seg_time = n_sub * dt
     if record:
         for ln in range(nl):
-            K._record(S[rows[ln]], REC[rows[ln], 0])
+            K._record(S[lane_rows[ln]], REC[lane_rows[ln], 0])
     for k in range(U.shape[1]):
-        n_act = 0
+        # compact: ended rows out, the others moved down (a lane's arithmetic does not depend
+        # on its position)
+        kept = 0
         for ln in range(nl):
-            b = rows[ln]
-            act = L[K.S_DONE, ln] == 0.0
-            X[X_ACT, ln] = 1.0 if act else 0.0
-            if not act:
+            if L[K.S_DONE, ln] != 0.0:
+                gone[n_gone] = lane_rows[ln]
+                n_gone += 1
                 continue
-            n_act += 1
+            if kept != ln:
+                L[:, kept] = L[:, ln]
+                Q[:, kept] = Q[:, ln]
+                X[:, kept] = X[:, ln]
+                lane_rows[kept] = lane_rows[ln]
+            kept += 1
+        nl = kept
+        if nl == 0 and not record:
+            break
+        for ln in range(nl):
+            b = lane_rows[ln]
+            X[X_ACT, ln] = 1.0
             X[X_PSI0, ln] = L[K.S_PSI, ln]
             if Q[K.P_TORQUE_MODE, ln] > 0.5:
                 L[K.S_MD, ln] = U[b, k]
@@ -378,32 +398,31 @@ def run_block(S, P, SEG, NSEG, U, n_sub, dt, REC, record, rows):
                 L[K.S_FYAW_PREV, ln] = L[K.S_FYAW, ln]
                 L[K.S_FROLL_PREV, ln] = L[K.S_FROLL, ln]
                 L[K.S_AY_PREV, ln] = L[K.S_AY, ln]
-        started = np.empty(nl, np.bool_)
-        for ln in range(nl):
-            started[ln] = X[X_ACT, ln] != 0.0
+        n_act = nl
         for i in range(n_sub):
             if n_act == 0:
                 break
             _integrate(L, Q, X, nl, i, dt)
             _forces(L, Q, X, nl)
             _fast_boundary(L, Q, X, nl)
-            _boundary(L, Q, X, SEG, NSEG, rows, nl)
+            _boundary(L, Q, X, SEG, NSEG, lane_rows, nl)
             n_act = _criterion(L, Q, X, nl, dt)
         for ln in range(nl):
-            b = rows[ln]
-            if started[ln]:
-                done = X[X_ACT, ln] == 0.0
-                if Q[K.P_TORQUE_MODE, ln] <= 0.5 and not done:
-                    L[K.S_PSI, ln] = U[b, k]
-                dgate_min = L[K.S_DGATE_MIN, ln]
-                L[K.S_KMAX2, ln] = 0.0 if dgate_min == np.inf else 1.0 / (dgate_min * dgate_min)
-                L[K.S_PROGRESS, ln] = K._progress(L[K.S_X, ln], Q[K.P_X0, ln],
-                                                 X[X_INV_SPAN, ln])
-                L[K.S_DONE, ln] = 1.0 if done else 0.0
-                for q in range(K.NS):
-                    S[b, q] = L[q, ln]
+            b = lane_rows[ln]
+            done = X[X_ACT, ln] == 0.0
+            if Q[K.P_TORQUE_MODE, ln] <= 0.5 and not done:
+                L[K.S_PSI, ln] = U[b, k]
+            dgate_min = L[K.S_DGATE_MIN, ln]
+            L[K.S_KMAX2, ln] = 0.0 if dgate_min == np.inf else 1.0 / (dgate_min * dgate_min)
+            L[K.S_PROGRESS, ln] = K._progress(L[K.S_X, ln], Q[K.P_X0, ln], X[X_INV_SPAN, ln])
+            L[K.S_DONE, ln] = 1.0 if done else 0.0
+            for q in range(K.NS):
+                S[b, q] = L[q, ln]
             if record:
                 K._record(S[b], REC[b, k + 1])
+        if record:
+            for g in range(n_gone):
+                K._record(S[gone[g]], REC[gone[g], k + 1])
 
 
 @njit(**_INLINE)
