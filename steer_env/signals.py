@@ -36,6 +36,12 @@ def two_pulse_samples(x: ArrayLike, t: ArrayLike) -> NDArray[np.float64]:
 
 def _pulse(t: NDArray[np.float64], t0: NDArray[np.float64] | float,
            a: NDArray[np.float64] | float, f: NDArray[np.float64] | float) -> NDArray[np.float64]:
-    """One full-period sine pulse of amplitude a starting at t0, zero elsewhere (broadcasting)."""
+    """One full-period sine pulse of amplitude a starting at t0, zero elsewhere (broadcasting).
+
+    The sine is evaluated inside the pulse only (a pulse covers a fraction of a long signal;
+    the same values as ``np.where(on, a * sin(...), 0)``, at a fraction of its cost)."""
     on = (t >= t0) & (t <= t0 + 1.0 / f)
-    return np.where(on, a * np.sin(2 * np.pi * f * (t - t0)), 0.0)
+    phase = np.broadcast_to(2 * np.pi * f * (t - t0), on.shape)
+    out = np.zeros(on.shape)
+    out[on] = np.broadcast_to(a, on.shape)[on] * np.sin(phase[on])
+    return out
