@@ -449,6 +449,10 @@ def _split(P, n_rows):
 @njit(**_JIT)
 def run_lanes_serial(S, P, SEG, NSEG, U, n_sub, dt, REC, record):
     """All rows of ``kernel.run_serial``'s arguments: blocks of lanes, then the rest by row."""
+    if S.shape[0] < MIN_LANES:  # the single env: no block, and nothing to allocate
+        for b in range(S.shape[0]):
+            K.run_row(S[b], P[b], SEG[b], NSEG[b], U[b], n_sub, dt, REC[b], record)
+        return
     lanes, single = _split(P, S.shape[0])
     for j in range(0, lanes.shape[0], LANES):
         run_block(S, P, SEG, NSEG, U, n_sub, dt, REC, record, lanes[j:j + LANES])
