@@ -123,54 +123,52 @@ def _cos_poly(zz: float) -> float:
 
 
 @njit(**_INLINE)
-def sin(x: float) -> float:
-    """sin(x), x [rad], branching form; NaN for |x| >= 1e15 (and inf, NaN). Bitwise equal to
-    ``sin_lanes``."""
+def _sin_cos(x: float, cosine: bool) -> float:
+    """sin(x) or cos(x), branching form: only the polynomial the octant needs."""
     ax = abs(x)
     if not ax < _XMAX:
         return math.nan
     octant, y = _octant(ax)
     z = ax if octant == 0 and y == 0.0 else _reduced(ax, y)
     zz = z * z
-    r = _cos_poly(zz) if (octant == 2) | (octant == 6) else _sin_poly(z, zz)
-    return -r if (octant >= 4) != (x < 0.0) else r
+    r = _cos_poly(zz) if ((octant == 2) | (octant == 6)) != cosine else _sin_poly(z, zz)
+    neg = ((octant == 2) | (octant == 4)) if cosine else ((octant >= 4) != (x < 0.0))
+    return -r if neg else r
+
+
+@njit(**_INLINE)
+def _sin_cos_lanes(x: float, cosine: bool) -> float:
+    """``_sin_cos`` in select form (vectorises across rows): both polynomials, the same bits."""
+    ax = abs(x)
+    ok = ax < _XMAX
+    octant, y = _octant(ax if ok else 0.0)
+    z = _reduced(ax, y)
+    zz = z * z
+    r = _cos_poly(zz) if ((octant == 2) | (octant == 6)) != cosine else _sin_poly(z, zz)
+    neg = ((octant == 2) | (octant == 4)) if cosine else ((octant >= 4) != (x < 0.0))
+    r = -r if neg else r
+    return r if ok else math.nan
+
+
+@njit(**_INLINE)
+def sin(x: float) -> float:
+    """sin(x), x [rad]; NaN for |x| >= 1e15 (and inf, NaN). Bitwise equal to ``sin_lanes``."""
+    return _sin_cos(x, False)
 
 
 @njit(**_INLINE)
 def cos(x: float) -> float:
-    """cos(x), x [rad], branching form; NaN for |x| >= 1e15 (and inf, NaN). Bitwise equal to
-    ``cos_lanes``."""
-    ax = abs(x)
-    if not ax < _XMAX:
-        return math.nan
-    octant, y = _octant(ax)
-    z = ax if octant == 0 and y == 0.0 else _reduced(ax, y)
-    zz = z * z
-    r = _sin_poly(z, zz) if (octant == 2) | (octant == 6) else _cos_poly(zz)
-    return -r if (octant == 2) | (octant == 4) else r
+    """cos(x), x [rad]; NaN for |x| >= 1e15 (and inf, NaN). Bitwise equal to ``cos_lanes``."""
+    return _sin_cos(x, True)
 
 
 @njit(**_INLINE)
 def sin_lanes(x: float) -> float:
     """``sin`` in select form (vectorises across rows)."""
-    ax = abs(x)
-    ok = ax < _XMAX
-    octant, y = _octant(ax if ok else 0.0)
-    z = _reduced(ax, y)
-    zz = z * z
-    r = _cos_poly(zz) if (octant == 2) | (octant == 6) else _sin_poly(z, zz)
-    r = -r if (octant >= 4) != (x < 0.0) else r
-    return r if ok else math.nan
+    return _sin_cos_lanes(x, False)
 
 
 @njit(**_INLINE)
 def cos_lanes(x: float) -> float:
     """``cos`` in select form (vectorises across rows)."""
-    ax = abs(x)
-    ok = ax < _XMAX
-    octant, y = _octant(ax if ok else 0.0)
-    z = _reduced(ax, y)
-    zz = z * z
-    r = _sin_poly(z, zz) if (octant == 2) | (octant == 6) else _cos_poly(zz)
-    r = -r if (octant == 2) | (octant == 4) else r
-    return r if ok else math.nan
+    return _sin_cos_lanes(x, True)
