@@ -40,7 +40,7 @@ from numba import njit, prange
 from steer_env import kernel_math as KM
 
 # the kernel_math sources compiled in here (``steer_env.jit_sources``; a test checks)
-COMPILED_AGAINST = "e88ae87ae24f"
+COMPILED_AGAINST = "ca7ddfc2dc83"
 
 # --- state columns -------------------------------------------------------------------------------
 S_T = 0

@@ -25,7 +25,7 @@ from steer_env import kernel as K
 from steer_env import kernel_math as KM
 
 # the kernel and kernel_math sources compiled in here (``steer_env.jit_sources``)
-COMPILED_AGAINST = "8aed8777c6ca"
+COMPILED_AGAINST = "7425346deb7d"
 
 LANES = 32  # rows per block: 8 AVX2 vectors
 MIN_LANES = 4  # fewer rows than this run one by one (``run_row``): the block costs more

@@ -17,7 +17,10 @@ import math
 
 from numba import njit
 
-_INLINE = {"cache": True, "nogil": True, "error_model": "numpy", "inline": "always"}
+# plain numba functions, which LLVM inlines where they are called (and vectorises there):
+# numba-level inlining (inline="always") of their ~40 call sites made compiling the row kernel
+# take 41 s instead of 6 s, for the same machine code speed
+_INLINE = {"cache": True, "nogil": True, "error_model": "numpy"}
 
 _PIO2 = 1.5707963267948966
 _PIO4 = 0.7853981633974483
