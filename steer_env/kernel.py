@@ -1,6 +1,8 @@
 """The batched physics kernel: steering (eq. 13-15), single- or twin-track vehicle, boundary
-distance and the Jw accumulators, in one numba function per row. This is the only
-implementation of the dynamics; the envs, ``simulate`` and the optimiser all call it.
+distance and the Jw accumulators, in one numba function per row (``run_row``). This is the
+implementation of the dynamics; ``kernel_lanes`` runs the same arithmetic across the rows of a
+batch in SIMD lanes (bitwise the same results), and the envs, ``simulate`` and the optimiser
+call that.
 
 Arrays (leading batch axis ``B``):
 
@@ -40,7 +42,7 @@ from numba import njit, prange
 from steer_env import kernel_math as KM
 
 # the kernel_math sources compiled in here (``steer_env.jit_sources``; a test checks)
-COMPILED_AGAINST = "ca7ddfc2dc83"
+COMPILED_AGAINST = "7f449a07b5bb"
 
 # --- state columns -------------------------------------------------------------------------------
 S_T = 0
@@ -860,7 +862,7 @@ def run_row(st, pr, seg, nseg, u, n_sub, dt, rec, record):
 
 @njit(**_JIT)
 def run_serial(S, P, SEG, NSEG, U, n_sub, dt, REC, record):
-    """All rows, one after another (best for small batches)."""
+    """All rows, one after another: the reference that ``kernel_lanes`` is checked against."""
     for b in range(S.shape[0]):
         run_row(S[b], P[b], SEG[b], NSEG[b], U[b], n_sub, dt, REC[b], record)
 

@@ -7,12 +7,13 @@ Rows of the single-track model with Coulomb friction run here; twin-track rows a
 friction (an ``exp`` per substep, which would keep the loop scalar) take ``run_row``. Per
 substep of a block:
 
-1. dynamics and forces of every active lane, and the boundary distance where the body is inside
-   one segment or in a gap far from every cone (vectorised);
+1. integration, tyre forces, and the boundary distance where the body is inside one segment
+   or in a gap far from every cone (three vectorised loops);
 2. the exact boundary distance (``kernel.boundary_distance``) of the other lanes, one by one;
 3. criterion, failure codes and the end of each run (vectorised).
 
-A lane that ends keeps its state: later substeps select the old values.
+A lane that ends keeps its state (later substeps select the old values) until the next control
+segment starts, when the ended rows leave the block.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from steer_env import kernel as K
 from steer_env import kernel_math as KM
 
 # the kernel and kernel_math sources compiled in here (``steer_env.jit_sources``)
-COMPILED_AGAINST = "7425346deb7d"
+COMPILED_AGAINST = "252e7eba813b"
 
 LANES = 32  # rows per block: 8 AVX2 vectors
 MIN_LANES = 4  # fewer rows than this run one by one (``run_row``): the block costs more
@@ -37,7 +38,7 @@ _INLINE = {**_JIT, "inline": "always"}
 
 # rows of the per-lane scratch array X
 (X_ACT, X_PSI0, X_INV_V, X_INV_MASS, X_INV_IZ, X_INV_SPAN, X_D_ALL, X_D_GATE, X_MIN_CX, X_FULL,
- X_XP, X_YP, X_CP, X_SP, X_CUR, X_CUR_X0, X_CUR_X1, X_CUR_YR, X_CUR_YL, X_CUR_GATE,
+ X_XP, X_YP, X_CP, X_SP, X_LO, X_CUR_X0, X_CUR_X1, X_CUR_YR, X_CUR_YL, X_CUR_GATE,
  X_PREV_X1) = range(21)
 NX = 21
 
@@ -81,7 +82,6 @@ def _cursor(seg, nseg, lo, X, ln):
     j = 0
     while j < nseg and seg[j, 1] < lo:
         j += 1
-    X[X_CUR, ln] = j
     X[X_PREV_X1, ln] = seg[j - 1, 1] if j > 0 else -np.inf
     if j < nseg:
         X[X_CUR_X0, ln] = seg[j, 0]
@@ -256,40 +256,39 @@ def _fast_boundary(L, Q, X, nl):
         X[X_D_ALL, ln] = dd if inside else np.inf
         X[X_D_GATE, ln] = dd if (inside and gate) else np.inf
         X[X_MIN_CX, ln] = x - ext
+        X[X_LO, ln] = lo
         # 1.0: the exact path (the cursor is right), 2.0: the cursor moved (``_boundary``)
         X[X_FULL, ln] = 0.0 if (inside or gap or not act) else (1.0 if valid else 2.0)
 
 
 @njit(**_INLINE)
 def _boundary(L, Q, X, SEG, NSEG, rows, nl):
-    """Phase 2: the exact boundary distance of the lanes phase 1 left to it."""
+    """Phase 2: the exact boundary distance of the lanes phase 1 left to it, and the segment
+    cursor moved where it no longer points at the first segment ending beyond the body."""
     for ln in range(nl):
-        if X[X_FULL, ln] == 0.0:
+        full = X[X_FULL, ln]
+        if full == 0.0:
             continue
         b = rows[ln]
-        half_len = Q[K.P_HALF_LEN, ln]
-        half_w = Q[K.P_HALF_W, ln]
         x = L[K.S_X, ln]
+        y = L[K.S_Y, ln]
         c = L[K.S_COS, ln]
         s = L[K.S_SIN, ln]
         xp = X[X_XP, ln]
+        yp = X[X_YP, ln]
         cp = X[X_CP, ln]
         sp = X[X_SP, ln]
-        # with the cursor right, phase 1 has already found the fast path closed
-        y = L[K.S_Y, ln]
-        yp = X[X_YP, ln]
-        if X[X_FULL, ln] == 1.0:
-            d_all, d_gate, min_cx = K.boundary_distance_full(x, y, c, s, xp, yp, cp, sp,
-                                                             half_len, half_w, SEG[b], NSEG[b])
-        else:
-            d_all, d_gate, min_cx = K.boundary_distance(x, y, c, s, xp, yp, cp, sp, half_len,
+        half_len = Q[K.P_HALF_LEN, ln]
+        half_w = Q[K.P_HALF_W, ln]
+        if full == 1.0:  # the cursor is right: phase 1 has found the fast path closed
+            d_all, d_gate, _ = K.boundary_distance_full(x, y, c, s, xp, yp, cp, sp, half_len,
                                                         half_w, SEG[b], NSEG[b])
+        else:
+            d_all, d_gate, _ = K.boundary_distance(x, y, c, s, xp, yp, cp, sp, half_len,
+                                                   half_w, SEG[b], NSEG[b])
+            _cursor(SEG[b], NSEG[b], X[X_LO, ln], X, ln)
         X[X_D_ALL, ln] = d_all
         X[X_D_GATE, ln] = d_gate
-        X[X_MIN_CX, ln] = min_cx
-        ext = half_len * abs(c) + half_w * abs(s)
-        ext_p = half_len * abs(cp) + half_w * abs(sp)
-        _cursor(SEG[b], NSEG[b], min(x - ext, xp - ext_p), X, ln)
 
 
 @njit(**_INLINE)

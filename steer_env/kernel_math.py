@@ -20,7 +20,7 @@ from numba import njit
 # plain numba functions, which LLVM inlines where they are called (and vectorises there):
 # numba-level inlining (inline="always") of their ~40 call sites made compiling the row kernel
 # take 41 s instead of 6 s, for the same machine code speed
-_INLINE = {"cache": True, "nogil": True, "error_model": "numpy"}
+_JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 
 _PIO2 = 1.5707963267948966
 _PIO4 = 0.7853981633974483
@@ -34,14 +34,14 @@ _DP3 = 2.69515142907905952645e-15
 _XMAX = 1e15  # beyond it the three-part reduction loses every digit
 
 
-@njit(**_INLINE)
+@njit(**_JIT)
 def minimum(a: float, b: float) -> float:
     """``min(a, b)`` as Python and numba define it (a unless b < a, so NaN in a stays), as a
     select: numba's builtin keeps LLVM from vectorising the loop around it."""
     return b if b < a else a
 
 
-@njit(**_INLINE)
+@njit(**_JIT)
 def maximum(a: float, b: float) -> float:
     """``max(a, b)`` (a unless b > a), as a select."""
     return b if b > a else a
@@ -53,7 +53,7 @@ _Q = (2.485846490142306297962e1, 1.650270098316988542046e2, 4.328810604912902668
       4.853903996359136964868e2, 1.945506571482613964425e2)
 
 
-@njit(**_INLINE)
+@njit(**_JIT)
 def _atan_reduced(xr: float) -> float:
     """atan(xr) for |xr| <= 0.66: Cephes' xr + xr z P(z) / Q(z), z = xr^2."""
     z = xr * xr
@@ -62,7 +62,7 @@ def _atan_reduced(xr: float) -> float:
     return xr * (z * p / q) + xr
 
 
-@njit(**_INLINE)
+@njit(**_JIT)
 def atan(x: float) -> float:
     """arctan(x) [rad], branching form (a row's own loop): reduced to |xr| <= 0.66 by
     atan(x) = pi/4 + atan((x-1)/(x+1)) or pi/2 - atan(1/x). Bitwise equal to ``atan_lanes``."""
@@ -76,7 +76,7 @@ def atan(x: float) -> float:
     return -r if x < 0.0 else r
 
 
-@njit(**_INLINE)
+@njit(**_JIT)
 def atan_lanes(x: float) -> float:
     """``atan`` in select form, which vectorises across rows (both reductions are computed):
     the small-argument case divides by 1.0 and adds 0.0 to a value >= 0, which leaves it as
@@ -92,7 +92,7 @@ def atan_lanes(x: float) -> float:
     return -r if x < 0.0 else r
 
 
-@njit(**_INLINE)
+@njit(**_JIT)
 def _octant(ax: float) -> tuple[int, float]:
     """(octant, j) for ax = j pi/4 + z, j even, |z| <= pi/4; ax < 1e15."""
     j = int(ax * _FOPI)
@@ -100,14 +100,14 @@ def _octant(ax: float) -> tuple[int, float]:
     return j & 7, float(j)
 
 
-@njit(**_INLINE)
+@njit(**_JIT)
 def _reduced(ax: float, y: float) -> float:
     """z = ax - y pi/4 in three steps (exact for y = 0)."""
     return ((ax - y * _DP1) - y * _DP2) - y * _DP3
 
 
 # Cephes' polynomials in zz = z^2, evaluated by Estrin's scheme (half Horner's latency)
-@njit(**_INLINE)
+@njit(**_JIT)
 def _sin_poly(z: float, zz: float) -> float:
     z4 = zz * zz
     a = 1.58962301576546568060e-10 * zz - 2.50507477628578072866e-8
@@ -116,7 +116,7 @@ def _sin_poly(z: float, zz: float) -> float:
     return z + z * zz * ((a * z4 + b) * z4 + c)
 
 
-@njit(**_INLINE)
+@njit(**_JIT)
 def _cos_poly(zz: float) -> float:
     z4 = zz * zz
     a = -1.13585365213876817300e-11 * zz + 2.08757008419747316778e-9
@@ -125,7 +125,7 @@ def _cos_poly(zz: float) -> float:
     return 1.0 - 0.5 * zz + z4 * ((a * z4 + b) * z4 + c)
 
 
-@njit(**_INLINE)
+@njit(**_JIT)
 def _sin_cos(x: float, cosine: bool) -> float:
     """sin(x) or cos(x), branching form: only the polynomial the octant needs."""
     ax = abs(x)
@@ -139,7 +139,7 @@ def _sin_cos(x: float, cosine: bool) -> float:
     return -r if neg else r
 
 
-@njit(**_INLINE)
+@njit(**_JIT)
 def _sin_cos_lanes(x: float, cosine: bool) -> float:
     """``_sin_cos`` in select form (vectorises across rows): both polynomials, the same bits."""
     ax = abs(x)
@@ -153,25 +153,25 @@ def _sin_cos_lanes(x: float, cosine: bool) -> float:
     return r if ok else math.nan
 
 
-@njit(**_INLINE)
+@njit(**_JIT)
 def sin(x: float) -> float:
     """sin(x), x [rad]; NaN for |x| >= 1e15 (and inf, NaN). Bitwise equal to ``sin_lanes``."""
     return _sin_cos(x, False)
 
 
-@njit(**_INLINE)
+@njit(**_JIT)
 def cos(x: float) -> float:
     """cos(x), x [rad]; NaN for |x| >= 1e15 (and inf, NaN). Bitwise equal to ``cos_lanes``."""
     return _sin_cos(x, True)
 
 
-@njit(**_INLINE)
+@njit(**_JIT)
 def sin_lanes(x: float) -> float:
     """``sin`` in select form (vectorises across rows)."""
     return _sin_cos_lanes(x, False)
 
 
-@njit(**_INLINE)
+@njit(**_JIT)
 def cos_lanes(x: float) -> float:
     """``cos`` in select form (vectorises across rows)."""
     return _sin_cos_lanes(x, True)
