@@ -41,6 +41,26 @@ def test_every_subcommand_has_help():
         assert exc.value.code == 0
 
 
+def test_commands_table_is_what_the_modules_register():
+    from steer_env.cli import COMMANDS, build_parser
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    assert list(sub.choices) == list(COMMANDS)
+    for name in COMMANDS:
+        one = next(a for a in build_parser(name)._actions if a.dest == "command")
+        assert name in one.choices
+
+
+def test_a_command_line_imports_its_own_command_module_only():
+    code = ("import sys; from steer_env.cli import main\n"
+            "try:\n    main(['optimise', '--help'])\nexcept SystemExit:\n    pass\n"
+            "print(sorted(m for m in sys.modules\n"
+            "             if m.startswith(('steer_env.cli.', 'baselines'))))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True)
+    assert proc.stdout.strip().splitlines()[-1] == "['steer_env.cli.optimise']"
+
+
 def test_unusable_output_paths_exit_2_naming_the_path(tmp_path, capsys):
     a_file = tmp_path / "file.txt"
     a_file.write_text("keep")

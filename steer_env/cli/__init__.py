@@ -1,9 +1,11 @@
 """``steer-env``: the command-line front end (the application layer).
 
 Each module registers its subcommand(s) with ``add_parser(subparsers)``, setting ``func``;
-modules are imported only when listed here, and each imports its heavy dependencies
-(matplotlib, SB3, the baselines' runners) inside its handler, so ``--help`` stays fast; the
-baselines' option lists (default controllers, parts) come from light modules at the top.
+``COMMANDS`` says which module registers which command, and a command line naming one imports
+that module only (the others' option lists import parts of the baselines and the env config,
+a quarter of a second). Each module imports its heavy dependencies (matplotlib, SB3, the
+baselines' runners) inside its handler, so ``--help`` stays fast; the baselines' option lists
+(default controllers, parts) come from light modules at the top.
 This package is the one part of ``steer_env`` allowed to use ``baselines`` and ``agents``.
 """
 
@@ -15,14 +17,17 @@ import shlex
 import sys
 from collections.abc import Sequence
 
-COMMAND_MODULES = (
-    "steer_env.cli.simulate",
-    "steer_env.cli.render",
-    "steer_env.cli.optimise",
-    "steer_env.cli.reproduce",
-    "steer_env.cli.rl",
-    "steer_env.cli.grid",
-)
+# command -> the module that registers it, in the order ``--help`` lists them
+COMMANDS = {
+    "simulate": "steer_env.cli.simulate",
+    "render": "steer_env.cli.render",
+    "optimise": "steer_env.cli.optimise",
+    "reproduce": "steer_env.cli.reproduce",
+    "reproduce-paper": "steer_env.cli.reproduce",
+    "train": "steer_env.cli.rl",
+    "evaluate": "steer_env.cli.rl",
+    "grid": "steer_env.cli.grid",
+}
 
 
 class CliError(Exception):
@@ -38,19 +43,24 @@ def command_line(name: str) -> str:
     return f"steer-env {name} (called from Python)"
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every command, or of ``command`` only (a key of ``COMMANDS``)."""
     parser = argparse.ArgumentParser(
         prog="steer-env",
         description="Double lane changes with steering freeplay and dry friction.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for name in COMMAND_MODULES:
+    modules = dict.fromkeys(COMMANDS.values() if command is None else [COMMANDS[command]])
+    for name in modules:
         importlib.import_module(name).add_parser(sub)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    # a known command first: only its module is imported (anything else, --help included,
+    # gets every command's parser and argparse's own messages)
+    parser = build_parser(argv[0] if argv and argv[0] in COMMANDS else None)
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
