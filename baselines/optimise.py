@@ -209,13 +209,25 @@ class _Slot:
 
 
 @contextmanager
+def _global_rng_kept() -> Iterator[None]:
+    """Leave numpy's global RNG as the caller had it: cma draws from it, and ``_own_rng``
+    switches it between the instances (inside this, so that the caller's state is saved and
+    restored once rather than around every ask and tell: each costs 30 us)."""
+    outer = np.random.get_state()  # noqa: NPY002 (cma uses the legacy global RNG)
+    try:
+        yield
+    finally:
+        np.random.set_state(outer)  # noqa: NPY002 (cma uses the legacy global RNG)
+
+
+@contextmanager
 def _own_rng(slot: _Slot, seed: int | None = None) -> Iterator[None]:
-    """Run cma code with the slot's own state of numpy's global RNG (cma draws from it).
+    """Run cma code with the slot's own state of numpy's global RNG (cma draws from it), inside
+    ``_global_rng_kept``.
 
     Without this, instances that ask in turn would share one random stream, and a problem's
     result would depend on the other problems optimised beside it.
     """
-    outer = np.random.get_state()  # noqa: NPY002 (cma uses the legacy global RNG)
     if seed is not None:
         np.random.seed(seed % (2**32))  # noqa: NPY002 (cma uses the legacy global RNG)
     elif slot.rng_state is not None:
@@ -224,7 +236,6 @@ def _own_rng(slot: _Slot, seed: int | None = None) -> Iterator[None]:
         yield
     finally:
         slot.rng_state = np.random.get_state()  # noqa: NPY002 (cma uses the legacy global RNG)
-        np.random.set_state(outer)  # noqa: NPY002 (cma uses the legacy global RNG)
 
 
 def _cma_seed(seed: int, start: int, restart: int) -> int:
@@ -254,6 +265,7 @@ def import_cma() -> Any:
                 del sys.modules[m]
     return cma
 
+@_global_rng_kept()
 def optimise_many(
     problems: Sequence[Problem],
     config: OptimiseConfig | None = None,

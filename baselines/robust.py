@@ -31,7 +31,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.evaluation import MISS_OFFSET, evaluate, make_spec, sample_rows
-from baselines.optimise import OptimiseConfig, _cma_seed, _own_rng, _Slot, import_cma
+from baselines.optimise import (
+    OptimiseConfig,
+    _cma_seed,
+    _global_rng_kept,
+    _own_rng,
+    _Slot,
+    import_cma,
+)
 from baselines.sinusoid import SignalBounds, SymmetricTwoPulseFamily, TwoPulse, TwoPulseFamily
 from steer_env.batch import RunSpec, control_segments
 from steer_env.io import atomic_write_json
@@ -128,6 +135,7 @@ def aggregate(rank: NDArray[np.float64], feasible: NDArray[np.bool_], objective:
                     MISS_OFFSET * (1.0 + n_inf + g / (1.0 + g)))
 
 
+@_global_rng_kept()
 def optimise_robust(
     track: str = "overtaking",
     speed_kmh: float | None = None,

@@ -80,5 +80,7 @@ def plot_runs(
     axes[1].legend(loc="best", fontsize=7, ncol=2)
     head = title or ""
     fig.suptitle((head + "\n" if head else "") + jw_title(first), fontsize=10)
-    fig.tight_layout()
+    # fixed margins (the figure's size and labels are fixed): tight_layout would lay out every
+    # tick label first, a third of this plot's time
+    fig.subplots_adjust(left=0.08, right=0.985, bottom=0.05, top=0.935, hspace=0.32)
     return atomic_savefig(fig, path, dpi=110)

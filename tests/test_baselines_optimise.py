@@ -97,6 +97,19 @@ def test_deterministic_and_independent_of_other_problems() -> None:
     assert not np.array_equal(other_seed.params, alone.params)
 
 
+def test_leaves_numpy_global_rng_as_it_was_and_is_not_swayed_by_it() -> None:
+    spec = make_spec("iso3888-2")
+    pr = Problem(spec=spec, family=default_family(spec), seed=3)
+    results = []
+    for outer_seed in (1, 2):
+        np.random.seed(outer_seed)  # noqa: NPY002 (the legacy global RNG cma draws from)
+        expected = np.random.rand(3)  # noqa: NPY002
+        np.random.seed(outer_seed)  # noqa: NPY002
+        results.append(optimise_many([pr], TINY, resimulate=False)[0].params)
+        np.testing.assert_array_equal(np.random.rand(3), expected)  # noqa: NPY002
+    np.testing.assert_array_equal(results[0], results[1])
+
+
 def test_given_start_is_never_lost(iso_opt) -> None:
     spec = iso_opt.spec
     fam = default_family(spec)
