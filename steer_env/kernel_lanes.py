@@ -44,11 +44,12 @@ NX = 21
 
 
 @njit(**_INLINE)
-def _tyre_force(alpha, c_alpha, b, c, d, e, linear):
-    """``kernel.tyre_force`` in select form."""
+def _tyre_force(alpha, c_alpha, b, c, d, e, linear, curved):
+    """``kernel.tyre_force`` in select form; ``curved``: whether any lane of the block has a
+    curvature factor (else its second ``atan`` is left out: what it selects is the first)."""
     ba = b * alpha
     at = KM.atan_lanes(ba)
-    at2 = KM.atan_lanes(ba - e * (ba - at))
+    at2 = KM.atan_lanes(ba - e * (ba - at)) if curved else at
     at = at2 if e != 0.0 else at
     nonlin = d * KM.sin_lanes(c * at)
     return c_alpha * alpha if linear else nonlin
@@ -113,9 +114,10 @@ def _load(S, P, SEG, NSEG, rows, nl, L, Q, X):
 
 
 @njit(**_INLINE)
-def _integrate(L, Q, X, nl, i, dt):
+def _integrate(L, Q, X, nl, i, dt, torque):
     """Phase 1a: ``run_row``'s integration of the steering and of the vehicle over a substep,
-    with the forces of the previous state."""
+    with the forces of the previous state. ``torque`` (constant, see ``_substep``): whether any
+    lane of the block is excited by torque (else the torque integration is left out)."""
     for ln in range(nl):
         act = X[X_ACT, ln] != 0.0
         p = Q[K.P_GEAR, ln]
@@ -150,14 +152,18 @@ def _integrate(L, Q, X, nl, i, dt):
 
         m_psi = K.gear_torque(psi, phi, p, Q[K.P_STIFFNESS, ln], Q[K.P_FREEPLAY, ln])
         # torque excitation (leapfrog, trapezoidal damping, lock) or the kinematic ramp
-        psid_t = ((ipsi - 0.5 * dt * cpsi) * psid + dt * (md - m_psi)) / (ipsi + 0.5 * dt * cpsi)
-        psi_t = psi + dt * psid_t
-        over = psi_t > psi_max
-        under = psi_t < -psi_max
-        psi_t = psi_max if over else (-psi_max if under else psi_t)
-        psid_t = 0.0 if (over or under) else psid_t
-        psi_n = psi_t if torque_mode else psi0 + (i + 1) * dt * psid
-        psid_n = psid_t if torque_mode else psid
+        psi_n = psi0 + (i + 1) * dt * psid
+        psid_n = psid
+        if torque:
+            psid_t = ((ipsi - 0.5 * dt * cpsi) * psid + dt * (md - m_psi)) / (ipsi + 0.5 * dt
+                                                                              * cpsi)
+            psi_t = psi + dt * psid_t
+            over = psi_t > psi_max
+            under = psi_t < -psi_max
+            psi_t = psi_max if over else (-psi_max if under else psi_t)
+            psid_t = 0.0 if (over or under) else psid_t
+            psi_n = psi_t if torque_mode else psi_n
+            psid_n = psid_t if torque_mode else psid_n
         m_tot = K.wheel_torque(m_psi, m_phi, phi, p, Q[K.P_KSC, ln])
         phi_n, w_n = _wheel_step(phi, w, m_tot, Q[K.P_MK, ln], Q[K.P_MS, ln], Q[K.P_IPHI, ln],
                                  Q[K.P_MU, ln], dt)
@@ -194,8 +200,9 @@ def _integrate(L, Q, X, nl, i, dt):
 
 
 @njit(**_INLINE)
-def _forces(L, Q, X, nl):
-    """Phase 1b: the tyre forces on the new state (``kernel.vehicle_forces``)."""
+def _forces(L, Q, X, nl, curved):
+    """Phase 1b: the tyre forces on the new state (``kernel.vehicle_forces``); ``curved`` as
+    in ``_tyre_force`` (constant, see ``_substep``)."""
     for ln in range(nl):
         act = X[X_ACT, ln] != 0.0
         phi = L[K.S_PHI, ln]
@@ -213,8 +220,10 @@ def _forces(L, Q, X, nl):
         m_phi_old = L[K.S_MPHI, ln]
         af = phi - KM.atan_lanes((vy + lf * r) * inv_v)
         ar = -KM.atan_lanes((vy - lr * r) * inv_v)
-        ff = _tyre_force(af, Q[K.P_CF, ln], Q[K.P_BF, ln], csh, Q[K.P_DF, ln], ee, linear)
-        fr = _tyre_force(ar, Q[K.P_CR, ln], Q[K.P_BR, ln], csh, Q[K.P_DR, ln], ee, linear)
+        ff = _tyre_force(af, Q[K.P_CF, ln], Q[K.P_BF, ln], csh, Q[K.P_DF, ln], ee, linear,
+                         curved)
+        fr = _tyre_force(ar, Q[K.P_CR, ln], Q[K.P_BR, ln], csh, Q[K.P_DR, ln], ee, linear,
+                         curved)
         cphi = KM.cos_lanes(phi)
         ay = (ff * cphi + fr) * X[X_INV_MASS, ln]
         L[K.S_AY, ln] = ay if act else ay_old
@@ -345,6 +354,21 @@ def _criterion(L, Q, X, nl, dt):
     return n_act
 
 
+@njit(**_INLINE)
+def _substeps(L, Q, X, SEG, NSEG, rows, nl, n_sub, dt, torque, curved):
+    """The substeps of one control segment; ``torque`` and ``curved`` must be constants where
+    this is inlined, so that LLVM drops the parts they turn off."""
+    n_act = nl
+    for i in range(n_sub):
+        if n_act == 0:
+            break
+        _integrate(L, Q, X, nl, i, dt, torque)
+        _forces(L, Q, X, nl, curved)
+        _fast_boundary(L, Q, X, nl)
+        _boundary(L, Q, X, SEG, NSEG, rows, nl)
+        n_act = _criterion(L, Q, X, nl, dt)
+
+
 @njit(**_JIT)
 def run_block(S, P, SEG, NSEG, U, n_sub, dt, REC, record, rows):
     """``kernel.run_row`` for the rows ``rows`` (at most ``LANES``), in lanes.
@@ -397,15 +421,16 @@ def run_block(S, P, SEG, NSEG, U, n_sub, dt, REC, record, rows):
                 L[K.S_FYAW_PREV, ln] = L[K.S_FYAW, ln]
                 L[K.S_FROLL_PREV, ln] = L[K.S_FROLL, ln]
                 L[K.S_AY_PREV, ln] = L[K.S_AY, ln]
-        n_act = nl
-        for i in range(n_sub):
-            if n_act == 0:
-                break
-            _integrate(L, Q, X, nl, i, dt)
-            _forces(L, Q, X, nl)
-            _fast_boundary(L, Q, X, nl)
-            _boundary(L, Q, X, SEG, NSEG, lane_rows, nl)
-            n_act = _criterion(L, Q, X, nl, dt)
+        # blocks of the default models only (angle excitation, no Magic Formula curvature)
+        # skip a division and two atan per lane and substep; two copies, not four, of the
+        # loops (compile time)
+        general = False
+        for ln in range(nl):
+            general |= Q[K.P_TORQUE_MODE, ln] > 0.5 or Q[K.P_CURVATURE, ln] != 0.0
+        if general:
+            _substeps(L, Q, X, SEG, NSEG, lane_rows, nl, n_sub, dt, True, True)
+        else:
+            _substeps(L, Q, X, SEG, NSEG, lane_rows, nl, n_sub, dt, False, False)
         for ln in range(nl):
             b = lane_rows[ln]
             done = X[X_ACT, ln] == 0.0

@@ -16,8 +16,9 @@ from steer_env.tracks import get_track
 
 
 def _mixed_specs(n, seed=0):
-    """Kinematic and torque excitation, Magic Formula and linear tyres, Coulomb and Stribeck
-    friction, both vehicle models, every track and open ground, stopping or not."""
+    """Kinematic and torque excitation, Magic Formula (with and without curvature) and linear
+    tyres, Coulomb and Stribeck friction, both vehicle models, every track and open ground,
+    stopping or not."""
     rng = np.random.default_rng(seed)
     tracks = [get_track(name) for name in ("iso3888-2", "iso3888-1", "overtaking")]
     specs = []
@@ -28,6 +29,8 @@ def _mixed_specs(n, seed=0):
         vehicle = VEHICLES["twin_track" if i % 13 == 7 else "single_track"]
         if i % 7 == 3:
             vehicle = vehicle.replace(tyre="linear")
+        if i % 9 == 4:
+            vehicle = vehicle.replace(curvature_factor=-0.8)
         torque = i % 5 == 2
         track = None if i % 17 == 9 else tracks[i % 3]
         specs.append(RunSpec(steering=steering, vehicle=vehicle, track=track,
@@ -37,6 +40,21 @@ def _mixed_specs(n, seed=0):
                              duration_s=4.0 if track is None else None,
                              stop_on_violation=bool(i % 2)))
     return specs
+
+
+def _default_specs(n, seed=0):
+    """The default models only (angle excitation, Magic Formula without curvature, Coulomb
+    friction), whose blocks run the lanes' reduced loops."""
+    rng = np.random.default_rng(seed)
+    tracks = [get_track(name) for name in ("iso3888-2", "iso3888-1", "overtaking")]
+    return [RunSpec(steering=se.SteeringParams(freeplay_rad=rng.uniform(0, 0.1),
+                                               friction_kinetic_nm=rng.uniform(0, 8.1)),
+                    track=tracks[i % 3], speed_kmh=rng.uniform(35, 80),
+                    stop_on_violation=bool(i % 2))
+            for i in range(n)]
+
+
+SPECS = {"mixed": _mixed_specs, "default": _default_specs}
 
 
 def _inputs(specs, k, seed=1):
@@ -64,9 +82,10 @@ def _run(run, specs, u, n_sub=50, pieces=1):
     return batch.S, rec
 
 
+@pytest.mark.parametrize("kind", list(SPECS))
 @pytest.mark.parametrize("n", [1, 3, KL.MIN_LANES, KL.LANES + 5, 3 * KL.LANES])
-def test_lanes_equal_rows_bitwise(n):
-    specs = _mixed_specs(n)
+def test_lanes_equal_rows_bitwise(n, kind):
+    specs = SPECS[kind](n)
     u = _inputs(specs, 140)
     s_rows, rec_rows = _run(K.run_serial, specs, u)
     for run in (KL.run_lanes_serial, KL.run_lanes_parallel):
@@ -78,7 +97,7 @@ def test_lanes_equal_rows_bitwise(n):
 def test_lanes_in_pieces_and_with_ended_rows_equal_rows():
     """Control steps one call at a time (as the envs call it), rows ending at different
     times inside a block, later calls skipping the ended rows."""
-    specs = _mixed_specs(2 * KL.LANES, seed=4)
+    specs = _mixed_specs(KL.LANES, seed=4) + _default_specs(KL.LANES, seed=4)
     u = _inputs(specs, 120, seed=5)
     s_rows, rec_rows = _run(K.run_serial, specs, u)
     s, rec = _run(KL.run_lanes_serial, specs, u, pieces=120)
