@@ -1,7 +1,8 @@
 """The env's share of an SB3 learner's wall time: the shipped PPO (and SAC) settings on a v1 id,
 one torch and one numba thread, with the time spent inside the VecEnv's ``step`` / ``reset``
 measured around the adapter (everything else is the learner: rollout bookkeeping, the policy's
-forward passes and the gradient updates).
+forward passes and the gradient updates). A throwaway VecEnv is stepped first, so that numba's
+compiling (or loading its cache) stays out of the timing.
 
     python benchmarks/bench_training.py --timesteps 50000
 """
@@ -37,6 +38,7 @@ def _timed_env(venv: Any, clock: list[float]) -> Any:
 
 def measure(algo: str, env_id: str, timesteps: int) -> dict[str, float]:
     import numba
+    import numpy as np
     import torch
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
@@ -46,6 +48,10 @@ def measure(algo: str, env_id: str, timesteps: int) -> dict[str, float]:
     torch.set_num_threads(1)
     numba.set_num_threads(1)
     cfg = load_config(algo, env_id)
+    warm = make_sb3_vec_env(env_id, n_envs=cfg.n_envs, seed=0)  # numba compiles or loads here
+    warm.reset()
+    warm.step(np.zeros((cfg.n_envs, *warm.action_space.shape), warm.action_space.dtype))
+    warm.close()
     clock = [0.0]
     raw = _timed_env(make_sb3_vec_env(env_id, n_envs=cfg.n_envs, seed=0), clock)
     venv = VecNormalize(VecMonitor(raw), norm_obs=cfg.normalize in (True, "obs"),

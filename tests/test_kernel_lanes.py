@@ -115,6 +115,71 @@ def test_most_rows_of_a_batch_run_in_lanes():
     assert sorted(np.concatenate([lanes, single]).tolist()) == list(range(64))
 
 
+@njit(error_model="numpy")
+def _contact_in_lanes(poses, seg, half_len, half_w, d_out, full_out):
+    """``_one_segment_contact`` on one pose (x, y, yaw, xp, yp, yaw_p) per lane, every lane
+    marked for the exact contact with its cursor set as phase 1 would."""
+    for j0 in range(0, poses.shape[0], KL.LANES):
+        nl = min(KL.LANES, poses.shape[0] - j0)
+        L = np.zeros((K.NS, KL.LANES))
+        Q = np.zeros((K.NP, KL.LANES))
+        X = np.zeros((KL.NX, KL.LANES))
+        for ln in range(nl):
+            x, y, yaw, xp, yp, yaw_p = poses[j0 + ln]
+            c, s, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(yaw_p), np.sin(yaw_p)
+            L[K.S_X, ln], L[K.S_Y, ln], L[K.S_COS, ln], L[K.S_SIN, ln] = x, y, c, s
+            X[KL.X_XP, ln], X[KL.X_YP, ln], X[KL.X_CP, ln], X[KL.X_SP, ln] = xp, yp, cp, sp
+            Q[K.P_HALF_LEN, ln] = half_len
+            Q[K.P_HALF_W, ln] = half_w
+            lo = min(x - (half_len * abs(c) + half_w * abs(s)),
+                     xp - (half_len * abs(cp) + half_w * abs(sp)))
+            X[KL.X_LO, ln] = lo
+            X[KL.X_FULL, ln] = 1.0
+            X[KL.X_D_ALL, ln] = -7.0  # what the lanes it leaves must keep
+            X[KL.X_D_GATE, ln] = -7.0
+            KL._cursor(seg, seg.shape[0], lo, X, ln)
+        KL._one_segment_contact(L, Q, X, nl)
+        for ln in range(nl):
+            d_out[j0 + ln, 0] = X[KL.X_D_ALL, ln]
+            d_out[j0 + ln, 1] = X[KL.X_D_GATE, ln]
+            full_out[j0 + ln] = X[KL.X_FULL, ln]
+
+
+@pytest.mark.parametrize("name", ["iso3888-2", "iso3888-1", "overtaking"])
+def test_one_segment_contact_in_lanes_is_the_full_contact_bitwise(name):
+    """Poses near every segment end (straddling it, approaching, leaving, touching or not):
+    where the lanes' select form takes a lane it gives ``boundary_distance_full``'s bits,
+    and on ISO 3888-2 it takes nearly all; the others are left to the scalar path untouched."""
+    half_len, half_w = 2.3, 0.9
+    seg = get_track(name).segments_array
+    rng = np.random.default_rng(7)
+    n = 4000
+    ends = np.concatenate([seg[:, 0], seg[:, 1]])
+    x = rng.choice(ends, n) + rng.uniform(-4.0, 4.0, n)
+    j = np.minimum(np.searchsorted(seg[:, 1], x), len(seg) - 1)
+    yaw = rng.uniform(-0.3, 0.3, n)
+    top = half_len * np.abs(np.sin(yaw)) + half_w * np.cos(yaw)
+    y = np.where(rng.random(n) < 0.5, seg[j, 3] - top, seg[j, 2] + top) + rng.uniform(-0.3, 0.3,
+                                                                                        n)
+    dx = rng.uniform(0.0, 0.03, n)
+    dx[::50] = 0.0  # resting bodies
+    poses = np.column_stack([x, y, yaw, x - dx, y - rng.uniform(-0.02, 0.02, n),
+                             yaw - rng.uniform(-1e-3, 1e-3, n)])
+    d = np.empty((n, 2))
+    full = np.empty(n)
+    _contact_in_lanes(poses, seg, half_len, half_w, d, full)
+    taken = full == 0.0
+    # ISO 3888-2's gates are apart; ISO 3888-1 and the overtaking have adjacent segments
+    assert taken.mean() > {"iso3888-2": 0.85, "iso3888-1": 0.6, "overtaking": 0.2}[name]
+    assert not taken.all()
+    assert np.all(d[~taken] == -7.0)
+    ref = np.array([K.boundary_distance_full(p[0], p[1], np.cos(p[2]), np.sin(p[2]), p[3], p[4],
+                                             np.cos(p[5]), np.sin(p[5]), half_len, half_w,
+                                             seg, seg.shape[0])[:2] for p in poses[taken]])
+    np.testing.assert_array_equal(d[taken], ref)
+    assert (ref[:, 0] <= 0.0).any() and (ref[:, 0] > 0.0).any()
+
+
 # --- kernel_math ---------------------------------------------------------------------------------
 
 def _vectorised(fn):
