@@ -10,6 +10,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -33,6 +34,13 @@ TIME_LIMIT_FACTOR = 2.0
 # From this batch size on the threaded kernel is faster (measured on 2 cores: 1.9x at 8 rows
 # for one 50-substep control step); rows are independent, so both give identical numbers.
 PARALLEL_MIN_ROWS = 8
+
+
+def threaded(rows: int) -> bool:
+    """Whether a batch of ``rows`` rows runs the threaded kernel: at least
+    ``PARALLEL_MIN_ROWS`` of them and more than one numba thread now (with one, the serial
+    call does the same work without the threaded one's cut into a block per core)."""
+    return rows >= PARALLEL_MIN_ROWS and numba.get_num_threads() > 1
 EXCITATIONS = ("angle", "torque")
 
 
@@ -329,7 +337,7 @@ class KernelBatch:
         record = rec is not None
         if rec is None:
             rec = np.zeros((self.size, 1, K.NREC))
-        run = KL.run_lanes_parallel if self.size >= PARALLEL_MIN_ROWS else KL.run_lanes_serial
+        run = KL.run_lanes_parallel if threaded(self.size) else KL.run_lanes_serial
         run(self.S, self.P, self.SEG, self.NSEG, u, int(n_sub), self.dt, rec, record)
 
     # --- criterion ------------------------------------------------------------------------------

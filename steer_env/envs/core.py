@@ -8,8 +8,8 @@ bitwise for the same seeds and actions. The configuration lives in
 :mod:`steer_env.envs.config`, the compiled step functions in :mod:`steer_env.envs.step`.
 
 Per control step (``1 / control_hz`` s, ``n_sub`` kernel substeps of ``dt``; one compiled call,
-``step.env_step_serial``, for a batch below ``PARALLEL_MIN_ROWS``, three with the threaded
-kernel):
+``step.env_step_serial``, unless ``batch.threaded`` (``PARALLEL_MIN_ROWS`` rows or more and
+more than one numba thread): then three, with the threaded kernel):
 
 1. ``step.actions_to_inputs`` turns the actions in [-1, 1] into the kernel's input (the
    steering-wheel angle at the end of the step, or the driver torque), applying the lock;
@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 
 from steer_env import kernel as K
 from steer_env import kernel_lanes as KL
-from steer_env.batch import PARALLEL_MIN_ROWS, KernelBatch, RunSpec, pack_params
+from steer_env.batch import KernelBatch, RunSpec, pack_params, threaded
 from steer_env.envs.config import (
     TORQUE_PSI_DOT_BOUND_RAD_S,
     EnvConfig,
@@ -164,7 +164,6 @@ class LaneChangeBatch:
         self.gate_widen_m = 0.0
         self.set_gate_widen(cfg.gate_widen_m)
         self._y0 = float(self.kb.P[0, K.P_Y0])
-        self._parallel = b >= PARALLEL_MIN_ROWS
         self.U = np.zeros((b, 1))
         self._rec = np.zeros((b, 1, K.NREC))
         self.actions = np.zeros(b)
@@ -401,7 +400,7 @@ class LaneChangeBatch:
         """Advance every row by one control step with the stored actions."""
         kb = self.kb
         S = kb.S
-        if self._parallel:
+        if threaded(self.num_envs):
             bad = actions_to_inputs(S, self.actions, self._C, self.scale, self._base,
                                     self.active, self.U)
             if bad < 0:
@@ -492,7 +491,8 @@ class LaneChangeBatch:
 
     def info_rows(self, idx: Sequence[int] | NDArray[np.int64]) -> list[dict[str, Any]]:
         """``info_row(i)`` for every i in ``idx``."""
-        return [self.info_row(int(i)) for i in idx]
+        rows = self.out.tolist()  # one call for all rows
+        return [self.info_row(int(i), rows[i]) for i in idx]
 
     def render_frame_args(self, i: int) -> dict[str, Any]:
         """Row i's state as the keyword arguments of ``steer_env.frames.RenderFrame``."""
