@@ -10,7 +10,6 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -40,7 +39,11 @@ def threaded(rows: int) -> bool:
     """Whether a batch of ``rows`` rows runs the threaded kernel: at least
     ``PARALLEL_MIN_ROWS`` of them and more than one numba thread now (with one, the serial
     call does the same work without the threaded one's cut into a block per core)."""
-    return rows >= PARALLEL_MIN_ROWS and numba.get_num_threads() > 1
+    if rows < PARALLEL_MIN_ROWS:
+        return False
+    import numba  # here, not at the top: ``import steer_env`` leaves numba out
+
+    return numba.get_num_threads() > 1
 EXCITATIONS = ("angle", "torque")
 
 
