@@ -16,9 +16,11 @@ import importlib.util
 # module -> the modules whose numba functions it compiles in
 JIT_DEPENDENCIES: dict[str, tuple[str, ...]] = {
     "steer_env.kernel": ("steer_env.kernel_math",),
-    "steer_env.kernel_lanes": ("steer_env.kernel", "steer_env.kernel_math"),
+    "steer_env.kernel_lanes_contact": ("steer_env.kernel", "steer_env.kernel_math"),
+    "steer_env.kernel_lanes": ("steer_env.kernel", "steer_env.kernel_lanes_contact",
+                               "steer_env.kernel_math"),
     "steer_env.envs.step": ("steer_env.kernel", "steer_env.kernel_lanes",
-                            "steer_env.kernel_math"),
+                            "steer_env.kernel_lanes_contact", "steer_env.kernel_math"),
 }
 
 

@@ -9,6 +9,7 @@ from numba import njit
 import steer_env as se
 from steer_env import kernel as K
 from steer_env import kernel_lanes as KL
+from steer_env import kernel_lanes_contact as KC
 from steer_env import kernel_math as KM
 from steer_env.batch import KernelBatch, RunSpec
 from steer_env.params import VEHICLES
@@ -117,32 +118,32 @@ def test_most_rows_of_a_batch_run_in_lanes():
 
 @njit(error_model="numpy")
 def _contact_in_lanes(poses, seg, half_len, half_w, d_out, full_out):
-    """``_one_segment_contact`` on one pose (x, y, yaw, xp, yp, yaw_p) per lane, every lane
+    """``one_segment_contact`` on one pose (x, y, yaw, xp, yp, yaw_p) per lane, every lane
     marked for the exact contact with its cursor set as phase 1 would."""
     for j0 in range(0, poses.shape[0], KL.LANES):
         nl = min(KL.LANES, poses.shape[0] - j0)
         L = np.zeros((K.NS, KL.LANES))
         Q = np.zeros((K.NP, KL.LANES))
-        X = np.zeros((KL.NX, KL.LANES))
+        X = np.zeros((KC.NX, KL.LANES))
         for ln in range(nl):
             x, y, yaw, xp, yp, yaw_p = poses[j0 + ln]
             c, s, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(yaw_p), np.sin(yaw_p)
             L[K.S_X, ln], L[K.S_Y, ln], L[K.S_COS, ln], L[K.S_SIN, ln] = x, y, c, s
-            X[KL.X_XP, ln], X[KL.X_YP, ln], X[KL.X_CP, ln], X[KL.X_SP, ln] = xp, yp, cp, sp
+            X[KC.X_XP, ln], X[KC.X_YP, ln], X[KC.X_CP, ln], X[KC.X_SP, ln] = xp, yp, cp, sp
             Q[K.P_HALF_LEN, ln] = half_len
             Q[K.P_HALF_W, ln] = half_w
             lo = min(x - (half_len * abs(c) + half_w * abs(s)),
                      xp - (half_len * abs(cp) + half_w * abs(sp)))
-            X[KL.X_LO, ln] = lo
-            X[KL.X_FULL, ln] = 1.0
-            X[KL.X_D_ALL, ln] = -7.0  # what the lanes it leaves must keep
-            X[KL.X_D_GATE, ln] = -7.0
-            KL._cursor(seg, seg.shape[0], lo, X, ln)
-        KL._one_segment_contact(L, Q, X, nl)
+            X[KC.X_LO, ln] = lo
+            X[KC.X_FULL, ln] = 1.0
+            X[KC.X_D_ALL, ln] = -7.0  # what the lanes it leaves must keep
+            X[KC.X_D_GATE, ln] = -7.0
+            KC.cursor(seg, seg.shape[0], lo, X, ln)
+        KC.one_segment_contact(L, Q, X, nl)
         for ln in range(nl):
-            d_out[j0 + ln, 0] = X[KL.X_D_ALL, ln]
-            d_out[j0 + ln, 1] = X[KL.X_D_GATE, ln]
-            full_out[j0 + ln] = X[KL.X_FULL, ln]
+            d_out[j0 + ln, 0] = X[KC.X_D_ALL, ln]
+            d_out[j0 + ln, 1] = X[KC.X_D_GATE, ln]
+            full_out[j0 + ln] = X[KC.X_FULL, ln]
 
 
 @pytest.mark.parametrize("name", ["iso3888-2", "iso3888-1", "overtaking"])
