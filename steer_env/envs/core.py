@@ -384,10 +384,13 @@ class LaneChangeBatch:
         """Check and store actions: shape (B,) or (B, 1) (or () / (1,) / (1, 1) when B == 1).
         Non-finite values are caught by ``step``."""
         b = self.num_envs
-        if type(actions) is np.ndarray and actions.dtype.kind == "f" and actions.size == b \
-                and actions.shape in ((b,), (b, 1)):
-            self.actions[:] = actions.reshape(b)  # the fast path
-            return
+        if type(actions) is np.ndarray and actions.dtype.kind == "f":  # the fast paths
+            if b == 1 and actions.shape == (1,):  # the single env's action
+                self.actions[0] = actions.item()
+                return
+            if actions.size == b and actions.shape in ((b,), (b, 1)):
+                self.actions[:] = actions.reshape(b)
+                return
         a = np.asarray(actions)
         if a.shape not in ((b,), (b, 1)) and not (b == 1 and a.shape in ((), (1,), (1, 1))):
             expected = "(1,)" if b == 1 else f"({b}, 1) or ({b},)"
