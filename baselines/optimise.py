@@ -265,6 +265,7 @@ def import_cma() -> Any:
                 del sys.modules[m]
     return cma
 
+
 @_global_rng_kept()
 def optimise_many(
     problems: Sequence[Problem],

@@ -44,6 +44,8 @@ def threaded(rows: int) -> bool:
     import numba  # here, not at the top: ``import steer_env`` leaves numba out
 
     return numba.get_num_threads() > 1
+
+
 EXCITATIONS = ("angle", "torque")
 
 

@@ -50,7 +50,7 @@ from steer_env.kernel_lanes_contact import (
 )
 
 # the kernel and kernel_math sources compiled in here (``steer_env.jit_sources``)
-COMPILED_AGAINST = "7b8bfeb3c850"
+COMPILED_AGAINST = "394aa0d7ea38"
 
 LANES = 32  # rows per block: 8 AVX2 vectors
 MIN_LANES = 4  # fewer rows than this run one by one (``run_row``): the block costs more
@@ -113,7 +113,7 @@ def _load(S, P, SEG, NSEG, rows, nl, L, Q, X):
 @njit(**_INLINE)
 def _integrate(L, Q, X, nl, i, dt, torque):
     """Phase 1a: ``run_row``'s integration of the steering and of the vehicle over a substep,
-    with the forces of the previous state. ``torque`` (constant, see ``_substep``): whether any
+    with the forces of the previous state. ``torque`` (constant, see ``_substeps``): whether any
     lane of the block is excited by torque (else the torque integration is left out)."""
     for ln in range(nl):
         act = X[X_ACT, ln] != 0.0
@@ -152,8 +152,8 @@ def _integrate(L, Q, X, nl, i, dt, torque):
         psi_n = psi0 + (i + 1) * dt * psid
         psid_n = psid
         if torque:
-            psid_t = ((ipsi - 0.5 * dt * cpsi) * psid + dt * (md - m_psi)) / (ipsi + 0.5 * dt
-                                                                              * cpsi)
+            den = ipsi + 0.5 * dt * cpsi
+            psid_t = ((ipsi - 0.5 * dt * cpsi) * psid + dt * (md - m_psi)) / den
             psi_t = psi + dt * psid_t
             over = psi_t > psi_max
             under = psi_t < -psi_max
@@ -199,7 +199,7 @@ def _integrate(L, Q, X, nl, i, dt, torque):
 @njit(**_INLINE)
 def _forces(L, Q, X, nl, curved):
     """Phase 1b: the tyre forces on the new state (``kernel.vehicle_forces``); ``curved`` as
-    in ``_tyre_force`` (constant, see ``_substep``)."""
+    in ``_tyre_force`` (constant, see ``_substeps``)."""
     for ln in range(nl):
         act = X[X_ACT, ln] != 0.0
         phi = L[K.S_PHI, ln]

@@ -58,7 +58,7 @@ def cursor(seg, nseg, lo, X, ln):
 
 @njit(**_INLINE)
 def fast_boundary(L, Q, X, nl):
-    """Phase 1c: the boundary distance where the body is inside the cursor's segment or in a
+    """Phase 2a: the boundary distance where the body is inside the cursor's segment or in a
     gap, clear of every cone (``kernel.boundary_distance``'s fast path); ``X_FULL`` = 1.0 for
     the active lanes where neither holds (returns how many), 2.0 where the cursor is wrong."""
     n_full = 0
@@ -117,7 +117,7 @@ def _side_crossing(xe, cx, cy, nx, ny, top, bot):
 
 @njit(**_INLINE)
 def one_segment_contact(L, Q, X, nl):
-    """Phase 1d: ``kernel.boundary_distance_full`` in select form for the lanes phase 1c left
+    """Phase 2b: ``kernel.boundary_distance_full`` in select form for the lanes phase 2a left
     to the exact contact (``X_FULL`` = 1) where it reduces to one segment with one end near
     the body (its cones within ``CONE_RANGE_M``, no other segment within it, no corner
     crossing an end during the substep): the same operations in the same order, so the same
@@ -203,7 +203,7 @@ def one_segment_contact(L, Q, X, nl):
 
 @njit(**_INLINE)
 def boundary(L, Q, X, SEG, NSEG, rows, nl):
-    """Phase 2: the exact boundary distance of the lanes phase 1 left to it, and the segment
+    """Phase 2c: the exact boundary distance of the lanes 2a and 2b left to it, and the segment
     cursor moved where it no longer points at the first segment ending beyond the body."""
     for ln in range(nl):
         full = X[X_FULL, ln]
@@ -220,7 +220,7 @@ def boundary(L, Q, X, SEG, NSEG, rows, nl):
         sp = X[X_SP, ln]
         half_len = Q[K.P_HALF_LEN, ln]
         half_w = Q[K.P_HALF_W, ln]
-        if full == 1.0:  # the cursor is right: phase 1 has found the fast path closed
+        if full == 1.0:  # the cursor is right: phase 2a has found the fast path closed
             d_all, d_gate, _ = K.boundary_distance_full(x, y, c, s, xp, yp, cp, sp, half_len,
                                                         half_w, SEG[b], NSEG[b])
         else:

@@ -494,8 +494,9 @@ class LaneChangeBatch:
 
     def info_rows(self, idx: Sequence[int] | NDArray[np.int64]) -> list[dict[str, Any]]:
         """``info_row(i)`` for every i in ``idx``."""
-        rows = self.out.tolist()  # one call for all rows
-        return [self.info_row(int(i), rows[i]) for i in idx]
+        rows = np.asarray(idx, dtype=np.int64)
+        return [self.info_row(i, v)  # the outputs converted in one call
+                for i, v in zip(rows.tolist(), self.out[rows].tolist(), strict=True)]
 
     def render_frame_args(self, i: int) -> dict[str, Any]:
         """Row i's state as the keyword arguments of ``steer_env.frames.RenderFrame``."""
