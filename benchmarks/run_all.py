@@ -78,7 +78,8 @@ def run_one(name: str, out_dir: Path) -> Path:
 def write_index(out_dir: Path, argv: list[str]) -> Path:
     parts = [n for n in BENCHMARKS if (out_dir / f"{n}.md").is_file()]
     vers = ", ".join(f"{k} {v}" for k, v in versions().items())
-    head = (f"<!-- made by: python benchmarks/run_all.py {' '.join(argv)}; commit "
+    cmd = " ".join(["python benchmarks/run_all.py", *argv])
+    head = (f"<!-- made by: {cmd}; commit "
             f"{git_commit()}; {datetime.now(timezone.utc).isoformat(timespec='seconds')} (each "
             f"part records its own) -->\n"
             f"# Speed benchmarks\n\nEach part below is the printed output of the command it "
