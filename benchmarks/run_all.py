@@ -6,7 +6,7 @@ command, the commit, the UTC start time, the load average before it and its wall
 ``results/speed/README.md`` gathers every part present, with the package versions and the CPU.
 ``--only`` reruns some parts and leaves the others' files as they are.
 
-    python benchmarks/run_all.py                 # all of them, about 7 minutes on 2 cores
+    python benchmarks/run_all.py                 # all of them, about 3 minutes on 2 cores
     python benchmarks/run_all.py --only kernel env
 """
 
