@@ -79,7 +79,7 @@ def vector_next_step_trajectories(venv, n_steps, actions):
 @pytest.mark.parametrize("n_envs, kwargs", [
     (4, {}),
     (3, {"action_mode": "angle", "privileged": True, "speed_range_kmh": (35.0, 45.0)}),
-    (70, {"action_mode": "torque"}),  # >= 64: the threaded kernel
+    (70, {"action_mode": "torque"}),  # the threaded kernel (>= PARALLEL_MIN_ROWS rows)
 ])
 def test_native_vector_env_matches_single_envs_bitwise(n_envs, kwargs):
     env_id = "steer_env/ISO3888-2-v0"
@@ -93,6 +93,29 @@ def test_native_vector_env_matches_single_envs_bitwise(n_envs, kwargs):
         assert sum(t[1] is None for tr in ref for t in tr) > n_envs  # autoresets happened
     for i in range(n_envs):
         assert_same(vec[i], ref[i])
+
+
+def test_one_numba_thread_takes_the_serial_step_with_the_same_numbers():
+    import numba
+
+    from steer_env.batch import threaded
+
+    n_envs, n_steps = 16, 80
+    actions = action_stream(n_envs, n_steps)
+    before = numba.get_num_threads()
+    runs = []
+    try:
+        for threads in (1, before):
+            numba.set_num_threads(threads)
+            assert threaded(n_envs) == (threads > 1)
+            venv = gym.make_vec("steer_env/ISO3888-2-v0", num_envs=n_envs)
+            runs.append(vector_next_step_trajectories(venv, n_steps, actions))
+    finally:
+        numba.set_num_threads(before)
+    (serial, used_serial), (threads_run, used_threads) = runs
+    np.testing.assert_array_equal(used_serial, used_threads)
+    for i in range(n_envs):
+        assert_same(serial[i], threads_run[i])
 
 
 def sb3_trajectories(venv, n_steps, actions):
