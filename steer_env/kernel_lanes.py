@@ -12,7 +12,7 @@ substep of a block:
    a gap far from every cone, and, where enough lanes need the exact contact, of those that
    meet a single segment end (the body entering, leaving or approaching a gate whose
    neighbours are beyond reach: nearly all of them on ISO 3888-2), both vectorised; then the
-   exact contact (``kernel.boundary_distance``) of the other lanes, one by one;
+   exact contact (``kernel_contact.boundary_distance``) of the other lanes, one by one;
 3. criterion, failure codes and the end of each run (vectorised, here).
 
 Blocks whose rows all use the default models (angle excitation, no Magic Formula curvature)
@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit, prange
 
 from steer_env import kernel as K
-from steer_env import kernel_lanes_contact as KC
+from steer_env import kernel_lanes_contact as KLC
 from steer_env import kernel_math as KM
 from steer_env.kernel_lanes_contact import (
     NX,
@@ -50,7 +50,7 @@ from steer_env.kernel_lanes_contact import (
 )
 
 # the kernel and kernel_math sources compiled in here (``steer_env.jit_sources``)
-COMPILED_AGAINST = "394aa0d7ea38"
+COMPILED_AGAINST = "cf74c9c4c32f"
 
 LANES = 32  # rows per block: 8 AVX2 vectors
 MIN_LANES = 4  # fewer rows than this run one by one (``run_row``): the block costs more
@@ -107,7 +107,7 @@ def _load(S, P, SEG, NSEG, rows, nl, L, Q, X):
         X[X_INV_MASS, ln] = 1.0 / P[b, K.P_MASS]
         X[X_INV_IZ, ln] = 1.0 / P[b, K.P_IZ]
         X[X_INV_SPAN, ln] = 1.0 / (P[b, K.P_X_FINISH] + P[b, K.P_HALF_LEN] - P[b, K.P_X0])
-        KC.cursor(SEG[b], NSEG[b], -np.inf, X, ln)
+        KLC.cursor(SEG[b], NSEG[b], -np.inf, X, ln)
 
 
 @njit(**_INLINE)
@@ -293,9 +293,9 @@ def _substeps(L, Q, X, SEG, NSEG, rows, nl, n_sub, dt, torque, curved):
             break
         _integrate(L, Q, X, nl, i, dt, torque)
         _forces(L, Q, X, nl, curved)
-        if KC.fast_boundary(L, Q, X, nl) >= ONE_SEGMENT_MIN_LANES:
-            KC.one_segment_contact(L, Q, X, nl)
-        KC.boundary(L, Q, X, SEG, NSEG, rows, nl)
+        if KLC.fast_boundary(L, Q, X, nl) >= ONE_SEGMENT_MIN_LANES:
+            KLC.one_segment_contact(L, Q, X, nl)
+        KLC.boundary(L, Q, X, SEG, NSEG, rows, nl)
         n_act = _criterion(L, Q, X, nl, dt)
 
 

@@ -1,5 +1,5 @@
 """The boundary distance of ``kernel_lanes``' blocks: the same results as
-``kernel.boundary_distance`` per lane, in three steps per substep: where the body is inside
+``kernel_contact.boundary_distance`` per lane, in three steps per substep: where the body is inside
 one segment or in a gap far from every cone (``fast_boundary``, vectorised); the exact
 contact where the body meets one segment end and nothing else is within reach
 (``one_segment_contact``, vectorised, selects); the exact contact of the rest, lane by lane
@@ -15,10 +15,11 @@ import numpy as np
 from numba import njit
 
 from steer_env import kernel as K
+from steer_env import kernel_contact as KC
 from steer_env import kernel_math as KM
 
-# the kernel and kernel_math sources compiled in here (``steer_env.jit_sources``)
-COMPILED_AGAINST = "252e7eba813b"
+# the kernel, kernel_contact and kernel_math sources compiled in here (``steer_env.jit_sources``)
+COMPILED_AGAINST = "15d10604b50b"
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 _INLINE = {**_JIT, "inline": "always"}
@@ -59,8 +60,9 @@ def cursor(seg, nseg, lo, X, ln):
 @njit(**_INLINE)
 def fast_boundary(L, Q, X, nl):
     """Phase 2a: the boundary distance where the body is inside the cursor's segment or in a
-    gap, clear of every cone (``kernel.boundary_distance``'s fast path); ``X_FULL`` = 1.0 for
-    the active lanes where neither holds (returns how many), 2.0 where the cursor is wrong."""
+    gap, clear of every cone (``kernel_contact.boundary_distance``'s fast path); ``X_FULL`` =
+    1.0 for the active lanes where neither holds (returns how many), 2.0 where the cursor is
+    wrong."""
     n_full = 0
     for ln in range(nl):
         act = X[X_ACT, ln] != 0.0
@@ -84,9 +86,9 @@ def fast_boundary(L, Q, X, nl):
         valid = x1 >= lo and prev_x1 < lo
         ey = half_len * abs(s) + half_w * abs(c)
         dd = KM.minimum((y - ey) - yr, yl - (y + ey))
-        m = KM.minimum(KM.maximum(dd, 0.0), K.CONE_RANGE_M) if gate else K.CONE_RANGE_M
+        m = KM.minimum(KM.maximum(dd, 0.0), KC.CONE_RANGE_M) if gate else KC.CONE_RANGE_M
         inside = valid and x0 < lo and hi < x1 and x0 < lo - m and hi + m < x1
-        gap = valid and x0 - hi > K.CONE_RANGE_M and lo - prev_x1 > K.CONE_RANGE_M
+        gap = valid and x0 - hi > KC.CONE_RANGE_M and lo - prev_x1 > KC.CONE_RANGE_M
         X[X_D_ALL, ln] = dd if inside else np.inf
         X[X_D_GATE, ln] = dd if (inside and gate) else np.inf
         X[X_MIN_CX, ln] = x - ext
@@ -100,7 +102,7 @@ def fast_boundary(L, Q, X, nl):
 
 @njit(**_INLINE)
 def _point_box_distance(u, v, half_len, half_w):
-    """``kernel.point_box_distance`` with selects for numba's builtin max."""
+    """``kernel_contact.point_box_distance`` with selects for numba's builtin max."""
     du = KM.maximum(abs(u) - half_len, 0.0)
     dv = KM.maximum(abs(v) - half_w, 0.0)
     return math.sqrt(du * du + dv * dv)
@@ -108,8 +110,8 @@ def _point_box_distance(u, v, half_len, half_w):
 
 @njit(**_INLINE)
 def _side_crossing(xe, cx, cy, nx, ny, top, bot):
-    """``kernel.boundary_distance_full``'s update of the extreme y values where the side from
-    corner (cx, cy) to (nx, ny) crosses x = xe, in select form."""
+    """``kernel_contact.boundary_distance_full``'s update of the extreme y values where the side
+    from corner (cx, cy) to (nx, ny) crosses x = xe, in select form."""
     cr = KM.minimum(cx, nx) < xe and xe < KM.maximum(cx, nx)
     ye = cy + (xe - cx) / (nx - cx) * (ny - cy)
     return (KM.maximum(top, ye) if cr else top), (KM.minimum(bot, ye) if cr else bot)
@@ -117,12 +119,12 @@ def _side_crossing(xe, cx, cy, nx, ny, top, bot):
 
 @njit(**_INLINE)
 def one_segment_contact(L, Q, X, nl):
-    """Phase 2b: ``kernel.boundary_distance_full`` in select form for the lanes phase 2a left
-    to the exact contact (``X_FULL`` = 1) where it reduces to one segment with one end near
+    """Phase 2b: ``kernel_contact.boundary_distance_full`` in select form for the lanes phase
+    2a left to the exact contact (``X_FULL`` = 1) where it reduces to one segment with one end near
     the body (its cones within ``CONE_RANGE_M``, no other segment within it, no corner
     crossing an end during the substep): the same operations in the same order, so the same
     bits. ``X_FULL`` = 0 where it has set the distances; the other lanes keep theirs."""
-    rng = K.CONE_RANGE_M
+    rng = KC.CONE_RANGE_M
     for ln in range(nl):
         x = L[K.S_X, ln]
         y = L[K.S_Y, ln]
@@ -221,10 +223,10 @@ def boundary(L, Q, X, SEG, NSEG, rows, nl):
         half_len = Q[K.P_HALF_LEN, ln]
         half_w = Q[K.P_HALF_W, ln]
         if full == 1.0:  # the cursor is right: phase 2a has found the fast path closed
-            d_all, d_gate, _ = K.boundary_distance_full(x, y, c, s, xp, yp, cp, sp, half_len,
+            d_all, d_gate, _ = KC.boundary_distance_full(x, y, c, s, xp, yp, cp, sp, half_len,
                                                         half_w, SEG[b], NSEG[b])
         else:
-            d_all, d_gate, _ = K.boundary_distance(x, y, c, s, xp, yp, cp, sp, half_len,
+            d_all, d_gate, _ = KC.boundary_distance(x, y, c, s, xp, yp, cp, sp, half_len,
                                                    half_w, SEG[b], NSEG[b])
             cursor(SEG[b], NSEG[b], X[X_LO, ln], X, ln)
         X[X_D_ALL, ln] = d_all

@@ -44,7 +44,7 @@ class SimResult:
     Attributes (SI units): t [s], psi, psi_dot [rad, rad/s] (steering wheel), phi, phi_dot
     [rad, rad/s] (steered wheels), x, y [m] (CG), yaw [rad], v_y [m/s], yaw_rate [rad/s],
     a_y [m/s^2], d [m] (signed distance of the body to the bounds and cones, <= 0 across;
-    inf where none is within ``kernel.CONE_RANGE_M``), m_phi [Nm]
+    inf where none is within ``kernel_contact.CONE_RANGE_M``), m_phi [Nm]
     (aligning moment), m_d [Nm] (driver torque). ``failure_time_s`` / ``failure_progress``:
     when and how far along the track (0..1) the first failure happened (nan if none). ``jw``
     is inf when infeasible; ``terms`` holds the steering, precision and comfort parts whatever

@@ -8,8 +8,9 @@ from numba import njit
 
 import steer_env as se
 from steer_env import kernel as K
+from steer_env import kernel_contact as KC
 from steer_env import kernel_lanes as KL
-from steer_env import kernel_lanes_contact as KC
+from steer_env import kernel_lanes_contact as KLC
 from steer_env import kernel_math as KM
 from steer_env.batch import KernelBatch, RunSpec
 from steer_env.params import VEHICLES
@@ -124,26 +125,26 @@ def _contact_in_lanes(poses, seg, half_len, half_w, d_out, full_out):
         nl = min(KL.LANES, poses.shape[0] - j0)
         L = np.zeros((K.NS, KL.LANES))
         Q = np.zeros((K.NP, KL.LANES))
-        X = np.zeros((KC.NX, KL.LANES))
+        X = np.zeros((KLC.NX, KL.LANES))
         for ln in range(nl):
             x, y, yaw, xp, yp, yaw_p = poses[j0 + ln]
             c, s, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(yaw_p), np.sin(yaw_p)
             L[K.S_X, ln], L[K.S_Y, ln], L[K.S_COS, ln], L[K.S_SIN, ln] = x, y, c, s
-            X[KC.X_XP, ln], X[KC.X_YP, ln], X[KC.X_CP, ln], X[KC.X_SP, ln] = xp, yp, cp, sp
+            X[KLC.X_XP, ln], X[KLC.X_YP, ln], X[KLC.X_CP, ln], X[KLC.X_SP, ln] = xp, yp, cp, sp
             Q[K.P_HALF_LEN, ln] = half_len
             Q[K.P_HALF_W, ln] = half_w
             lo = min(x - (half_len * abs(c) + half_w * abs(s)),
                      xp - (half_len * abs(cp) + half_w * abs(sp)))
-            X[KC.X_LO, ln] = lo
-            X[KC.X_FULL, ln] = 1.0
-            X[KC.X_D_ALL, ln] = -7.0  # what the lanes it leaves must keep
-            X[KC.X_D_GATE, ln] = -7.0
-            KC.cursor(seg, seg.shape[0], lo, X, ln)
-        KC.one_segment_contact(L, Q, X, nl)
+            X[KLC.X_LO, ln] = lo
+            X[KLC.X_FULL, ln] = 1.0
+            X[KLC.X_D_ALL, ln] = -7.0  # what the lanes it leaves must keep
+            X[KLC.X_D_GATE, ln] = -7.0
+            KLC.cursor(seg, seg.shape[0], lo, X, ln)
+        KLC.one_segment_contact(L, Q, X, nl)
         for ln in range(nl):
-            d_out[j0 + ln, 0] = X[KC.X_D_ALL, ln]
-            d_out[j0 + ln, 1] = X[KC.X_D_GATE, ln]
-            full_out[j0 + ln] = X[KC.X_FULL, ln]
+            d_out[j0 + ln, 0] = X[KLC.X_D_ALL, ln]
+            d_out[j0 + ln, 1] = X[KLC.X_D_GATE, ln]
+            full_out[j0 + ln] = X[KLC.X_FULL, ln]
 
 
 @pytest.mark.parametrize("name", ["iso3888-2", "iso3888-1", "overtaking"])
@@ -174,7 +175,7 @@ def test_one_segment_contact_in_lanes_is_the_full_contact_bitwise(name):
     assert taken.mean() > {"iso3888-2": 0.85, "iso3888-1": 0.6, "overtaking": 0.2}[name]
     assert not taken.all()
     assert np.all(d[~taken] == -7.0)
-    ref = np.array([K.boundary_distance_full(p[0], p[1], np.cos(p[2]), np.sin(p[2]), p[3], p[4],
+    ref = np.array([KC.boundary_distance_full(p[0], p[1], np.cos(p[2]), np.sin(p[2]), p[3], p[4],
                                              np.cos(p[5]), np.sin(p[5]), half_len, half_w,
                                              seg, seg.shape[0])[:2] for p in poses[taken]])
     np.testing.assert_array_equal(d[taken], ref)
