@@ -324,21 +324,24 @@ class LaneChangeBatch:
         ``rngs[i]`` (with ``options[i]`` applied), reinitialise the kernel rows, zero the Jw
         bookkeeping and write their observations."""
         idx = np.flatnonzero(mask)
+        rows = idx.tolist()
         eps = []
-        for i in idx.tolist():
+        for i in rows:
             if self.rngs[i] is None:
                 raise RuntimeError(f"row {i} has no random generator; seed it first")
-        # a bad option in any row leaves every generator as it was (no draw is consumed)
-        saved = [self.rngs[i].bit_generator.state for i in idx.tolist()]
+        # a bad option in any row leaves every generator as it was (no draw is consumed); only
+        # options (given or pinned) can be bad, and saving a state costs a microsecond
+        checked = options is not None or any(self.pinned[i] for i in rows)
+        saved = [self.rngs[i].bit_generator.state for i in rows] if checked else []
         try:
-            for i in idx.tolist():
+            for i in rows:
                 opts = None if options is None else options[i]
                 if self.pinned[i]:
                     opts = {**self.pinned[i], **{k: v for k, v in (opts or {}).items()
                                                  if v is not None}}
                 eps.append(draw_episode(self.rngs[i], self.cfg, opts))
         except (ValueError, TypeError):
-            for i, st in zip(idx.tolist(), saved, strict=True):
+            for i, st in zip(rows, saved, strict=checked):
                 self.rngs[i].bit_generator.state = st
             raise
         self.set_rows_params(idx, eps)
