@@ -1,4 +1,4 @@
-"""Where one single-env step's time goes: ``steer_env/ISO3888-2-v0`` (20 Hz, 50 substeps a step).
+"""Where an env step's time goes: ``steer_env/ISO3888-2-v0`` (20 Hz, 50 substeps a step).
 
 - the wrapped step (``gymnasium.make``) and the bare env's;
 - ``LaneChangeBatch.step`` while the episode runs (kernel, reward, observation: one compiled
@@ -7,7 +7,11 @@
 - numba's cost per array argument of a compiled call (a trivial function of 22 arrays, the
   env step's count, against one of 4).
 
-Each figure is the median of ``--repeat`` timings [us per call].
+Each figure is the median of ``--repeat`` timings [us per call]. Then the native vector env
+(``--num-envs`` sub-envs, uniform random actions drawn in advance, ``--vector-steps`` steps
+from a seeded reset): its step's time in ``LaneChangeBatch.step`` (actions, kernel, reward and
+observation), in ``LaneChangeBatch.reset_rows`` (the sub-envs whose episodes ended) and the
+rest, clocked around those two calls [ms per step], median of the repeats.
 
     python benchmarks/bench_env_step.py
 """
@@ -64,10 +68,50 @@ def live_step_us(env: gym.Env, episodes: int) -> float:
     return total / n * 1e6
 
 
+def vector_breakdown(num_envs: int, steps: int, seed: int = 0) -> dict[str, float]:
+    """ms per vector step in the batch's step, in its resets and elsewhere, and the resets per
+    step (sub-envs)."""
+    venv = gym.make_vec(ENV_ID, num_envs=num_envs)
+    core = venv.unwrapped.batch
+    actions = np.random.default_rng(seed).uniform(-1, 1, (steps, num_envs, 1)).astype(
+        np.float32)
+    clock = {"step": 0.0, "reset_rows": 0.0, "rows": 0.0}
+    step, reset_rows = core.step, core.reset_rows
+
+    def timed_step() -> None:
+        t = time.perf_counter()
+        step()
+        clock["step"] += time.perf_counter() - t
+
+    def timed_reset(mask, options=None) -> None:
+        t = time.perf_counter()
+        reset_rows(mask, options)
+        clock["reset_rows"] += time.perf_counter() - t
+        clock["rows"] += float(np.count_nonzero(mask))
+
+    core.step, core.reset_rows = timed_step, timed_reset
+    venv.reset(seed=seed)
+    for a in actions[:5]:  # warm-up
+        venv.step(a)
+    venv.reset(seed=seed)
+    for k in clock:
+        clock[k] = 0.0
+    t0 = time.perf_counter()
+    for a in actions:
+        venv.step(a)
+    total = time.perf_counter() - t0
+    ms = 1e3 / steps
+    return {"step": clock["step"] * ms, "reset_rows": clock["reset_rows"] * ms,
+            "rest": (total - clock["step"] - clock["reset_rows"]) * ms, "total": total * ms,
+            "resets per step": clock["rows"] / steps}
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeat", type=int, default=5)
     p.add_argument("--calls", type=int, default=20_000)
+    p.add_argument("--num-envs", type=int, default=1024)
+    p.add_argument("--vector-steps", type=int, default=300)
     args = p.parse_args()
     wrapped = gym.make(ENV_ID)
     bare = wrapped.unwrapped
@@ -115,6 +159,22 @@ def main() -> None:
     per_arg = (np.median(rows["compiled call of 22 arrays"])
                - np.median(rows["compiled call of 4 arrays"])) / 18 * 1e3
     print(f"\nnumba's cost per array argument: {per_arg:.0f} ns")
+    parts = [vector_breakdown(args.num_envs, args.vector_steps) for _ in range(args.repeat)]
+    print(f"\n# native vector env, {args.num_envs} sub-envs, random actions: ms per step, "
+          f"median (range) of {args.repeat} runs of {args.vector_steps} steps")
+    print("| part | ms per step | range | share |")
+    print("|---|---:|---:|---:|")
+    total = np.median([q["total"] for q in parts])
+    for name, label in (("step", "LaneChangeBatch.step (actions, kernel, reward, observation)"),
+                        ("reset_rows", "LaneChangeBatch.reset_rows (ended sub-envs)"),
+                        ("rest", "the rest (autoreset bookkeeping, infos, copies)"),
+                        ("total", "the whole step")):
+        v = [q[name] for q in parts]
+        print(f"| {label} | {np.median(v):.3f} | {min(v):.3f}-{max(v):.3f} | "
+              f"{np.median(v) / total:.0%} |")
+    rows = np.median([q["resets per step"] for q in parts])
+    per_row = np.median([q["reset_rows"] / q["resets per step"] * 1e3 for q in parts])
+    print(f"\nsub-envs reset per step: {rows:.1f}, {per_row:.1f} us each")
 
 
 if __name__ == "__main__":
