@@ -34,7 +34,8 @@ BENCHMARKS: dict[str, tuple[list[str], str]] = {
     "env": (["bench_env.py", "--rounds", "5"],
             "env steps/s: single env, native vector env, SB3 adapter, beside highway-env "
             "lane-keeping-v0 and Pendulum-v1"),
-    "env_step": (["bench_env_step.py"], "where one single-env step's time goes"),
+    "env_step": (["bench_env_step.py"],
+                 "where an env step's time goes: the single env's parts, the vector env's"),
     "commands": (["bench_commands.py", "--repeat", "5"],
                  "import steer_env and steer-env optimise, whole processes"),
     "optimise": (["bench_optimise.py"], "one ISO 3888-2 optimisation and the Fig. 12 reproduction"),
