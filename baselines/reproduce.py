@@ -336,6 +336,9 @@ def run_reproduce(
     if (adir / "README.md").is_file():
         links["The shipped RL agents (training curves, 200-draw evaluations)"] = \
             rel(adir / "README.md")
+    if (out / "speed" / "README.md").is_file():
+        links["Speed benchmarks (kernel, envs, commands, training; python benchmarks/run_all.py)"] \
+            = rel(out / "speed" / "README.md")
     for track, gdir in grid_dirs.items():
         links[f"Grid {track}: tables per controller"] = rel(gdir / "grid.md")
         links[f"Grid {track}: overview figure"] = rel(gdir / "grid_overview.png")

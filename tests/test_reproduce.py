@@ -192,12 +192,15 @@ def test_cli_commands(tmp_path, capsys):
     argv = ["reproduce", "--out", str(tmp_path), "--tracks", "iso3888-2", "--controllers",
             "optimum-nominal", "driver", "--agents", "--freeplay-rad", "0", "0.1",
             "--friction-nm", "0", "--skip-paper", "--no-progress"]
+    (tmp_path / "speed").mkdir()
+    (tmp_path / "speed" / "README.md").write_text("# Speed benchmarks\n", encoding="utf-8")
     assert main(argv) == 0
     printed = capsys.readouterr().out
     assert "steer-env reproduce:" in printed
     text = (tmp_path / "README.md").read_text()
     assert "Written by `steer-env reproduce (called from Python)`" in text
     assert "## Where the nominal open-loop optimum breaks" in text
+    assert "(speed/README.md)" in text  # the speed benchmarks are linked where present
     with pytest.raises(SystemExit) as exc:
         main([*argv[:-1], "--freeplay-rad", "0.1", "0"])
     assert exc.value.code == 2 and "--freeplay-rad" in capsys.readouterr().err
