@@ -33,7 +33,7 @@ from steer_env import kernel_lanes_contact as KLC
 from steer_env import kernel_math as KM
 from steer_env.kernel_lanes_contact import (
     NX,
-    ONE_SEGMENT_MIN_LANES,
+    ONE_SEGMENT_LANES_PER_USE,
     X_ACT,
     X_CP,
     X_D_ALL,
@@ -50,7 +50,7 @@ from steer_env.kernel_lanes_contact import (
 )
 
 # the kernel and kernel_math sources compiled in here (``steer_env.jit_sources``)
-COMPILED_AGAINST = "cf74c9c4c32f"
+COMPILED_AGAINST = "f29c117b0788"
 
 LANES = 32  # rows per block: 8 AVX2 vectors
 MIN_LANES = 4  # fewer rows than this run one by one (``run_row``): the block costs more
@@ -293,7 +293,7 @@ def _substeps(L, Q, X, SEG, NSEG, rows, nl, n_sub, dt, torque, curved):
             break
         _integrate(L, Q, X, nl, i, dt, torque)
         _forces(L, Q, X, nl, curved)
-        if KLC.fast_boundary(L, Q, X, nl) >= ONE_SEGMENT_MIN_LANES:
+        if KLC.fast_boundary(L, Q, X, nl) * ONE_SEGMENT_LANES_PER_USE >= nl:
             KLC.one_segment_contact(L, Q, X, nl)
         KLC.boundary(L, Q, X, SEG, NSEG, rows, nl)
         n_act = _criterion(L, Q, X, nl, dt)

@@ -30,9 +30,10 @@ _INLINE = {**_JIT, "inline": "always"}
  X_PREV_X1, X_NEXT_X0) = range(22)
 NX = 22
 
-# the one-segment contact's vector loop (all lanes) costs about what the scalar exact contact
-# of this many lanes does
-ONE_SEGMENT_MIN_LANES = 6
+# the one-segment contact's vector loop costs about 7 ns a lane (all of the block's), the
+# scalar exact contact about 45 ns a lane that needs it: the loop runs where at least one in
+# this many of the block's lanes needs it
+ONE_SEGMENT_LANES_PER_USE = 6
 
 
 @njit(**_INLINE)
