@@ -459,7 +459,7 @@ def init_row(st, pr, seg, nseg):
         st[S_FZ_FL] = st[S_FZ_FR] = 0.5 * pr[P_FZ_F]
         st[S_FZ_RL] = st[S_FZ_RR] = 0.5 * pr[P_FZ_R]
     d_all, d_gate, min_cx = KC.boundary_distance(st[S_X], st[S_Y], 1.0, 0.0, st[S_X], st[S_Y], 1.0,
-                                              0.0, pr[P_HALF_LEN], pr[P_HALF_W], seg, nseg)
+                                                 0.0, pr[P_HALF_LEN], pr[P_HALF_W], seg, nseg)
     st[S_D] = d_all
     st[S_DGATE] = d_gate
     st[S_DGATE_MIN] = d_gate if d_gate > 0.0 else np.inf
@@ -666,7 +666,7 @@ def run_row(st, pr, seg, nseg, u, n_sub, dt, rec, record):
                 # criterion and constraints on the new state
                 ay_abs = abs(ay)
                 d_all, d_gate, min_cx = KC.boundary_distance(x, y, c, s, xp, yp, cp, sp, half_len,
-                                                          half_w, seg, nseg)
+                                                             half_w, seg, nseg)
                 if d_gate > 0.0 and d_gate < dgate_min:
                     dgate_min = d_gate
                 if ay_abs > aymax:

@@ -50,7 +50,7 @@ from steer_env.kernel_lanes_contact import (
 )
 
 # the kernel and kernel_math sources compiled in here (``steer_env.jit_sources``)
-COMPILED_AGAINST = "f29c117b0788"
+COMPILED_AGAINST = "9bfb4bae8448"
 
 LANES = 32  # rows per block: 8 AVX2 vectors
 MIN_LANES = 4  # fewer rows than this run one by one (``run_row``): the block costs more

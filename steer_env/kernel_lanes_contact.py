@@ -19,7 +19,7 @@ from steer_env import kernel_contact as KC
 from steer_env import kernel_math as KM
 
 # the kernel, kernel_contact and kernel_math sources compiled in here (``steer_env.jit_sources``)
-COMPILED_AGAINST = "15d10604b50b"
+COMPILED_AGAINST = "3360e9004a8b"
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 _INLINE = {**_JIT, "inline": "always"}
@@ -225,10 +225,10 @@ def boundary(L, Q, X, SEG, NSEG, rows, nl):
         half_w = Q[K.P_HALF_W, ln]
         if full == 1.0:  # the cursor is right: phase 2a has found the fast path closed
             d_all, d_gate, _ = KC.boundary_distance_full(x, y, c, s, xp, yp, cp, sp, half_len,
-                                                        half_w, SEG[b], NSEG[b])
+                                                         half_w, SEG[b], NSEG[b])
         else:
             d_all, d_gate, _ = KC.boundary_distance(x, y, c, s, xp, yp, cp, sp, half_len,
-                                                   half_w, SEG[b], NSEG[b])
+                                                    half_w, SEG[b], NSEG[b])
             cursor(SEG[b], NSEG[b], X[X_LO, ln], X, ln)
         X[X_D_ALL, ln] = d_all
         X[X_D_GATE, ln] = d_gate

@@ -100,7 +100,7 @@ def test_a_contact_between_two_samples_is_found():
     (xp, yp), (x, y) = pose(prev_corner), pose(corner)
     assert static(xp, yp, 0.0)[0] > 0.0 and static(x, y, 0.0)[0] > 0.0
     d_all, _, _ = KC.boundary_distance(x, y, 1.0, 0.0, xp, yp, 1.0, 0.0, HALF_LEN, HALF_W,
-                                      GATE, 1)
+                                       GATE, 1)
     # it crosses x = 10 a fifth of the way along, at y = 1.008 - 0.2 * 0.016
     assert d_all == pytest.approx(1.0 - 1.0048, abs=1e-12)
     lam = 0.2
@@ -166,7 +166,7 @@ def test_a_substep_misses_no_contact_of_its_straight_motion():
             dx, dy, dyaw = rng.uniform(0.0, 0.03), rng.uniform(-0.02, 0.02), 0.0
             xp, yp, yawp = x - dx, y - dy, yaw - dyaw
             d_sw = KC.boundary_distance(x, y, np.cos(yaw), np.sin(yaw), xp, yp, np.cos(yawp),
-                                       np.sin(yawp), HALF_LEN, HALF_W, seg, len(seg))[0]
+                                        np.sin(yawp), HALF_LEN, HALF_W, seg, len(seg))[0]
             along = min(signed_distance(xp + t * dx, yp + t * dy, yaw, seg, HALF_LEN, HALF_W,
                                         KC.CONE_RANGE_M, spacing_m=0.004)[0] for t in lam)
             assert d_sw <= static(x, y, yaw, seg)[0] + 1e-12

@@ -176,8 +176,8 @@ def test_one_segment_contact_in_lanes_is_the_full_contact_bitwise(name):
     assert not taken.all()
     assert np.all(d[~taken] == -7.0)
     ref = np.array([KC.boundary_distance_full(p[0], p[1], np.cos(p[2]), np.sin(p[2]), p[3], p[4],
-                                             np.cos(p[5]), np.sin(p[5]), half_len, half_w,
-                                             seg, seg.shape[0])[:2] for p in poses[taken]])
+                                              np.cos(p[5]), np.sin(p[5]), half_len, half_w,
+                                              seg, seg.shape[0])[:2] for p in poses[taken]])
     np.testing.assert_array_equal(d[taken], ref)
     assert (ref[:, 0] <= 0.0).any() and (ref[:, 0] > 0.0).any()
 
