@@ -44,13 +44,15 @@ from steer_env.kernel_lanes_contact import (
     X_INV_V,
     X_MIN_CX,
     X_PSI0,
+    X_PSI_T,
+    X_PSID_T,
     X_SP,
     X_XP,
     X_YP,
 )
 
 # the kernel and kernel_math sources compiled in here (``steer_env.jit_sources``)
-COMPILED_AGAINST = "9bfb4bae8448"
+COMPILED_AGAINST = "b3421e155839"
 
 LANES = 32  # rows per block: 8 AVX2 vectors
 MIN_LANES = 4  # fewer rows than this run one by one (``run_row``): the block costs more
@@ -111,18 +113,40 @@ def _load(S, P, SEG, NSEG, rows, nl, L, Q, X):
 
 
 @njit(**_INLINE)
-def _integrate(L, Q, X, nl, i, dt, torque):
+def _integrate_torque(L, Q, X, nl, dt):
+    """Phase 1a': the steering wheel's step under torque excitation (leapfrog, trapezoidal
+    damping, the lock) into ``X_PSI_T`` / ``X_PSID_T``, which ``_integrate`` selects for the
+    torque-excited lanes; run only for blocks that have any."""
+    for ln in range(nl):
+        ipsi = Q[K.P_IPSI, ln]
+        cpsi = Q[K.P_CPSI, ln]
+        psi_max = Q[K.P_PSI_MAX, ln]
+        psi = L[K.S_PSI, ln]
+        psid = L[K.S_PSI_DOT, ln]
+        md = L[K.S_MD, ln]
+        m_psi = K.gear_torque(psi, L[K.S_PHI, ln], Q[K.P_GEAR, ln], Q[K.P_STIFFNESS, ln],
+                              Q[K.P_FREEPLAY, ln])
+        den = ipsi + 0.5 * dt * cpsi
+        psid_t = ((ipsi - 0.5 * dt * cpsi) * psid + dt * (md - m_psi)) / den
+        psi_t = psi + dt * psid_t
+        over = psi_t > psi_max
+        under = psi_t < -psi_max
+        X[X_PSI_T, ln] = psi_max if over else (-psi_max if under else psi_t)
+        X[X_PSID_T, ln] = 0.0 if (over or under) else psid_t
+
+
+@njit(**_INLINE)
+def _integrate(L, Q, X, nl, i, dt):
     """Phase 1a: ``run_row``'s integration of the steering and of the vehicle over a substep,
-    with the forces of the previous state. ``torque`` (constant, see ``_substeps``): whether any
-    lane of the block is excited by torque (else the torque integration is left out)."""
+    with the forces of the previous state; the torque-excited lanes' steering wheel from
+    ``_integrate_torque``."""
     for ln in range(nl):
         act = X[X_ACT, ln] != 0.0
         p = Q[K.P_GEAR, ln]
-        ipsi = Q[K.P_IPSI, ln]
-        cpsi = Q[K.P_CPSI, ln]
         v = Q[K.P_V, ln]
-        psi_max = Q[K.P_PSI_MAX, ln]
         torque_mode = Q[K.P_TORQUE_MODE, ln] > 0.5
+        psi_t = X[X_PSI_T, ln]
+        psid_t = X[X_PSID_T, ln]
         psi = L[K.S_PSI, ln]
         psid = L[K.S_PSI_DOT, ln]
         phi = L[K.S_PHI, ln]
@@ -141,26 +165,15 @@ def _integrate(L, Q, X, nl, i, dt, torque):
         fvy_prev = L[K.S_FVY_PREV, ln]
         fyaw_prev = L[K.S_FYAW_PREV, ln]
         nsub = L[K.S_NSUB, ln]
-        md = L[K.S_MD, ln]
         psi0 = X[X_PSI0, ln]
         t = L[K.S_T, ln]
         int_psid2 = L[K.S_INT_PSIDOT2, ln]
         m_phi = L[K.S_MPHI, ln]
 
         m_psi = K.gear_torque(psi, phi, p, Q[K.P_STIFFNESS, ln], Q[K.P_FREEPLAY, ln])
-        # torque excitation (leapfrog, trapezoidal damping, lock) or the kinematic ramp
-        psi_n = psi0 + (i + 1) * dt * psid
-        psid_n = psid
-        if torque:
-            den = ipsi + 0.5 * dt * cpsi
-            psid_t = ((ipsi - 0.5 * dt * cpsi) * psid + dt * (md - m_psi)) / den
-            psi_t = psi + dt * psid_t
-            over = psi_t > psi_max
-            under = psi_t < -psi_max
-            psi_t = psi_max if over else (-psi_max if under else psi_t)
-            psid_t = 0.0 if (over or under) else psid_t
-            psi_n = psi_t if torque_mode else psi_n
-            psid_n = psid_t if torque_mode else psid_n
+        # torque excitation (``_integrate_torque``) or the kinematic ramp
+        psi_n = psi_t if torque_mode else psi0 + (i + 1) * dt * psid
+        psid_n = psid_t if torque_mode else psid
         m_tot = K.wheel_torque(m_psi, m_phi, phi, p, Q[K.P_KSC, ln])
         phi_n, w_n = _wheel_step(phi, w, m_tot, Q[K.P_MK, ln], Q[K.P_MS, ln], Q[K.P_IPHI, ln],
                                  Q[K.P_MU, ln], dt)
@@ -198,8 +211,10 @@ def _integrate(L, Q, X, nl, i, dt, torque):
 
 @njit(**_INLINE)
 def _forces(L, Q, X, nl, curved):
-    """Phase 1b: the tyre forces on the new state (``kernel.vehicle_forces``); ``curved`` as
-    in ``_tyre_force`` (constant, see ``_substeps``)."""
+    """Phase 1b: the tyre forces on the new state (``kernel.vehicle_forces``); ``curved``
+    (a constant where this is inlined) as in ``_tyre_force``. It reads only the state it does
+    not write (and, for the lanes that have ended, what it leaves as it was), so running it
+    again with ``curved`` gives what that run alone would."""
     for ln in range(nl):
         act = X[X_ACT, ln] != 0.0
         phi = L[K.S_PHI, ln]
@@ -285,14 +300,20 @@ def _criterion(L, Q, X, nl, dt):
 
 @njit(**_INLINE)
 def _substeps(L, Q, X, SEG, NSEG, rows, nl, n_sub, dt, torque, curved):
-    """The substeps of one control segment; ``torque`` and ``curved`` must be constants where
-    this is inlined, so that LLVM drops the parts they turn off."""
+    """The substeps of one control segment. ``torque`` / ``curved``: whether any lane of the
+    block is torque-excited / has a Magic Formula curvature factor; the loops for those run
+    only then, outside the others, so that each loop is compiled once (two copies of every
+    loop, one per kind of block, made the kernel's compile four times longer)."""
     n_act = nl
     for i in range(n_sub):
         if n_act == 0:
             break
-        _integrate(L, Q, X, nl, i, dt, torque)
-        _forces(L, Q, X, nl, curved)
+        if torque:
+            _integrate_torque(L, Q, X, nl, dt)
+        _integrate(L, Q, X, nl, i, dt)
+        _forces(L, Q, X, nl, False)
+        if curved:  # the same forces with the second atan, for every lane
+            _forces(L, Q, X, nl, True)
         if KLC.fast_boundary(L, Q, X, nl) * ONE_SEGMENT_LANES_PER_USE >= nl:
             KLC.one_segment_contact(L, Q, X, nl)
         KLC.boundary(L, Q, X, SEG, NSEG, rows, nl)
@@ -352,15 +373,13 @@ def run_block(S, P, SEG, NSEG, U, n_sub, dt, REC, record, rows):
                 L[K.S_FROLL_PREV, ln] = L[K.S_FROLL, ln]
                 L[K.S_AY_PREV, ln] = L[K.S_AY, ln]
         # blocks of the default models only (angle excitation, no Magic Formula curvature)
-        # skip a division and two atan per lane and substep; two copies, not four, of the
-        # loops (compile time)
-        general = False
+        # skip a division and two atan per lane and substep
+        torque = False
+        curved = False
         for ln in range(nl):
-            general |= Q[K.P_TORQUE_MODE, ln] > 0.5 or Q[K.P_CURVATURE, ln] != 0.0
-        if general:
-            _substeps(L, Q, X, SEG, NSEG, lane_rows, nl, n_sub, dt, True, True)
-        else:
-            _substeps(L, Q, X, SEG, NSEG, lane_rows, nl, n_sub, dt, False, False)
+            torque |= Q[K.P_TORQUE_MODE, ln] > 0.5
+            curved |= Q[K.P_CURVATURE, ln] != 0.0
+        _substeps(L, Q, X, SEG, NSEG, lane_rows, nl, n_sub, dt, torque, curved)
         for ln in range(nl):
             b = lane_rows[ln]
             done = X[X_ACT, ln] == 0.0

@@ -27,8 +27,8 @@ _INLINE = {**_JIT, "inline": "always"}
 # rows of the per-lane scratch array X
 (X_ACT, X_PSI0, X_INV_V, X_INV_MASS, X_INV_IZ, X_INV_SPAN, X_D_ALL, X_D_GATE, X_MIN_CX, X_FULL,
  X_XP, X_YP, X_CP, X_SP, X_LO, X_CUR_X0, X_CUR_X1, X_CUR_YR, X_CUR_YL, X_CUR_GATE,
- X_PREV_X1, X_NEXT_X0) = range(22)
-NX = 22
+ X_PREV_X1, X_NEXT_X0, X_PSI_T, X_PSID_T) = range(24)
+NX = 24
 
 # the one-segment contact's vector loop costs about 7 ns a lane (all of the block's), the
 # scalar exact contact about 45 ns a lane that needs it: the loop runs where at least one in
