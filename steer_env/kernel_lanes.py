@@ -15,8 +15,8 @@ substep of a block:
    exact contact (``kernel_contact.boundary_distance``) of the other lanes, one by one;
 3. criterion, failure codes and the end of each run (vectorised, here).
 
-Blocks whose rows all use the default models (angle excitation, no Magic Formula curvature)
-run a copy of the loops without the torque integration and the second ``atan`` per tyre.
+The torque excitation's steering step and the Magic Formula curvature's second ``atan`` per
+tyre run (in loops of their own) only in blocks that have rows needing them.
 
 A lane that ends keeps its state (later substeps select the old values) until the next control
 segment starts, when the ended rows leave the block.
