@@ -8,8 +8,9 @@ bitwise for the same seeds and actions. The configuration lives in
 :mod:`steer_env.envs.config`, the compiled step functions in :mod:`steer_env.envs.step`.
 
 Per control step (``1 / control_hz`` s, ``n_sub`` kernel substeps of ``dt``; one compiled call,
-``step.env_step_serial``, unless ``batch.threaded`` (``PARALLEL_MIN_ROWS`` rows or more and
-more than one numba thread): then three, with the threaded kernel):
+``step.env_step_serial`` (``env_step_rows`` below ``kernel_lanes.MIN_LANES`` rows), unless
+``batch.threaded`` (``PARALLEL_MIN_ROWS`` rows or more and more than one numba thread): then
+three, with the threaded kernel):
 
 1. ``step.actions_to_inputs`` turns the actions in [-1, 1] into the kernel's input (the
    steering-wheel angle at the end of the step, or the driver torque), applying the lock;
@@ -65,6 +66,7 @@ from steer_env.envs.step import (
     O_TERMINATED,
     O_TRUNCATED,
     actions_to_inputs,
+    env_step_rows,
     env_step_serial,
     observe_reset,
     post_step_parallel,
@@ -166,6 +168,8 @@ class LaneChangeBatch:
         self._y0 = float(self.kb.P[0, K.P_Y0])
         self.U = np.zeros((b, 1))
         self._rec = np.zeros((b, 1, K.NREC))
+        # below the lanes kernel's smallest block the row kernel alone (a lighter first compile)
+        self._step_serial = env_step_rows if b < KL.MIN_LANES else env_step_serial
         self.actions = np.zeros(b)
         self.active = np.ones(b, dtype=np.bool_)
         # potential-based shaping (off when the weight is 0): the observation columns of the
@@ -416,11 +420,11 @@ class LaneChangeBatch:
                                    self.terms, self._pen, self._preview, self._C, self._bounds,
                                    self._inv_scale, self.obs, self.out)
         else:
-            bad = env_step_serial(S, kb.P, kb.SEG, kb.NSEG, self.actions, self._C, self.scale,
-                                  self._base, self.active, self.U, self.n_sub, kb.dt,
-                                  self._rec, kb.W, kb.T_nominal, self.terms, self._pen,
-                                  self._preview, self._bounds, self._inv_scale, self.obs,
-                                  self.out)
+            bad = self._step_serial(S, kb.P, kb.SEG, kb.NSEG, self.actions, self._C, self.scale,
+                                    self._base, self.active, self.U, self.n_sub, kb.dt,
+                                    self._rec, kb.W, kb.T_nominal, self.terms, self._pen,
+                                    self._preview, self._bounds, self._inv_scale, self.obs,
+                                    self.out)
         if bad >= 0:
             where = "" if self.num_envs == 1 else f" for sub-env {bad}"
             raise ValueError(f"action{where} is {self.actions[bad]!r}: actions must be finite "

@@ -254,3 +254,19 @@ def env_step_serial(S, P, SEG, NSEG, a, C, SCALE, BASE, ACTIVE, U, n_sub, dt, RE
     post_step(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, PEN, preview, C, bounds, inv_scale, OBS,
               OUT)
     return -1
+
+
+@njit(**_JIT)
+def env_step_rows(S, P, SEG, NSEG, a, C, SCALE, BASE, ACTIVE, U, n_sub, dt, REC, W, TN, TERMS,
+                  PEN, preview, bounds, inv_scale, OBS, OUT):
+    """``env_step_serial`` for a batch below ``kernel_lanes.MIN_LANES`` rows (the single env),
+    through the row kernel: the same numbers (``run_lanes_serial`` runs such a batch row by
+    row), and its first compile leaves the lanes' loops out (half the single env's first step).
+    A function of its own, not a flag: numba's cache keys a function by its name."""
+    bad = actions_to_inputs(S, a, C, SCALE, BASE, ACTIVE, U)
+    if bad >= 0:
+        return bad
+    K.run_serial(S, P, SEG, NSEG, U, n_sub, dt, REC, False)
+    post_step(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, PEN, preview, C, bounds, inv_scale, OBS,
+              OUT)
+    return -1
