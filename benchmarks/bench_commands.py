@@ -3,7 +3,10 @@
 - ``import steer_env`` against a bare interpreter (``pass``) and ``import gymnasium`` (which
   registering the ids needs), so its own share shows;
 - ``steer-env optimise --track iso3888-2`` (warm numba cache), whole process, and net of the
-  bare interpreter.
+  bare interpreter;
+- a single env's first ``reset`` and ``step`` with an empty numba cache (``NUMBA_CACHE_DIR`` a
+  new temporary directory each time, so the user's cache is left alone): what a new install
+  waits for once (``--cold-repeat`` runs).
 
 Each figure is the median and range over ``--repeat`` runs, interleaved.
 
@@ -13,6 +16,7 @@ Each figure is the median and range over ``--repeat`` runs, interleaved.
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import tempfile
@@ -27,16 +31,28 @@ CASES = {
 }
 
 
-def wall(cmd: list[str]) -> float:
+FIRST_STEP = ("import gymnasium as gym, numpy as np, steer_env; "
+              "env = gym.make('steer_env/ISO3888-2-v1'); env.reset(seed=0); "
+              "env.step(np.zeros(1, np.float32))")
+
+
+def wall(cmd: list[str], env: dict[str, str] | None = None) -> float:
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, capture_output=True)
+    subprocess.run(cmd, check=True, capture_output=True, env=env)
     return time.perf_counter() - t0
+
+
+def cold_wall() -> float:
+    """A single env's first reset and step in a fresh process with an empty numba cache."""
+    with tempfile.TemporaryDirectory() as cache:
+        return wall([sys.executable, "-c", FIRST_STEP], {**os.environ, "NUMBA_CACHE_DIR": cache})
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--repeat", type=int, default=7)
     p.add_argument("--optimise-repeat", type=int, default=3)
+    p.add_argument("--cold-repeat", type=int, default=1)
     args = p.parse_args()
     out = tempfile.mkdtemp()
     cases = dict(CASES)
@@ -50,6 +66,8 @@ def main() -> None:
             if name.startswith("steer-env") and rep >= args.optimise_repeat:
                 continue
             times[name].append(wall(cmd))
+    cold = "single env's first reset + step, empty numba cache"
+    times[cold] = [cold_wall() for _ in range(args.cold_repeat)]
     base = float(np.median(times["python -c pass"]))
     print(f"# wall time of a fresh process [s], median (range) of the repeats; bare interpreter "
           f"{base:.3f} s")
