@@ -37,7 +37,8 @@ BENCHMARKS: dict[str, tuple[list[str], str]] = {
     "env_step": (["bench_env_step.py"],
                  "where an env step's time goes: the single env's parts, the vector env's"),
     "commands": (["bench_commands.py", "--repeat", "5"],
-                 "import steer_env and steer-env optimise, whole processes"),
+                 "import steer_env, steer-env optimise and a single env's first step from an "
+                 "empty numba cache, whole processes"),
     "optimise": (["bench_optimise.py"], "one ISO 3888-2 optimisation and the Fig. 12 reproduction"),
     "training": (["bench_training.py", "--algos", "ppo", "--timesteps", "50000"],
                  "the env's share of SB3 PPO's wall time"),
