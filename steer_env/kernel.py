@@ -44,7 +44,7 @@ from steer_env import kernel_math as KM
 
 # the kernel_contact and kernel_math sources compiled in here (``steer_env.jit_sources``; a
 # test checks)
-COMPILED_AGAINST = "fee25a57c1e7"
+COMPILED_AGAINST = "ac181b8a77dd"
 
 # --- state columns -------------------------------------------------------------------------------
 S_T = 0

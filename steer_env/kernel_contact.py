@@ -11,6 +11,11 @@ import math
 import numpy as np
 from numba import njit
 
+from steer_env import kernel_math as KM
+
+# the kernel_math sources compiled in here (``steer_env.jit_sources``; a test checks)
+COMPILED_AGAINST = "7f449a07b5bb"
+
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 # small functions of the hot loop are inlined into it at numba's IR level (see ``kernel``)
 _INLINE = {**_JIT, "inline": "always"}
@@ -36,9 +41,11 @@ def _corner(x, y, c, s, k, half_len, half_w):
 
 @njit(**_INLINE)
 def point_box_distance(u, v, half_len, half_w):
-    """Distance [m] of a point (u, v) in body coordinates from the body rectangle (0 inside)."""
-    du = max(abs(u) - half_len, 0.0)
-    dv = max(abs(v) - half_w, 0.0)
+    """Distance [m] of a point (u, v) in body coordinates from the body rectangle (0 inside);
+    ``kernel_math.maximum`` for numba's builtin max (the same values), so that the lanes'
+    vectorised loops can call it too."""
+    du = KM.maximum(abs(u) - half_len, 0.0)
+    dv = KM.maximum(abs(v) - half_w, 0.0)
     return math.sqrt(du * du + dv * dv)
 
 

@@ -52,7 +52,7 @@ from steer_env.kernel_lanes_contact import (
 )
 
 # the kernel and kernel_math sources compiled in here (``steer_env.jit_sources``)
-COMPILED_AGAINST = "b3421e155839"
+COMPILED_AGAINST = "864ea2f5f233"
 
 LANES = 32  # rows per block: 8 AVX2 vectors
 MIN_LANES = 4  # fewer rows than this run one by one (``run_row``): the block costs more

@@ -9,8 +9,6 @@ loops share.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
@@ -19,7 +17,7 @@ from steer_env import kernel_contact as KC
 from steer_env import kernel_math as KM
 
 # the kernel, kernel_contact and kernel_math sources compiled in here (``steer_env.jit_sources``)
-COMPILED_AGAINST = "3360e9004a8b"
+COMPILED_AGAINST = "9b0c6f2b6e4e"
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 _INLINE = {**_JIT, "inline": "always"}
@@ -27,8 +25,8 @@ _INLINE = {**_JIT, "inline": "always"}
 # rows of the per-lane scratch array X
 (X_ACT, X_PSI0, X_INV_V, X_INV_MASS, X_INV_IZ, X_INV_SPAN, X_D_ALL, X_D_GATE, X_MIN_CX, X_FULL,
  X_XP, X_YP, X_CP, X_SP, X_LO, X_CUR_X0, X_CUR_X1, X_CUR_YR, X_CUR_YL, X_CUR_GATE,
- X_PREV_X1, X_NEXT_X0, X_PSI_T, X_PSID_T) = range(24)
-NX = 24
+ X_PREV_X1, X_NEXT_X0, X_PSI_T, X_PSID_T, X_HI) = range(25)
+NX = 25
 
 # the one-segment contact's vector loop costs about 7 ns a lane (all of the block's), the
 # scalar exact contact about 45 ns a lane that needs it: the loop runs where at least one in
@@ -94,19 +92,12 @@ def fast_boundary(L, Q, X, nl):
         X[X_D_GATE, ln] = dd if (inside and gate) else np.inf
         X[X_MIN_CX, ln] = x - ext
         X[X_LO, ln] = lo
+        X[X_HI, ln] = hi
         # 1.0: the exact path (the cursor is right), 2.0: the cursor moved (``boundary``)
         full = 0.0 if (inside or gap or not act) else (1.0 if valid else 2.0)
         X[X_FULL, ln] = full
         n_full += 1 if full == 1.0 else 0
     return n_full
-
-
-@njit(**_INLINE)
-def _point_box_distance(u, v, half_len, half_w):
-    """``kernel_contact.point_box_distance`` with selects for numba's builtin max."""
-    du = KM.maximum(abs(u) - half_len, 0.0)
-    dv = KM.maximum(abs(v) - half_w, 0.0)
-    return math.sqrt(du * du + dv * dv)
 
 
 @njit(**_INLINE)
@@ -140,13 +131,12 @@ def one_segment_contact(L, Q, X, nl):
         yr = X[X_CUR_YR, ln]
         yl = X[X_CUR_YL, ln]
         gate = X[X_CUR_GATE, ln] > 0.5
-        lo = X[X_LO, ln]
+        lo = X[X_LO, ln]  # the body's x-extent over the substep, from phase 2a
+        hi = X[X_HI, ln]
         xp = X[X_XP, ln]
         full = X[X_FULL, ln]
         d_all_old = X[X_D_ALL, ln]
         d_gate_old = X[X_D_GATE, ln]
-        ext_p = hl * abs(cp) + hw * abs(sp)
-        hi = KM.maximum(x + (hl * abs(c) + hw * abs(s)), xp + ext_p)
         reach = abs(x - xp) + hl * abs(c - cp) + hw * abs(s - sp)
         # the four corners (``kernel._corner``: front left, front right, rear right, rear left)
         c0x = x + hl * c - hw * s
@@ -192,9 +182,9 @@ def one_segment_contact(L, Q, X, nl):
         cones = in0 or in1
         ux = xe - x
         uy = yr - y
-        d_r = _point_box_distance(ux * c + uy * s, -ux * s + uy * c, hl, hw)
+        d_r = KC.point_box_distance(ux * c + uy * s, -ux * s + uy * c, hl, hw)
         uy = yl - y
-        d_l = _point_box_distance(ux * c + uy * s, -ux * s + uy * c, hl, hw)
+        d_l = KC.point_box_distance(ux * c + uy * s, -ux * s + uy * c, hl, hw)
         dd_cones = KM.minimum(KM.minimum(dd, d_r), d_l)
         dd = dd_cones if cones else dd
         d_all = dd if (used and dd < np.inf) else np.inf

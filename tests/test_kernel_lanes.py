@@ -120,7 +120,7 @@ def test_most_rows_of_a_batch_run_in_lanes():
 @njit(error_model="numpy")
 def _contact_in_lanes(poses, seg, half_len, half_w, d_out, full_out):
     """``one_segment_contact`` on one pose (x, y, yaw, xp, yp, yaw_p) per lane, every lane
-    marked for the exact contact with its cursor set as phase 1 would."""
+    marked for the exact contact with its cursor and x-extent set as phase 2a would."""
     for j0 in range(0, poses.shape[0], KL.LANES):
         nl = min(KL.LANES, poses.shape[0] - j0)
         L = np.zeros((K.NS, KL.LANES))
@@ -133,9 +133,11 @@ def _contact_in_lanes(poses, seg, half_len, half_w, d_out, full_out):
             X[KLC.X_XP, ln], X[KLC.X_YP, ln], X[KLC.X_CP, ln], X[KLC.X_SP, ln] = xp, yp, cp, sp
             Q[K.P_HALF_LEN, ln] = half_len
             Q[K.P_HALF_W, ln] = half_w
-            lo = min(x - (half_len * abs(c) + half_w * abs(s)),
-                     xp - (half_len * abs(cp) + half_w * abs(sp)))
-            X[KLC.X_LO, ln] = lo
+            ext = half_len * abs(c) + half_w * abs(s)
+            ext_p = half_len * abs(cp) + half_w * abs(sp)
+            lo = min(x - ext, xp - ext_p)
+            X[KLC.X_LO, ln] = lo  # the body's x-extent over the substep, as phase 2a leaves it
+            X[KLC.X_HI, ln] = max(x + ext, xp + ext_p)
             X[KLC.X_FULL, ln] = 1.0
             X[KLC.X_D_ALL, ln] = -7.0  # what the lanes it leaves must keep
             X[KLC.X_D_GATE, ln] = -7.0

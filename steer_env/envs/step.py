@@ -26,7 +26,7 @@ MODE_RATE, MODE_ANGLE, MODE_TORQUE = 0, 1, 2
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 # numba caches this module by its own file: the kernel sources it compiles in (checked by a
 # test, ``steer_env.jit_sources``); after editing them, update the value, which recompiles it.
-COMPILED_AGAINST = "86abac4e3f7c"
+COMPILED_AGAINST = "00d8eb287ba5"
 
 # Scalar settings, packed into one float64 array ``C`` (fewer arguments make the per-step
 # dispatch cheaper).
