@@ -244,7 +244,6 @@ def _cma_seed(seed: int, start: int, restart: int) -> int:
     return int(ss.generate_state(1)[0] % (2**31 - 2)) + 1
 
 
-
 def import_cma() -> Any:
     """``cma``, imported without its optional ``scipy.stats`` and ``matplotlib.pyplot`` (about
     1.2 s of a 5 s ``steer-env optimise``): cma uses the first only for Kendall's tau in its
