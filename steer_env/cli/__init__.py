@@ -12,6 +12,7 @@ This package is the one part of ``steer_env`` allowed to use ``baselines`` and `
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import shlex
 import sys
@@ -57,6 +58,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line ``argv`` (None: this process's arguments; the process is then the
+    command, and it ends soon after this returns)."""
+    process = argv is None
     argv = sys.argv[1:] if argv is None else list(argv)
     # a known command first: only its module is imported (anything else, --help included,
     # gets every command's parser and argparse's own messages)
@@ -66,6 +70,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except (CliError, ValueError) as exc:
         parser.exit(2, f"steer-env {args.command}: error: {exc}\n")
+    finally:
+        if process:
+            # the interpreter's last garbage collections walk every object numba and
+            # matplotlib made (0.16 s of a 2 s command); frozen objects are skipped, and the
+            # process is ending
+            gc.freeze()
     return 0
 
 

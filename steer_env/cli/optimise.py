@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from steer_env.cli.plot_process import PlotProcess
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -42,18 +46,27 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from steer_env.cli import CliError
+    from steer_env.cli.plot_process import PlotProcess
+
+    if args.corridor_m is not None and args.track != "overtaking":
+        raise CliError(f"--corridor-m is for --track overtaking only, not {args.track!r}")
+    # the plot's child is forked first, before this process has threads or numba's cache
+    with PlotProcess() as plots:
+        return _optimise_and_write(args, plots)
+
+
+def _optimise_and_write(args: argparse.Namespace, plots: PlotProcess) -> int:
     from pathlib import Path
 
     from baselines.optimise import OptimiseConfig, optimise
     from steer_env import CriterionParams, SteeringParams
-    from steer_env.cli import CliError, command_line
+    from steer_env.cli import command_line
     from steer_env.io import atomic_write_json
     from steer_env.plotting import plot_runs
     from steer_env.provenance import provenance
     from steer_env.tracks import get_track, overtaking
 
-    if args.corridor_m is not None and args.track != "overtaking":
-        raise CliError(f"--corridor-m is for --track overtaking only, not {args.track!r}")
     command = command_line("optimise")
     base = OptimiseConfig()
     over = {k: v for k, v in (("popsize", args.popsize), ("n_starts", args.starts),
@@ -81,10 +94,11 @@ def run(args: argparse.Namespace) -> int:
         "trajectory": {"t_s": run.t, "psi_rad": run.psi, "phi_rad": run.phi, "x_m": run.x,
                        "y_m": run.y, "a_y_mps2": run.a_y},
     }
-    jpath = atomic_write_json(out / f"{stem}.json", data)
     title = (f"{command}\noptimal two-pulse signal: {args.track} at {speed:g} km/h, freeplay "
              f"{args.freeplay_rad:g} rad, friction {args.friction_nm:g} Nm")
-    ppath = plot_runs([run], out / f"{stem}.png", labels=["optimal"], title=title)
+    plot = plots.submit(plot_runs, [run], out / f"{stem}.png", labels=["optimal"], title=title)
+    jpath = atomic_write_json(out / f"{stem}.json", data)
+    ppath = plot.result()
     jw = "inf (nothing feasible found)" if not r.feasible else f"{r.jw:.4f}"
     params = ", ".join(f"{k} {v:.4f}" for k, v in r.param_dict.items())
     print(f"{args.track} at {speed:g} km/h, freeplay {args.freeplay_rad:g} rad, friction "

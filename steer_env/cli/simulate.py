@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 from steer_env.signals import DEFAULT_SIGNALS
+
+if TYPE_CHECKING:
+    from steer_env.cli.plot_process import PlotProcess
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -31,6 +35,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from steer_env.cli.plot_process import PlotProcess
+
+    # the plot's child is forked first, before this process has threads or numba's cache
+    with PlotProcess() as plots:
+        return _simulate_and_plot(args, plots)
+
+
+def _simulate_and_plot(args: argparse.Namespace, plots: PlotProcess) -> int:
     from baselines.sinusoid import TwoPulse
     from steer_env import SteeringParams, simulate
     from steer_env.plotting import plot_runs
@@ -41,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     r = simulate(sig, track=args.track, speed_kmh=args.speed_kmh, steering=steering, dt=args.dt)
     title = (f"{args.track} at {r.spec.speed_kmh:g} km/h, freeplay {args.freeplay_rad:g} rad, "
              f"friction {args.friction_nm:g} Nm")
-    out = plot_runs([r], args.out, labels=["signal"], title=title)
+    out = plots.submit(plot_runs, [r], args.out, labels=["signal"], title=title).result()
     jw = "inf" if r.failure else f"{r.jw:.4f}"
     print(f"{title}: Jw = {jw} (steering {r.terms['steering']:.4f}, precision "
           f"{r.terms['precision']:.4f}, comfort {r.terms['comfort']:.4f}); "
