@@ -45,6 +45,30 @@ def test_the_table_drives_the_dataclass_options_info_and_kernel_columns():
             assert name is None or hasattr(cfg, name)
 
 
+@pytest.mark.parametrize("kwargs", [
+    {},
+    {"freeplay_range_rad": (0.0, 0.1), "friction_range_nm": (0.0, 8.1)},
+    {"freeplay_range_rad": (0.01, 0.2), "friction_nm": 3.0, "speed_range_kmh": (40.0, 70.0),
+     "friction_static_ratio": 1.7},
+    {"friction_range_nm": (10.0, 250.0), "friction_static_ratio": 2.0},  # up to the 500 Nm cap
+])
+def test_the_vectorised_draw_is_the_per_episode_draw(kwargs):
+    from steer_env.envs.episode import draw_episode, draw_episodes
+
+    cfg = EnvConfig.from_kwargs(kwargs)
+    a = [np.random.default_rng(s) for s in range(40)]
+    b = [np.random.default_rng(s) for s in range(40)]
+    for _ in range(3):  # later episodes of the same generators too
+        one = np.array([draw_episode(r, cfg).as_tuple() for r in a])
+        many = draw_episodes(b, cfg)
+        assert many.dtype == np.float64 and np.array_equal(one, many)
+    assert all(x.bit_generator.state == y.bit_generator.state for x, y in zip(a, b, strict=True))
+    if "friction_static_ratio" in kwargs:
+        fr, st = (PARAM_NAMES.index(k) for k in ("friction_nm", "friction_static_nm"))
+        assert np.all(many[:, st] >= many[:, fr]) and np.all(many[:, st] <= 500.0)
+        assert np.any(many[:, st] > many[:, fr])
+
+
 def test_info_entries_replay_the_episode_as_reset_options():
     """reset(options={k: info[k]}) with another seed gives the same episode."""
     env = gym.make(ID, speed_range_kmh=(35.0, 45.0), friction_static_ratio=1.5)

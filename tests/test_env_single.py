@@ -350,7 +350,7 @@ def test_fast_parameter_path_equals_pack_params():
                         friction_static_ratio=2.0)
     for s in range(4):
         env.reset(seed=s)
-        ep = env.batch.episode[0]
+        ep = env.batch.episode_params(0)
         assert np.array_equal(env.batch.kb.P[0], pack_params(env.batch.spec_for(ep)))
 
 

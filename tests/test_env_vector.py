@@ -230,8 +230,8 @@ def test_vector_parameter_rows_equal_pack_params(n):
         core = venv.batch
         for i in range(n):
             assert np.array_equal(core.kb.P[i], core.packed_params(i))
-            assert core.kb.T_nominal[i] == core.spec_for(core.episode[i]).nominal_time_s
-            assert np.array_equal(core.kb.W[i], core.spec_for(core.episode[i]).weights)
+            assert core.kb.T_nominal[i] == core.spec_for(core.episode_params(i)).nominal_time_s
+            assert np.array_equal(core.kb.W[i], core.spec_for(core.episode_params(i)).weights)
 
 
 def test_vector_errors():

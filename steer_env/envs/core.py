@@ -43,6 +43,7 @@ from steer_env.envs.episode import (
     EpisodeParams,
     check_params,
     draw_episode,
+    draw_episodes,
 )
 from steer_env.envs.observation import N_SENSOR
 from steer_env.envs.step import (
@@ -75,6 +76,7 @@ from steer_env.params import CriterionParams, check_range, table1_w3
 from steer_env.signals import two_pulse_samples
 
 _FAILURE_NAMES = K.FAILURE_NAMES
+_SPEED = PARAM_NAMES.index("speed_kmh")
 
 # --- what every front end exposes of its batch --------------------------------------------------
 class BatchAccessors:
@@ -139,7 +141,8 @@ class LaneChangeBatch:
         self.n_sub = cfg.n_sub
         self.control_dt = cfg.control_dt
         self._scale_cache: dict[float, float] = {}
-        self.scale = np.full(b, self._scale_for(cfg.base_speed_kmh))
+        self._base_scale = self._scale_for(cfg.base_speed_kmh)
+        self.scale = np.full(b, self._base_scale)
         self._base = self._residual_base()
         self.success_bound = self._success_bound()
         bounded = cfg.reward_mode == "bounded"
@@ -185,8 +188,8 @@ class LaneChangeBatch:
         self.rngs: list[np.random.Generator | None] = [None] * b
         base = EpisodeParams(cfg.steering.freeplay_rad, cfg.steering.friction_kinetic_nm,
                              float(cfg.steering.friction_static_nm), cfg.base_speed_kmh)
-        self.episode: list[EpisodeParams] = [base] * b
-        # the same numbers as arrays (B, len(EPISODE_PARAMS)), and as each row's info entries
+        # each row's episode parameters as arrays (B, len(EPISODE_PARAMS)), and as its info
+        # entries
         self._episode_arr = np.tile(base.as_tuple(), (b, 1))
         self._episode_info = [base.as_dict()] * b
         # set_params: values pinned per row for every later episode (reset options win)
@@ -263,50 +266,56 @@ class LaneChangeBatch:
         self.gate_widen_m = w
 
     # --- parameters and resets -------------------------------------------------------------------
-    def set_rows_params(self, idx: NDArray[np.int64], eps: Sequence[EpisodeParams]) -> None:
-        """Rows ``idx``'s kernel parameters for the episodes ``eps`` (effective at their next
-        reset).
+    def set_rows_params(self, idx: NDArray[np.int64], vals: NDArray[np.float64]) -> None:
+        """Rows ``idx``'s episodes: ``vals`` (len(idx), ``len(PARAM_NAMES)``) their parameter
+        values; the kernel parameters and action scales take effect at the rows' next reset.
 
         Rows at the base spec's speed: the base parameter row with the freeplay and friction
         columns replaced (the fast path, vectorised over rows; a test checks it equals
         ``pack_params``). Another speed: ``KernelBatch.set_spec`` with a full RunSpec (speed
         changes T, w3, the time limit and V). The fast path leaves ``kb.specs[i]`` at the base
-        spec; the episode's full spec is ``spec_for(episode[i])``.
+        spec; the episode's full spec is ``spec_for(episode_params(i))``.
         """
         kb = self.kb
         base_speed = self.base_spec.speed_kmh
-        if len(eps) <= 4:  # few rows (the single env): basic indexing is faster
-            for i, ep in zip(idx.tolist(), eps, strict=True):
-                vals = ep.as_tuple()
-                if ep.speed_kmh == base_speed:
+        rows_vals = vals.tolist()
+        if len(idx) <= 4:  # few rows (the single env): basic indexing is faster
+            for i, v in zip(idx.tolist(), rows_vals, strict=True):
+                if v[_SPEED] == base_speed:
                     p = kb.P[i]
                     p[:] = self._template_p
                     for j, col in FAST_COLUMNS:
-                        p[col] = vals[j]
+                        p[col] = v[j]
                     kb.W[i] = self._template_w
                     kb.T_nominal[i] = self._template_tn
+                    self.scale[i] = self._base_scale
                 else:
-                    kb.set_spec(i, self.spec_for(ep))
-                self._episode_arr[i] = vals
-                self._episode_info[i] = ep.as_dict()
-                self.episode[i] = ep
-            return
-        vals = np.array([e.as_tuple() for e in eps], dtype=np.float64).reshape(
-            -1, len(PARAM_NAMES))
-        fast = vals[:, PARAM_NAMES.index("speed_kmh")] == base_speed
-        rows = idx[fast]
-        if rows.size:
-            kb.P[rows] = self._template_p
-            for j, col in FAST_COLUMNS:
-                kb.P[rows, col] = vals[fast, j]
-            kb.W[rows] = self._template_w
-            kb.T_nominal[rows] = self._template_tn
-        for j in np.flatnonzero(~fast).tolist():
-            kb.set_spec(int(idx[j]), self.spec_for(eps[j]))
+                    self._set_row_spec(i, v)
+        else:
+            fast = vals[:, _SPEED] == base_speed
+            rows = idx[fast]
+            if rows.size:
+                kb.P[rows] = self._template_p
+                for j, col in FAST_COLUMNS:
+                    kb.P[rows, col] = vals[fast, j]
+                kb.W[rows] = self._template_w
+                kb.T_nominal[rows] = self._template_tn
+                self.scale[rows] = self._base_scale
+            for k in np.flatnonzero(~fast).tolist():
+                self._set_row_spec(int(idx[k]), rows_vals[k])
         self._episode_arr[idx] = vals
-        for i, ep in zip(idx.tolist(), eps, strict=True):
-            self.episode[i] = ep
-            self._episode_info[i] = ep.as_dict()
+        for i, v in zip(idx.tolist(), rows_vals, strict=True):
+            self._episode_info[i] = dict(zip(PARAM_NAMES, v, strict=True))
+
+    def _set_row_spec(self, i: int, vals: list[float]) -> None:
+        """Row i's kernel parameters and action scale from a full RunSpec (the slow path)."""
+        ep = EpisodeParams(**dict(zip(PARAM_NAMES, vals, strict=True)))
+        self.kb.set_spec(i, self.spec_for(ep))
+        self.scale[i] = self._scale_for(ep.speed_kmh)
+
+    def episode_params(self, i: int) -> EpisodeParams:
+        """Row i's current episode parameters."""
+        return EpisodeParams(**self._episode_info[i])
 
     def spec_for(self, ep: EpisodeParams) -> RunSpec:
         """The full RunSpec of an episode (for ``simulate`` comparisons and the slow path)."""
@@ -319,7 +328,7 @@ class LaneChangeBatch:
 
     def packed_params(self, i: int) -> NDArray[np.float64]:
         """What ``pack_params`` gives for row i's episode (reference for the fast path)."""
-        return pack_params(self.spec_for(self.episode[i]))
+        return pack_params(self.spec_for(self.episode_params(i)))
 
     def reset_rows(
         self, mask: NDArray[np.bool_], options: Sequence[Mapping[str, Any] | None] | None = None
@@ -329,35 +338,37 @@ class LaneChangeBatch:
         bookkeeping and write their observations."""
         idx = np.flatnonzero(mask)
         rows = idx.tolist()
-        eps = []
         for i in rows:
             if self.rngs[i] is None:
                 raise RuntimeError(f"row {i} has no random generator; seed it first")
+        cfg = self.cfg
         # a bad option in any row leaves every generator as it was (no draw is consumed); only
         # options (given or pinned) can be bad, and saving a state costs a microsecond
         checked = options is not None or any(self.pinned[i] for i in rows)
-        saved = [self.rngs[i].bit_generator.state for i in rows] if checked else []
-        try:
-            for i in rows:
-                opts = None if options is None else options[i]
-                if self.pinned[i]:
-                    opts = {**self.pinned[i], **{k: v for k, v in (opts or {}).items()
-                                                 if v is not None}}
-                eps.append(draw_episode(self.rngs[i], self.cfg, opts))
-        except (ValueError, TypeError):
-            for i, st in zip(rows, saved, strict=checked):
-                self.rngs[i].bit_generator.state = st
-            raise
-        self.set_rows_params(idx, eps)
+        if not checked:  # the autoreset's case: the rows' draws vectorised
+            vals = draw_episodes([self.rngs[i] for i in rows], cfg)
+        else:
+            saved = [self.rngs[i].bit_generator.state for i in rows]
+            eps = []
+            try:
+                for i in rows:
+                    opts = None if options is None else options[i]
+                    if self.pinned[i]:
+                        opts = {**self.pinned[i], **{k: v for k, v in (opts or {}).items()
+                                                     if v is not None}}
+                    eps.append(draw_episode(self.rngs[i], cfg, opts))
+            except (ValueError, TypeError):
+                for i, st in zip(rows, saved, strict=True):
+                    self.rngs[i].bit_generator.state = st
+                raise
+            vals = np.array([e.as_tuple() for e in eps], dtype=np.float64).reshape(
+                -1, len(PARAM_NAMES))
+        self.set_rows_params(idx, vals)
         kb = self.kb
-        cfg = self.cfg
-        for i, ep in zip(idx.tolist(), eps, strict=True):
-            self.scale[i] = self._scale_for(ep.speed_kmh)
         kb.SEG[idx] = self._seg
         if cfg.start_offset_range_m > 0.0:
-            r = cfg.start_offset_range_m
-            for i in idx.tolist():
-                kb.P[i, K.P_Y0] = self._y0 + r * (2.0 * self.rngs[i].random() - 1.0)
+            u = np.array([self.rngs[i].random() for i in rows])
+            kb.P[idx, K.P_Y0] = self._y0 + cfg.start_offset_range_m * (2.0 * u - 1.0)
         K.init_serial(kb.S, kb.P, kb.SEG, kb.NSEG, mask)
         observe_reset(kb.S, kb.P, kb.SEG, kb.NSEG, kb.W, kb.T_nominal, mask, self._preview,
                       self._C, self._bounds, self._inv_scale, self.terms, self._pen, self.obs,
@@ -507,7 +518,7 @@ class LaneChangeBatch:
 
     def render_frame_args(self, i: int) -> dict[str, Any]:
         """Row i's state as the keyword arguments of ``steer_env.frames.RenderFrame``."""
-        ep = self.episode[i]
+        ep = self.episode_params(i)
         return {
             **self.kb.frame_state(i),
             "speed_kmh": ep.speed_kmh,

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from steer_env import kernel as K
 from steer_env.params import SPEED_RANGE_KMH, check_range
@@ -65,6 +66,8 @@ DRAWN_PARAMS: tuple[EpisodeParamSpec, ...] = tuple(p for p in EPISODE_PARAMS if 
 FAST_COLUMNS: tuple[tuple[int, int], ...] = tuple(
     (j, p.kernel_column) for j, p in enumerate(EPISODE_PARAMS) if p.kernel_column is not None)
 FRICTION_MAX_NM = PARAM_LIMITS["friction_nm"][1]
+_KINETIC = PARAM_NAMES.index("friction_nm")
+_STATIC = PARAM_NAMES.index("friction_static_nm")
 
 
 @dataclass(frozen=True)
@@ -116,6 +119,41 @@ def check_params(params: Mapping[str, Any], owner: str) -> dict[str, float | Non
     return {k: check_option_value(k, v, owner=owner) for k, v in params.items()}
 
 
+def static_friction(kinetic_nm: Any, cfg: EnvConfig) -> Any:
+    """The derived static friction M_T0S [Nm]: ``friction_static_ratio`` x the kinetic, capped
+    at the parameter's limit (a float or an array, as ``kinetic_nm``)."""
+    return np.minimum(kinetic_nm * cfg.friction_static_ratio, FRICTION_MAX_NM)
+
+
+def episode_values(u: NDArray[np.float64], cfg: EnvConfig) -> NDArray[np.float64]:
+    """Episode parameters (n, ``len(PARAM_NAMES)``) from their uniforms (n,
+    ``len(DRAWN_PARAMS)``): each drawn parameter fixed by ``cfg``, drawn from its range, or
+    at its default (the base speed); the static friction derived from the kinetic."""
+    vals = np.empty((u.shape[0], len(PARAM_NAMES)))
+    for k, p in enumerate(DRAWN_PARAMS):
+        col = vals[:, PARAM_NAMES.index(p.name)]
+        fixed = getattr(cfg, p.fixed_field)
+        rng_pair = getattr(cfg, p.range_field)
+        if fixed is not None:
+            col[:] = fixed
+        elif rng_pair is not None:
+            lo, hi = rng_pair
+            col[:] = lo + (hi - lo) * u[:, k]
+        else:
+            col[:] = cfg.base_speed_kmh  # the one drawn parameter with a default
+    vals[:, _STATIC] = static_friction(vals[:, _KINETIC], cfg)
+    return vals
+
+
+def draw_episodes(rngs: Sequence[np.random.Generator], cfg: EnvConfig) -> NDArray[np.float64]:
+    """``draw_episode(rngs[i], cfg)`` for every i, as rows of values (n,
+    ``len(PARAM_NAMES)``): the same numbers, the same draws from each generator."""
+    u = np.empty((len(rngs), len(DRAWN_PARAMS)))
+    for k, rng in enumerate(rngs):
+        rng.random(out=u[k])
+    return episode_values(u, cfg)
+
+
 def draw_episode(
     rng: np.random.Generator, cfg: EnvConfig, options: Mapping[str, Any] | None = None
 ) -> EpisodeParams:
@@ -123,18 +161,8 @@ def draw_episode(
     from ``rng`` (always all of them, in ``DRAWN_PARAMS`` order, so the stream does not depend
     on which values are fixed), then the constructor's fixed values, then ``options``
     (key-checked already; None values mean "as drawn")."""
-    u = rng.random(len(DRAWN_PARAMS)).tolist()
-    values: dict[str, float] = {}
-    for p, uj in zip(DRAWN_PARAMS, u, strict=True):
-        fixed = getattr(cfg, p.fixed_field)
-        rng_pair = getattr(cfg, p.range_field)
-        if fixed is not None:
-            values[p.name] = fixed
-        elif rng_pair is not None:
-            lo, hi = rng_pair
-            values[p.name] = lo + (hi - lo) * uj
-        else:
-            values[p.name] = cfg.base_speed_kmh  # the one drawn parameter with a default
+    u = rng.random((1, len(DRAWN_PARAMS)))
+    values = dict(zip(PARAM_NAMES, episode_values(u, cfg)[0].tolist(), strict=True))
     opts = {k: v for k, v in (options or {}).items() if v is not None}
     for p in DRAWN_PARAMS:
         if p.name in opts:
@@ -145,10 +173,10 @@ def draw_episode(
             raise ValueError(f"reset options.friction_static_nm = {static!r} is below the "
                              f"episode's kinetic friction friction_nm = {values['friction_nm']!r}"
                              " Nm: static friction must be >= kinetic")
-    else:
-        static = min(values["friction_nm"] * cfg.friction_static_ratio, FRICTION_MAX_NM)
-    return EpisodeParams(float(values["freeplay_rad"]), float(values["friction_nm"]),
-                         float(static), float(values["speed_kmh"]))
+        values["friction_static_nm"] = static
+    elif "friction_nm" in opts:
+        values["friction_static_nm"] = static_friction(values["friction_nm"], cfg)
+    return EpisodeParams(**{k: float(v) for k, v in values.items()})
 
 
 @dataclass(frozen=True)
