@@ -21,6 +21,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -48,11 +49,21 @@ def cold_wall() -> float:
         return wall([sys.executable, "-c", FIRST_STEP], {**os.environ, "NUMBA_CACHE_DIR": cache})
 
 
+def count(lowest: int) -> Callable[[str], int]:
+    """An argparse type: an integer >= ``lowest``."""
+    def parse(text: str) -> int:
+        n = int(text)
+        if n < lowest:
+            raise argparse.ArgumentTypeError(f"{n} is below {lowest}")
+        return n
+    return parse
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    p.add_argument("--repeat", type=int, default=7)
-    p.add_argument("--optimise-repeat", type=int, default=3)
-    p.add_argument("--cold-repeat", type=int, default=1)
+    p.add_argument("--repeat", type=count(1), default=7)
+    p.add_argument("--optimise-repeat", type=count(1), default=3)
+    p.add_argument("--cold-repeat", type=count(0), default=1, help="0: leave the case out")
     args = p.parse_args()
     out = tempfile.mkdtemp()
     cases = dict(CASES)
@@ -67,7 +78,8 @@ def main() -> None:
                 continue
             times[name].append(wall(cmd))
     cold = "single env's first reset + step, empty numba cache"
-    times[cold] = [cold_wall() for _ in range(args.cold_repeat)]
+    if args.cold_repeat:
+        times[cold] = [cold_wall() for _ in range(args.cold_repeat)]
     base = float(np.median(times["python -c pass"]))
     print(f"# wall time of a fresh process [s], median (range) of the repeats; bare interpreter "
           f"{base:.3f} s")
