@@ -42,8 +42,8 @@ from steer_env.envs.episode import (
     PARAM_NAMES,
     EpisodeParams,
     check_params,
-    draw_episode,
     draw_episodes,
+    draw_values,
 )
 from steer_env.envs.observation import N_SENSOR
 from steer_env.envs.step import (
@@ -77,6 +77,9 @@ from steer_env.signals import two_pulse_samples
 
 _FAILURE_NAMES = K.FAILURE_NAMES
 _SPEED = PARAM_NAMES.index("speed_kmh")
+# up to this many rows (the single env, the few sub-envs an SB3 step resets) a loop over the
+# rows is faster than numpy's per-call cost of the vectorised paths
+FEW_ROWS = 4
 
 # --- what every front end exposes of its batch --------------------------------------------------
 class BatchAccessors:
@@ -266,9 +269,11 @@ class LaneChangeBatch:
         self.gate_widen_m = w
 
     # --- parameters and resets -------------------------------------------------------------------
-    def set_rows_params(self, idx: NDArray[np.int64], vals: NDArray[np.float64]) -> None:
+    def set_rows_params(self, idx: NDArray[np.int64],
+                        vals: NDArray[np.float64] | Sequence[Sequence[float]]) -> None:
         """Rows ``idx``'s episodes: ``vals`` (len(idx), ``len(PARAM_NAMES)``) their parameter
-        values; the kernel parameters and action scales take effect at the rows' next reset.
+        values (an array, or a row of floats per episode); the kernel parameters and action
+        scales take effect at the rows' next reset.
 
         Rows at the base spec's speed: the base parameter row with the freeplay and friction
         columns replaced (the fast path, vectorised over rows; a test checks it equals
@@ -278,8 +283,8 @@ class LaneChangeBatch:
         """
         kb = self.kb
         base_speed = self.base_spec.speed_kmh
-        rows_vals = vals.tolist()
-        if len(idx) <= 4:  # few rows (the single env): basic indexing is faster
+        if len(idx) <= FEW_ROWS:  # basic indexing is faster
+            rows_vals = vals.tolist() if isinstance(vals, np.ndarray) else vals
             for i, v in zip(idx.tolist(), rows_vals, strict=True):
                 if v[_SPEED] == base_speed:
                     p = kb.P[i]
@@ -291,18 +296,22 @@ class LaneChangeBatch:
                     self.scale[i] = self._base_scale
                 else:
                     self._set_row_spec(i, v)
-        else:
-            fast = vals[:, _SPEED] == base_speed
-            rows = idx[fast]
-            if rows.size:
-                kb.P[rows] = self._template_p
-                for j, col in FAST_COLUMNS:
-                    kb.P[rows, col] = vals[fast, j]
-                kb.W[rows] = self._template_w
-                kb.T_nominal[rows] = self._template_tn
-                self.scale[rows] = self._base_scale
-            for k in np.flatnonzero(~fast).tolist():
-                self._set_row_spec(int(idx[k]), rows_vals[k])
+                self._episode_arr[i] = v
+                self._episode_info[i] = dict(zip(PARAM_NAMES, v, strict=True))
+            return
+        vals = np.asarray(vals, dtype=np.float64)
+        rows_vals = vals.tolist()
+        fast = vals[:, _SPEED] == base_speed
+        rows = idx[fast]
+        if rows.size:
+            kb.P[rows] = self._template_p
+            for j, col in FAST_COLUMNS:
+                kb.P[rows, col] = vals[fast, j]
+            kb.W[rows] = self._template_w
+            kb.T_nominal[rows] = self._template_tn
+            self.scale[rows] = self._base_scale
+        for k in np.flatnonzero(~fast).tolist():
+            self._set_row_spec(int(idx[k]), rows_vals[k])
         self._episode_arr[idx] = vals
         for i, v in zip(idx.tolist(), rows_vals, strict=True):
             self._episode_info[i] = dict(zip(PARAM_NAMES, v, strict=True))
@@ -345,24 +354,23 @@ class LaneChangeBatch:
         # a bad option in any row leaves every generator as it was (no draw is consumed); only
         # options (given or pinned) can be bad, and saving a state costs a microsecond
         checked = options is not None or any(self.pinned[i] for i in rows)
-        if not checked:  # the autoreset's case: the rows' draws vectorised
+        vals: NDArray[np.float64] | list[list[float]]
+        if not checked and len(rows) > FEW_ROWS:  # the vector env's autoreset: vectorised
             vals = draw_episodes([self.rngs[i] for i in rows], cfg)
         else:
-            saved = [self.rngs[i].bit_generator.state for i in rows]
-            eps = []
+            saved = [self.rngs[i].bit_generator.state for i in rows] if checked else []
+            vals = []
             try:
                 for i in rows:
                     opts = None if options is None else options[i]
                     if self.pinned[i]:
                         opts = {**self.pinned[i], **{k: v for k, v in (opts or {}).items()
                                                      if v is not None}}
-                    eps.append(draw_episode(self.rngs[i], cfg, opts))
+                    vals.append(draw_values(self.rngs[i], cfg, opts))
             except (ValueError, TypeError):
-                for i, st in zip(rows, saved, strict=True):
+                for i, st in zip(rows, saved, strict=checked):
                     self.rngs[i].bit_generator.state = st
                 raise
-            vals = np.array([e.as_tuple() for e in eps], dtype=np.float64).reshape(
-                -1, len(PARAM_NAMES))
         self.set_rows_params(idx, vals)
         kb = self.kb
         kb.SEG[idx] = self._seg

@@ -66,8 +66,6 @@ DRAWN_PARAMS: tuple[EpisodeParamSpec, ...] = tuple(p for p in EPISODE_PARAMS if 
 FAST_COLUMNS: tuple[tuple[int, int], ...] = tuple(
     (j, p.kernel_column) for j, p in enumerate(EPISODE_PARAMS) if p.kernel_column is not None)
 FRICTION_MAX_NM = PARAM_LIMITS["friction_nm"][1]
-_KINETIC = PARAM_NAMES.index("friction_nm")
-_STATIC = PARAM_NAMES.index("friction_static_nm")
 
 
 @dataclass(frozen=True)
@@ -119,50 +117,57 @@ def check_params(params: Mapping[str, Any], owner: str) -> dict[str, float | Non
     return {k: check_option_value(k, v, owner=owner) for k, v in params.items()}
 
 
-def static_friction(kinetic_nm: Any, cfg: EnvConfig) -> Any:
-    """The derived static friction M_T0S [Nm]: ``friction_static_ratio`` x the kinetic, capped
-    at the parameter's limit (a float or an array, as ``kinetic_nm``)."""
-    return np.minimum(kinetic_nm * cfg.friction_static_ratio, FRICTION_MAX_NM)
-
-
-def episode_values(u: NDArray[np.float64], cfg: EnvConfig) -> NDArray[np.float64]:
-    """Episode parameters (n, ``len(PARAM_NAMES)``) from their uniforms (n,
-    ``len(DRAWN_PARAMS)``): each drawn parameter fixed by ``cfg``, drawn from its range, or
-    at its default (the base speed); the static friction derived from the kinetic."""
-    vals = np.empty((u.shape[0], len(PARAM_NAMES)))
-    for k, p in enumerate(DRAWN_PARAMS):
-        col = vals[:, PARAM_NAMES.index(p.name)]
+def _values(u: Sequence[Any], cfg: EnvConfig) -> dict[str, Any]:
+    """{name: value} of every episode parameter from the drawn parameters' uniforms ``u`` (in
+    ``DRAWN_PARAMS`` order; floats, or arrays of one uniform per episode): each fixed by
+    ``cfg``, drawn from its range or at its default (the base speed), and the static friction
+    ``friction_static_ratio`` x the kinetic, capped at its limit. Floats in, floats out: the
+    per-episode draw runs this on floats (numpy's per-call cost would triple it)."""
+    values: dict[str, Any] = {}
+    for p, uj in zip(DRAWN_PARAMS, u, strict=True):
         fixed = getattr(cfg, p.fixed_field)
         rng_pair = getattr(cfg, p.range_field)
         if fixed is not None:
-            col[:] = fixed
+            values[p.name] = fixed
         elif rng_pair is not None:
             lo, hi = rng_pair
-            col[:] = lo + (hi - lo) * u[:, k]
+            values[p.name] = lo + (hi - lo) * uj
         else:
-            col[:] = cfg.base_speed_kmh  # the one drawn parameter with a default
-    vals[:, _STATIC] = static_friction(vals[:, _KINETIC], cfg)
-    return vals
+            values[p.name] = cfg.base_speed_kmh  # the one drawn parameter with a default
+    values["friction_static_nm"] = static_friction(values["friction_nm"], cfg)
+    return values
+
+
+def static_friction(kinetic_nm: Any, cfg: EnvConfig) -> Any:
+    """The derived static friction M_T0S [Nm] of a kinetic one (a float or an array)."""
+    static = kinetic_nm * cfg.friction_static_ratio
+    if isinstance(static, np.ndarray):
+        return np.minimum(static, FRICTION_MAX_NM)
+    return min(static, FRICTION_MAX_NM)
 
 
 def draw_episodes(rngs: Sequence[np.random.Generator], cfg: EnvConfig) -> NDArray[np.float64]:
-    """``draw_episode(rngs[i], cfg)`` for every i, as rows of values (n,
-    ``len(PARAM_NAMES)``): the same numbers, the same draws from each generator."""
+    """``draw_values(rngs[i], cfg)`` for every i, as rows of values (n,
+    ``len(PARAM_NAMES)``): the same numbers, the same draws from each generator; cheaper
+    from about five episodes on."""
     u = np.empty((len(rngs), len(DRAWN_PARAMS)))
     for k, rng in enumerate(rngs):
         rng.random(out=u[k])
-    return episode_values(u, cfg)
+    values = _values(list(u.T), cfg)
+    vals = np.empty((len(rngs), len(PARAM_NAMES)))
+    for j, name in enumerate(PARAM_NAMES):
+        vals[:, j] = values[name]
+    return vals
 
 
-def draw_episode(
+def draw_values(
     rng: np.random.Generator, cfg: EnvConfig, options: Mapping[str, Any] | None = None
-) -> EpisodeParams:
-    """One episode's parameters for the ``EnvConfig`` ``cfg``: a uniform per drawn parameter
-    from ``rng`` (always all of them, in ``DRAWN_PARAMS`` order, so the stream does not depend
-    on which values are fixed), then the constructor's fixed values, then ``options``
-    (key-checked already; None values mean "as drawn")."""
-    u = rng.random((1, len(DRAWN_PARAMS)))
-    values = dict(zip(PARAM_NAMES, episode_values(u, cfg)[0].tolist(), strict=True))
+) -> list[float]:
+    """One episode's parameters for the ``EnvConfig`` ``cfg``, in ``PARAM_NAMES`` order: a
+    uniform per drawn parameter from ``rng`` (always all of them, in ``DRAWN_PARAMS`` order, so
+    the stream does not depend on which values are fixed), then the constructor's fixed
+    values, then ``options`` (key-checked already; None values mean "as drawn")."""
+    values = _values(rng.random(len(DRAWN_PARAMS)).tolist(), cfg)
     opts = {k: v for k, v in (options or {}).items() if v is not None}
     for p in DRAWN_PARAMS:
         if p.name in opts:
@@ -176,7 +181,14 @@ def draw_episode(
         values["friction_static_nm"] = static
     elif "friction_nm" in opts:
         values["friction_static_nm"] = static_friction(values["friction_nm"], cfg)
-    return EpisodeParams(**{k: float(v) for k, v in values.items()})
+    return [float(values[k]) for k in PARAM_NAMES]
+
+
+def draw_episode(
+    rng: np.random.Generator, cfg: EnvConfig, options: Mapping[str, Any] | None = None
+) -> EpisodeParams:
+    """``draw_values`` as an ``EpisodeParams``."""
+    return EpisodeParams(*draw_values(rng, cfg, options))
 
 
 @dataclass(frozen=True)
