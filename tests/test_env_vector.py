@@ -80,6 +80,9 @@ def vector_next_step_trajectories(venv, n_steps, actions):
     (4, {}),
     (3, {"action_mode": "angle", "privileged": True, "speed_range_kmh": (35.0, 45.0)}),
     (70, {"action_mode": "torque"}),  # the threaded kernel (>= PARALLEL_MIN_ROWS rows)
+    # every parameter drawn, a start offset: the autoreset's vectorised draw (> FEW_ROWS rows)
+    (40, {"freeplay_range_rad": (0.0, 0.1), "friction_range_nm": (0.0, 8.1),
+          "speed_range_kmh": (35.0, 45.0), "start_offset_range_m": 0.3}),
 ])
 def test_native_vector_env_matches_single_envs_bitwise(n_envs, kwargs):
     env_id = "steer_env/ISO3888-2-v0"
@@ -91,6 +94,11 @@ def test_native_vector_env_matches_single_envs_bitwise(n_envs, kwargs):
     ref = single_trajectories(env_id, n_envs, used, actions, **kwargs)
     if n_envs < 64:
         assert sum(t[1] is None for tr in ref for t in tr) > n_envs  # autoresets happened
+    if "start_offset_range_m" in kwargs:
+        from steer_env.envs.core import FEW_ROWS
+
+        at_once = [sum(vec[i][t][1] is None for i in range(n_envs)) for t in range(n_steps)]
+        assert max(at_once) > FEW_ROWS
     for i in range(n_envs):
         assert_same(vec[i], ref[i])
 
