@@ -4,7 +4,10 @@
   actions; 20 Hz control = 50 substeps of 1 ms per step);
 - highway-env ``lane-keeping-v0`` and Gymnasium ``Pendulum-v1`` through ``gymnasium.make``;
 - the native vector env (``gymnasium.make_vec``, ``--num-envs`` sub-envs, threaded kernel) and
-  the stable-baselines3 adapter over the same kernel.
+  the stable-baselines3 adapter over the same kernel;
+- the ceilings: the same workloads through ``LaneChangeBatch`` alone (the one compiled call of
+  a step, and the resets of the rows whose episodes ended; no env layer), which every front
+  end runs, so no env layer can be faster than it.
 
 Every env gets uniform random actions drawn in advance (before the clock starts) and is reset
 whenever an episode ends (the resets are inside the timing). Each env is warmed up first (the
@@ -29,6 +32,8 @@ import numpy as np
 import steer_env  # noqa: F401  (registers the steer_env ids)
 
 STEER_ID = "steer_env/ISO3888-2-v0"
+CEILING_SINGLE = "ceiling: the single env's LaneChangeBatch alone"
+CEILING_VECTOR = "ceiling: the vector env's LaneChangeBatch alone"
 
 
 def single_runner(make: Callable[[], gym.Env], n: int, seed: int) -> Callable[[], float]:
@@ -68,6 +73,39 @@ def vector_runner(num_envs: int, n: int, seed: int) -> Callable[[], float]:
             venv.step(a)
         return n * num_envs / (time.perf_counter() - t0)
 
+    return run
+
+
+def batch_runner(num_envs: int, n: int, seed: int) -> Callable[[], float]:
+    """The env's (``num_envs`` = 1) or the vector env's workload through its
+    ``LaneChangeBatch`` alone: actions stored, the compiled step, ended rows reset."""
+    env = gym.make(STEER_ID) if num_envs == 1 else gym.make_vec(STEER_ID, num_envs=num_envs)
+    core = env.unwrapped.batch
+    space = env.unwrapped.single_action_space if num_envs > 1 else env.action_space
+    actions = np.random.default_rng(seed).uniform(space.low, space.high, (
+        n, num_envs, *space.shape)).astype(space.dtype).reshape(n, num_envs)
+    out = core.out
+    one = np.ones(1, dtype=np.bool_)
+
+    def run() -> float:
+        env.reset(seed=seed)
+        t0 = time.perf_counter()
+        if num_envs == 1:  # scalar checks: numpy's per-call cost would dominate
+            for a in actions:
+                core.set_actions(a)
+                core.step()
+                if out[0, 1] or out[0, 2]:  # terminated or truncated
+                    core.reset_rows(one)
+        else:
+            for a in actions:
+                core.set_actions(a)
+                core.step()
+                ended = (out[:, 1] != 0.0) | (out[:, 2] != 0.0)
+                if ended.any():
+                    core.reset_rows(ended)
+        return n * num_envs / (time.perf_counter() - t0)
+
+    run()  # warm-up
     return run
 
 
@@ -118,6 +156,9 @@ def main(argv: list[str] | None = None) -> int:
         lambda: gym.make("Pendulum-v1"), args.steps, args.seed), 1)
     runners[f"{STEER_ID} native VectorEnv (make_vec)"] = (vector_runner(
         args.num_envs, args.vec_steps, args.seed), args.num_envs)
+    runners[CEILING_SINGLE] = (batch_runner(1, args.steps, args.seed), 1)
+    runners[CEILING_VECTOR] = (batch_runner(args.num_envs, args.vec_steps, args.seed),
+                               args.num_envs)
     if not args.no_sb3:
         runners[f"{STEER_ID} SB3 VecEnv adapter"] = (sb3_runner(
             args.num_envs, args.vec_steps, args.seed), args.num_envs)
@@ -150,6 +191,10 @@ def main(argv: list[str] | None = None) -> int:
           f"({'met' if single >= 1.5 * pend else 'NOT met'})")
     print(f"target vector >= 1M env steps/s at {args.num_envs} envs: {vec:,.0f} "
           f"({'met' if vec >= 1e6 else 'NOT met'})")
+    top, top_vec = med[CEILING_SINGLE], med[CEILING_VECTOR]
+    print(f"\nceilings (no env layer): single {top:,.0f} steps/s = "
+          + (f"{top / lk:.1f}x lane-keeping-v0, " if lk else "")
+          + f"{top / pend:.2f}x Pendulum-v1; vector {top_vec:,.0f} steps/s")
     return 0
 
 
