@@ -48,7 +48,7 @@ class PathRun:
 
 
 def _state(env: Any) -> tuple[float, float, float]:
-    from steer_env.kernel import S_X, S_Y, S_YAW
+    from steer_env.kernel_layout import S_X, S_Y, S_YAW
 
     st = env.unwrapped.batch.kb.S[0]
     return float(st[S_X]), float(st[S_Y]), float(st[S_YAW])

@@ -16,14 +16,19 @@ import importlib.util
 # module -> the modules whose numba functions it compiles in
 JIT_DEPENDENCIES: dict[str, tuple[str, ...]] = {
     "steer_env.kernel_contact": ("steer_env.kernel_math",),
-    "steer_env.kernel": ("steer_env.kernel_contact", "steer_env.kernel_math"),
+    "steer_env.kernel_vehicle": ("steer_env.kernel_layout", "steer_env.kernel_math"),
+    "steer_env.kernel": ("steer_env.kernel_contact", "steer_env.kernel_layout",
+                         "steer_env.kernel_math", "steer_env.kernel_vehicle"),
     "steer_env.kernel_lanes_contact": ("steer_env.kernel", "steer_env.kernel_contact",
-                                       "steer_env.kernel_math"),
+                                       "steer_env.kernel_layout", "steer_env.kernel_math",
+                                       "steer_env.kernel_vehicle"),
     "steer_env.kernel_lanes": ("steer_env.kernel", "steer_env.kernel_contact",
-                               "steer_env.kernel_lanes_contact", "steer_env.kernel_math"),
+                               "steer_env.kernel_lanes_contact", "steer_env.kernel_layout",
+                               "steer_env.kernel_math", "steer_env.kernel_vehicle"),
     "steer_env.envs.step": ("steer_env.kernel", "steer_env.kernel_contact",
                             "steer_env.kernel_lanes", "steer_env.kernel_lanes_contact",
-                            "steer_env.kernel_math"),
+                            "steer_env.kernel_layout", "steer_env.kernel_math",
+                            "steer_env.kernel_vehicle"),
 }
 
 

@@ -1,13 +1,15 @@
 """The batched physics kernel: steering (eq. 13-15), single- or twin-track vehicle, boundary
-distance and the Jw accumulators, in one numba function per row (``run_row``). This is the
-implementation of the dynamics; ``kernel_lanes`` runs the same arithmetic across the rows of a
+distance and the Jw accumulators, in one numba function per row (``run_row``; the vehicle
+models' forces are in ``kernel_vehicle``, the boundary distance in ``kernel_contact``). This is
+the implementation of the dynamics; ``kernel_lanes`` runs the same arithmetic across the rows of a
 batch in SIMD lanes (bitwise the same results), and the envs, ``simulate`` and the optimiser
 call that.
 
 Arrays (leading batch axis ``B``):
 
-- state ``S`` (B, NS) float64, columns ``S_*`` below; advanced in place.
-- params ``P`` (B, NP) float64, columns ``P_*`` below (``steer_env.simulate.pack_params``).
+- state ``S`` (B, NS) float64, columns ``S_*`` (``steer_env.kernel_layout``, as all the
+  layouts below); advanced in place.
+- params ``P`` (B, NP) float64, columns ``P_*`` (``steer_env.batch.pack_params``).
 - segments ``SEG`` (B, MAXSEG, 5): x_start, x_end, y_right, y_left, is_gate; ``NSEG`` (B,) int64.
 - input ``U`` (B, K): per control segment of ``n_sub`` substeps, either the steering-wheel angle
   [rad] at the segment's end (kinematic excitation: a linear ramp from the current psi), or the
@@ -22,10 +24,11 @@ Integration per substep ``dt``:
   |M| > M_T0S; a rate zero crossing ends in stick unless |M| > M_T0S).
 - vehicle: Adams-Bashforth 2 for v_y and r, trapezoid for yaw, X, Y (second order). The tyre
   forces, a_y and M_phi are evaluated once per substep, on the state after it; the next
-  substep integrates with them. The twin-track model (``P_MODEL``, ``twin_track_forces``)
-  integrates its roll the same way (AB2 on the rate, trapezoid on the angle); its wheel loads
-  take a_y extrapolated linearly from the last two evaluations (second order). A single-track
-  row runs the single-track arithmetic alone, bit for bit as before the twin-track existed.
+  substep integrates with them. The twin-track model (``P_MODEL``,
+  ``kernel_vehicle.twin_track_forces``) integrates its roll the same way (AB2 on the rate,
+  trapezoid on the angle); its wheel loads take a_y extrapolated linearly from the last two
+  evaluations (second order). A single-track row runs the single-track arithmetic alone, bit
+  for bit as before the twin-track existed.
 - criterion: sampled on the state after every substep (and at t0 by ``init_row``). The
   boundary distance is the body rectangle's against each segment's edges and end points (the
   cones), and continuous in time: a corner that crosses a segment's end within a substep is
@@ -40,166 +43,12 @@ import numpy as np
 from numba import njit, prange
 
 from steer_env import kernel_contact as KC
+from steer_env import kernel_layout as KY
 from steer_env import kernel_math as KM
+from steer_env import kernel_vehicle as KV
 
-# the kernel_contact and kernel_math sources compiled in here (``steer_env.jit_sources``; a
-# test checks)
-COMPILED_AGAINST = "ac181b8a77dd"
-
-# --- state columns -------------------------------------------------------------------------------
-S_T = 0
-S_PSI = 1
-S_PSI_DOT = 2
-S_PHI = 3
-S_PHI_DOT = 4
-S_VY = 5
-S_R = 6
-S_X = 7
-S_Y = 8
-S_YAW = 9
-S_COS = 10
-S_SIN = 11
-S_XDOT = 12
-S_YDOT = 13
-S_FVY_PREV = 14  # v_y' of the previous substep (AB2)
-S_FYAW_PREV = 15  # yaw acceleration r' of the previous substep (AB2)
-S_AY = 16
-S_D = 17
-S_MPHI = 18
-S_INT_PSIDOT2 = 19
-S_KMAX2 = 20
-S_AYMAX = 21
-S_PEN_D = 22
-S_PEN_AY = 23
-S_FAIL = 24
-S_FAIL_T = 25
-S_FAIL_PROGRESS = 26
-S_DONE = 27
-S_NSUB = 28
-S_STARTED = 29
-S_DGATE = 30
-S_MD = 31
-S_PROGRESS = 32
-S_DGATE_MIN = 33
-S_FVY = 34
-S_FYAW = 35
-# twin-track only (0 in single-track rows)
-S_ROLL = 36  # roll angle of the sprung mass [rad], > 0 leaning right (outward when a_y > 0)
-S_ROLL_RATE = 37
-S_FROLL = 38  # roll acceleration on the current state
-S_FROLL_PREV = 39  # ... of the previous substep (AB2)
-S_AY_PREV = 40  # a_y of the force evaluation before S_AY's (extrapolates the load transfer)
-S_FZ_FL = 41  # wheel loads [N]: front left, front right, rear left, rear right
-S_FZ_FR = 42
-S_FZ_RL = 43
-S_FZ_RR = 44
-NS = 45
-
-# --- parameter columns ---------------------------------------------------------------------------
-P_GEAR = 0
-P_STIFFNESS = 1
-P_FREEPLAY = 2
-P_MK = 3
-P_MS = 4
-P_IPHI = 5
-P_MU = 6
-P_KSC = 7
-P_WSTRIBECK = 8
-P_IPSI = 9
-P_CPSI = 10
-P_MASS = 11
-P_IZ = 12
-P_LF = 13
-P_LR = 14
-P_HALF_LEN = 15
-P_HALF_W = 16
-P_TRAIL = 17
-P_LINEAR = 18
-P_CF = 19
-P_CR = 20
-P_BF = 21
-P_BR = 22
-P_CSHAPE = 23
-P_CURVATURE = 24
-P_DF = 25
-P_DR = 26
-P_V = 27
-P_AYLIM = 28
-P_TMAX = 29
-P_TORQUE_MODE = 30
-P_STOP_ON_VIOLATION = 31
-P_X_FINISH = 32
-P_X0 = 33
-P_Y0 = 34
-P_PSI_MAX = 35
-# twin-track (``twin_track_forces``); single-track rows carry them unused
-P_MODEL = 36  # 0 single-track, 1 twin-track
-P_TRACK_F = 37
-P_TRACK_R = 38
-P_FZ_F = 39  # static axle loads [N]
-P_FZ_R = 40
-P_ROAD_MU = 41
-P_KY_A4 = 42  # C_alpha(F_z) ~ sin(a4 * atan(a5 * F_z))
-P_KY_A5 = 43
-P_LT_F = 44  # direct (geometric + unsprung) load transfer per a_y [kg], front and rear
-P_LT_R = 45
-P_ROLL_KF = 46
-P_ROLL_KR = 47
-P_ROLL_CF = 48
-P_ROLL_CR = 49
-P_ROLL_MH = 50  # m_s h' [kg m]
-P_ROLL_I = 51  # effective roll inertia [kg m^2]
-NP = 52
-
-# --- record columns ------------------------------------------------------------------------------
-R_T = 0
-R_PSI = 1
-R_PSI_DOT = 2
-R_PHI = 3
-R_PHI_DOT = 4
-R_X = 5
-R_Y = 6
-R_YAW = 7
-R_VY = 8
-R_R = 9
-R_AY = 10
-R_D = 11
-R_MPHI = 12
-R_MD = 13
-R_ROLL = 14  # twin-track: roll angle [rad] and wheel loads [N] (0 for single-track)
-R_FZ_FL = 15
-R_FZ_FR = 16
-R_FZ_RL = 17
-R_FZ_RR = 18
-NREC = 19
-
-# --- failure codes -------------------------------------------------------------------------------
-FAIL_NONE = 0
-FAIL_BOUNDARY = 1
-FAIL_LATERAL_ACCELERATION = 2
-FAIL_HEADING = 3
-FAIL_TIME_LIMIT = 4
-FAIL_DIVERGED = 5
-MAX_PHI_RAD = 10.0  # a steered-wheel angle beyond this means the integration diverged
-GRAVITY_MPS2 = 9.81  # = steer_env.params.GRAVITY_MPS2 (a test checks)
-FAILURE_NAMES = {
-    FAIL_NONE: None,
-    FAIL_BOUNDARY: "boundary",
-    FAIL_LATERAL_ACCELERATION: "lateral_acceleration",
-    FAIL_HEADING: "heading",
-    FAIL_TIME_LIMIT: "time_limit",
-    FAIL_DIVERGED: "diverged",
-}
-
-
-
-def layout() -> dict[str, int]:
-    """Every column constant of the state (``S_*``, ``NS``), parameter (``P_*``, ``NP``) and
-    record (``R_*``, ``NREC``) layouts, by name."""
-    return {k: v for k, v in globals().items()
-            if (k.split("_")[0] in ("S", "P", "R") and k[1] == "_" and isinstance(v, int))
-            or k in ("NS", "NP", "NREC")}
-
+# a fingerprint of the sources compiled in here (``steer_env.jit_sources``; a test checks)
+COMPILED_AGAINST = "48cfcb017276"
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 # small functions of the hot loop are inlined into it at numba's IR level: measured 12 %
@@ -221,18 +70,6 @@ def luz_scalar(x: float, a: float) -> float:
 
 
 @njit(**_INLINE)
-def tyre_force(alpha, c_alpha, b, c, d, e, linear):
-    """Axle lateral force [N] at slip angle alpha [rad]: linear or simplified Magic Formula."""
-    if linear:
-        return c_alpha * alpha
-    ba = b * alpha
-    at = KM.atan(ba)
-    if e != 0.0:
-        at = KM.atan(ba - e * (ba - at))
-    return d * KM.sin(c * at)
-
-
-@njit(**_INLINE)
 def gear_torque(psi, phi, p, k, e0):
     """M_psi of eq. (15): the torque through the gear with freeplay, steering-wheel side [Nm]."""
     return k * luz_scalar(psi - p * phi, e0)
@@ -243,115 +80,6 @@ def wheel_torque(m_psi, m_phi, phi, p, ksc):
     """M of eq. (14) on the steered wheels [Nm]: the gear's torque times p, the aligning
     moment, and the optional self-centring torque."""
     return p * m_psi + m_phi - ksc * phi
-
-
-@njit(**_INLINE)
-def vehicle_forces(phi, vy, r, v, inv_v, lf, lr, cf, cr, bf, br, csh, ee, df, dr, linear,
-                   inv_mass, inv_iz, trail):
-    """Axle forces of the single-track model at one state, as (a_y, v_y', r', M_phi)."""
-    af = phi - KM.atan((vy + lf * r) * inv_v)
-    ar = -KM.atan((vy - lr * r) * inv_v)
-    ff = tyre_force(af, cf, bf, csh, df, ee, linear)
-    fr = tyre_force(ar, cr, br, csh, dr, ee, linear)
-    cphi = KM.cos(phi)
-    ay = (ff * cphi + fr) * inv_mass
-    return ay, ay - v * r, (lf * ff * cphi - lr * fr) * inv_iz, -trail * ff
-
-
-@njit(**_INLINE)
-def wheel_force(alpha, fz, c_norm, a4, a5, csh, ee, road_mu, linear):
-    """Lateral force [N] of one tyre at slip alpha [rad] under load fz [N] (twin-track).
-
-    Cornering stiffness ``c_norm * sin(a4 * atan(a5 * fz))`` (degressive in the load), Magic
-    Formula peak ``D = road_mu * fz``; a lifted wheel (fz == 0) carries nothing.
-    """
-    if fz <= 0.0:
-        return 0.0
-    c_alpha = c_norm * KM.sin(a4 * KM.atan(a5 * fz))
-    if linear:
-        return c_alpha * alpha
-    d = road_mu * fz
-    return tyre_force(alpha, c_alpha, c_alpha / (csh * d), csh, d, ee, False)
-
-
-@njit(**_INLINE)
-def axle_loads(fz_axle, transfer):
-    """(left, right) wheel loads [N] of an axle under a load transfer to the right [N],
-    clamped at wheel lift so that the two always sum to the axle load."""
-    half = 0.5 * fz_axle
-    transfer = min(max(transfer, -half), half)
-    return half - transfer, half + transfer
-
-
-@njit(**_INLINE)
-def ackermann(phi, k):
-    """The front wheels' angles under Ackermann steering from the virtual centre wheel's phi
-    [rad], with k = t_f / (2 L): ``tan(delta) = tan(phi) / (1 -+ k tan(phi))``, the left wheel
-    steering more when phi > 0 (the inner wheel of a left turn); in atan2 form, finite at any
-    phi. Returns (delta, cos, sin) of the left wheel, then of the right one."""
-    sp = KM.sin(phi)
-    cp = KM.cos(phi)
-    nl = cp - k * sp
-    nr = cp + k * sp
-    hl = math.sqrt(sp * sp + nl * nl)
-    hr = math.sqrt(sp * sp + nr * nr)
-    return math.atan2(sp, nl), nl / hl, sp / hl, math.atan2(sp, nr), nr / hr, sp / hr
-
-
-@njit(**_INLINE)
-def twin_track_forces(phi, vy, r, roll, roll_rate, ay_est, v, lf, lr, inv_mass, inv_iz, trail,
-                      csh, ee, linear, cw_f, cw_r, k_roll_eff, pr):
-    """Forces of the twin-track model with roll at one state.
-
-    ``vy`` is the CG's lateral velocity; the roll axis (where the tyres are) moves at
-    ``vy + (m_s h'/m) roll_rate``. Wheel loads: static halves plus, per axle, the direct
-    transfer ``P_LT_* * ay_est`` and the elastic ``(K_phi roll + C_phi roll_rate) / t``;
-    ``ay_est`` stands in for this state's a_y, which depends on the loads (an algebraic loop).
-    ``cw_f`` / ``cw_r``: each axle's wheel stiffness scale (``c_norm`` of ``wheel_force``);
-    ``k_roll_eff``: K_phi_f + K_phi_r - m_s g h'.
-    Returns (a_y, v_y', r', M_phi, roll'', fz_fl, fz_fr, fz_rl, fz_rr).
-    """
-    tf = pr[P_TRACK_F]
-    tr = pr[P_TRACK_R]
-    kf = pr[P_ROLL_KF]
-    kr = pr[P_ROLL_KR]
-    cf = pr[P_ROLL_CF]
-    cr = pr[P_ROLL_CR]
-    mh = pr[P_ROLL_MH]
-    a4 = pr[P_KY_A4]
-    a5 = pr[P_KY_A5]
-    road_mu = pr[P_ROAD_MU]
-    fz_fl, fz_fr = axle_loads(pr[P_FZ_F], pr[P_LT_F] * ay_est + (kf * roll + cf * roll_rate) / tf)
-    fz_rl, fz_rr = axle_loads(pr[P_FZ_R], pr[P_LT_R] * ay_est + (kr * roll + cr * roll_rate) / tr)
-    dl, cl, sl, dr, cr_, sr = ackermann(phi, 0.5 * tf / (lf + lr))
-    # wheel velocities (V - r y, v_axis + r x), y to the left
-    va = vy + mh * inv_mass * roll_rate
-    vf = va + lf * r
-    vr = va - lr * r
-    f_fl = wheel_force(dl - KM.atan(vf / (v - 0.5 * tf * r)), fz_fl, cw_f, a4, a5, csh, ee,
-                       road_mu, linear)
-    f_fr = wheel_force(dr - KM.atan(vf / (v + 0.5 * tf * r)), fz_fr, cw_f, a4, a5, csh, ee,
-                       road_mu, linear)
-    f_rl = wheel_force(-KM.atan(vr / (v - 0.5 * tr * r)), fz_rl, cw_r, a4, a5, csh, ee,
-                       road_mu, linear)
-    f_rr = wheel_force(-KM.atan(vr / (v + 0.5 * tr * r)), fz_rr, cw_r, a4, a5, csh, ee,
-                       road_mu, linear)
-    # body-frame lateral forces; the front wheels' longitudinal parts -F sin(delta) at y = +-t/2
-    # also yaw the car (the drive that holds the speed is taken to act along the body)
-    fyf = f_fl * cl + f_fr * cr_
-    fyr = f_rl + f_rr
-    ay = (fyf + fyr) * inv_mass
-    mz = lf * fyf - lr * fyr + 0.5 * tf * (f_fl * sl - f_fr * sr)
-    roll_acc = (mh * ay - k_roll_eff * roll - (cf + cr) * roll_rate) / pr[P_ROLL_I]
-    return (ay, ay - v * r, mz * inv_iz, -trail * (f_fl + f_fr), roll_acc, fz_fl, fz_fr, fz_rl,
-            fz_rr)
-
-
-@njit(**_INLINE)
-def wheel_stiffness_scale(c_axle, fz_axle, a4, a5):
-    """``c_norm`` of ``wheel_force`` for an axle: each wheel gives half the axle's cornering
-    stiffness at its static load (half the axle load)."""
-    return 0.5 * c_axle / KM.sin(a4 * KM.atan(a5 * 0.5 * fz_axle))
 
 
 @njit(**_INLINE)
@@ -414,15 +142,15 @@ def _failure(d_all, ay_abs, yaw, phi, ay_limit):
     """Failure code of one sampled state: boundary, then a_y, then heading (worst wins); a
     diverged state (non-finite, or steered wheels beyond 10 rad: parameters past the
     integrator's stability, which ``KernelBatch`` refuses) ends the run."""
-    code = FAIL_NONE
+    code = KY.FAIL_NONE
     if d_all <= 0.0:
-        code = FAIL_BOUNDARY
+        code = KY.FAIL_BOUNDARY
     elif ay_abs > ay_limit:
-        code = FAIL_LATERAL_ACCELERATION
+        code = KY.FAIL_LATERAL_ACCELERATION
     if abs(yaw) > 0.5 * math.pi:
-        code = FAIL_HEADING
-    if not (ay_abs < np.inf and abs(yaw) < np.inf and abs(phi) < MAX_PHI_RAD):
-        code = FAIL_DIVERGED
+        code = KY.FAIL_HEADING
+    if not (ay_abs < np.inf and abs(yaw) < np.inf and abs(phi) < KY.MAX_PHI_RAD):
+        code = KY.FAIL_DIVERGED
     return code
 
 
@@ -435,13 +163,13 @@ def _progress(x, x0, inv_span):
 @njit(**_INLINE)
 def _ends(code, finished, t, t_max, stop_on_violation):
     """Whether a run ends at this sample, and the failure to record if it ends by time."""
-    if code >= FAIL_HEADING or (code != FAIL_NONE and stop_on_violation):
-        return True, FAIL_NONE
+    if code >= KY.FAIL_HEADING or (code != KY.FAIL_NONE and stop_on_violation):
+        return True, KY.FAIL_NONE
     if finished:
-        return True, FAIL_NONE
+        return True, KY.FAIL_NONE
     if t >= t_max - 1e-9:
-        return True, FAIL_TIME_LIMIT
-    return False, FAIL_NONE
+        return True, KY.FAIL_TIME_LIMIT
+    return False, KY.FAIL_NONE
 
 
 @njit(**_JIT)
@@ -451,144 +179,146 @@ def init_row(st, pr, seg, nseg):
     The t0 sample of the criterion is taken here (kappa of the start position).
     """
     st[:] = 0.0
-    st[S_X] = pr[P_X0]
-    st[S_Y] = pr[P_Y0]
-    st[S_COS] = 1.0
-    st[S_XDOT] = pr[P_V]
-    if pr[P_MODEL] > 0.5:
-        st[S_FZ_FL] = st[S_FZ_FR] = 0.5 * pr[P_FZ_F]
-        st[S_FZ_RL] = st[S_FZ_RR] = 0.5 * pr[P_FZ_R]
-    d_all, d_gate, min_cx = KC.boundary_distance(st[S_X], st[S_Y], 1.0, 0.0, st[S_X], st[S_Y], 1.0,
-                                                 0.0, pr[P_HALF_LEN], pr[P_HALF_W], seg, nseg)
-    st[S_D] = d_all
-    st[S_DGATE] = d_gate
-    st[S_DGATE_MIN] = d_gate if d_gate > 0.0 else np.inf
-    st[S_KMAX2] = 0.0 if st[S_DGATE_MIN] == np.inf else 1.0 / (d_gate * d_gate)
-    code = _failure(d_all, 0.0, 0.0, 0.0, pr[P_AYLIM])
-    if code != FAIL_NONE:
-        st[S_FAIL] = code
-    end, _ = _ends(code, min_cx > pr[P_X_FINISH], 0.0, pr[P_TMAX],
-                   pr[P_STOP_ON_VIOLATION] > 0.5)
-    st[S_DONE] = 1.0 if end else 0.0
+    st[KY.S_X] = pr[KY.P_X0]
+    st[KY.S_Y] = pr[KY.P_Y0]
+    st[KY.S_COS] = 1.0
+    st[KY.S_XDOT] = pr[KY.P_V]
+    if pr[KY.P_MODEL] > 0.5:
+        st[KY.S_FZ_FL] = st[KY.S_FZ_FR] = 0.5 * pr[KY.P_FZ_F]
+        st[KY.S_FZ_RL] = st[KY.S_FZ_RR] = 0.5 * pr[KY.P_FZ_R]
+    x0 = st[KY.S_X]
+    y0 = st[KY.S_Y]
+    d_all, d_gate, min_cx = KC.boundary_distance(x0, y0, 1.0, 0.0, x0, y0, 1.0, 0.0,
+                                                 pr[KY.P_HALF_LEN], pr[KY.P_HALF_W], seg, nseg)
+    st[KY.S_D] = d_all
+    st[KY.S_DGATE] = d_gate
+    st[KY.S_DGATE_MIN] = d_gate if d_gate > 0.0 else np.inf
+    st[KY.S_KMAX2] = 0.0 if st[KY.S_DGATE_MIN] == np.inf else 1.0 / (d_gate * d_gate)
+    code = _failure(d_all, 0.0, 0.0, 0.0, pr[KY.P_AYLIM])
+    if code != KY.FAIL_NONE:
+        st[KY.S_FAIL] = code
+    end, _ = _ends(code, min_cx > pr[KY.P_X_FINISH], 0.0, pr[KY.P_TMAX],
+                   pr[KY.P_STOP_ON_VIOLATION] > 0.5)
+    st[KY.S_DONE] = 1.0 if end else 0.0
 
 
 @njit(**_JIT)
 def _record(st, out):
-    out[R_T] = st[S_T]
-    out[R_PSI] = st[S_PSI]
-    out[R_PSI_DOT] = st[S_PSI_DOT]
-    out[R_PHI] = st[S_PHI]
-    out[R_PHI_DOT] = st[S_PHI_DOT]
-    out[R_X] = st[S_X]
-    out[R_Y] = st[S_Y]
-    out[R_YAW] = st[S_YAW]
-    out[R_VY] = st[S_VY]
-    out[R_R] = st[S_R]
-    out[R_AY] = st[S_AY]
-    out[R_D] = st[S_D]
-    out[R_MPHI] = st[S_MPHI]
-    out[R_MD] = st[S_MD]
-    out[R_ROLL] = st[S_ROLL]
-    out[R_FZ_FL] = st[S_FZ_FL]
-    out[R_FZ_FR] = st[S_FZ_FR]
-    out[R_FZ_RL] = st[S_FZ_RL]
-    out[R_FZ_RR] = st[S_FZ_RR]
+    out[KY.R_T] = st[KY.S_T]
+    out[KY.R_PSI] = st[KY.S_PSI]
+    out[KY.R_PSI_DOT] = st[KY.S_PSI_DOT]
+    out[KY.R_PHI] = st[KY.S_PHI]
+    out[KY.R_PHI_DOT] = st[KY.S_PHI_DOT]
+    out[KY.R_X] = st[KY.S_X]
+    out[KY.R_Y] = st[KY.S_Y]
+    out[KY.R_YAW] = st[KY.S_YAW]
+    out[KY.R_VY] = st[KY.S_VY]
+    out[KY.R_R] = st[KY.S_R]
+    out[KY.R_AY] = st[KY.S_AY]
+    out[KY.R_D] = st[KY.S_D]
+    out[KY.R_MPHI] = st[KY.S_MPHI]
+    out[KY.R_MD] = st[KY.S_MD]
+    out[KY.R_ROLL] = st[KY.S_ROLL]
+    out[KY.R_FZ_FL] = st[KY.S_FZ_FL]
+    out[KY.R_FZ_FR] = st[KY.S_FZ_FR]
+    out[KY.R_FZ_RL] = st[KY.S_FZ_RL]
+    out[KY.R_FZ_RR] = st[KY.S_FZ_RR]
 
 
 @njit(**_JIT)
 def run_row(st, pr, seg, nseg, u, n_sub, dt, rec, record):
     """Advance one row through len(u) control segments of n_sub substeps (in place)."""
-    p = pr[P_GEAR]
-    kg = pr[P_STIFFNESS]
-    e0 = pr[P_FREEPLAY]
-    mk = pr[P_MK]
-    ms = pr[P_MS]
-    iphi = pr[P_IPHI]
-    mu = pr[P_MU]
-    ksc = pr[P_KSC]
-    wst = pr[P_WSTRIBECK]
-    ipsi = pr[P_IPSI]
-    cpsi = pr[P_CPSI]
-    mass = pr[P_MASS]
-    iz = pr[P_IZ]
-    lf = pr[P_LF]
-    lr = pr[P_LR]
-    trail = pr[P_TRAIL]
-    linear = pr[P_LINEAR] > 0.5
-    cf = pr[P_CF]
-    cr = pr[P_CR]
-    bf = pr[P_BF]
-    br = pr[P_BR]
-    csh = pr[P_CSHAPE]
-    ee = pr[P_CURVATURE]
-    df = pr[P_DF]
-    dr = pr[P_DR]
-    v = pr[P_V]
+    p = pr[KY.P_GEAR]
+    kg = pr[KY.P_STIFFNESS]
+    e0 = pr[KY.P_FREEPLAY]
+    mk = pr[KY.P_MK]
+    ms = pr[KY.P_MS]
+    iphi = pr[KY.P_IPHI]
+    mu = pr[KY.P_MU]
+    ksc = pr[KY.P_KSC]
+    wst = pr[KY.P_WSTRIBECK]
+    ipsi = pr[KY.P_IPSI]
+    cpsi = pr[KY.P_CPSI]
+    mass = pr[KY.P_MASS]
+    iz = pr[KY.P_IZ]
+    lf = pr[KY.P_LF]
+    lr = pr[KY.P_LR]
+    trail = pr[KY.P_TRAIL]
+    linear = pr[KY.P_LINEAR] > 0.5
+    cf = pr[KY.P_CF]
+    cr = pr[KY.P_CR]
+    bf = pr[KY.P_BF]
+    br = pr[KY.P_BR]
+    csh = pr[KY.P_CSHAPE]
+    ee = pr[KY.P_CURVATURE]
+    df = pr[KY.P_DF]
+    dr = pr[KY.P_DR]
+    v = pr[KY.P_V]
     inv_v = 1.0 / v
     inv_mass = 1.0 / mass
     inv_iz = 1.0 / iz
-    torque_mode = pr[P_TORQUE_MODE] > 0.5
-    psi_max = pr[P_PSI_MAX]
-    twin = pr[P_MODEL] > 0.5
+    torque_mode = pr[KY.P_TORQUE_MODE] > 0.5
+    psi_max = pr[KY.P_PSI_MAX]
+    twin = pr[KY.P_MODEL] > 0.5
     cw_f = cw_r = k_roll_eff = 0.0
     if twin:
-        cw_f = wheel_stiffness_scale(cf, pr[P_FZ_F], pr[P_KY_A4], pr[P_KY_A5])
-        cw_r = wheel_stiffness_scale(cr, pr[P_FZ_R], pr[P_KY_A4], pr[P_KY_A5])
-        k_roll_eff = pr[P_ROLL_KF] + pr[P_ROLL_KR] - pr[P_ROLL_MH] * GRAVITY_MPS2
+        cw_f = KV.wheel_stiffness_scale(cf, pr[KY.P_FZ_F], pr[KY.P_KY_A4], pr[KY.P_KY_A5])
+        cw_r = KV.wheel_stiffness_scale(cr, pr[KY.P_FZ_R], pr[KY.P_KY_A4], pr[KY.P_KY_A5])
+        k_roll_eff = pr[KY.P_ROLL_KF] + pr[KY.P_ROLL_KR] - pr[KY.P_ROLL_MH] * KY.GRAVITY_MPS2
     if record:
         _record(st, rec[0])
     seg_time = n_sub * dt
     # the state lives in locals inside the loop; st is written at segment ends
-    t = st[S_T]
-    psi = st[S_PSI]
-    psid = st[S_PSI_DOT]
-    phi = st[S_PHI]
-    w = st[S_PHI_DOT]
-    vy = st[S_VY]
-    r = st[S_R]
-    x = st[S_X]
-    y = st[S_Y]
-    yaw = st[S_YAW]
-    c = st[S_COS]
-    s = st[S_SIN]
-    xd = st[S_XDOT]
-    yd = st[S_YDOT]
-    fvy_prev = st[S_FVY_PREV]
-    fyaw_prev = st[S_FYAW_PREV]
-    int_psid2 = st[S_INT_PSIDOT2]
-    nsub_done = st[S_NSUB]
-    ay = st[S_AY]
-    m_phi = st[S_MPHI]
-    fvy = st[S_FVY]
-    fyaw = st[S_FYAW]
-    roll = st[S_ROLL]
-    roll_rate = st[S_ROLL_RATE]
-    froll = st[S_FROLL]
-    froll_prev = st[S_FROLL_PREV]
-    ay_prev = st[S_AY_PREV]
-    fz_fl = st[S_FZ_FL]
-    fz_fr = st[S_FZ_FR]
-    fz_rl = st[S_FZ_RL]
-    fz_rr = st[S_FZ_RR]
-    md = st[S_MD]
-    d_all = st[S_D]
-    d_gate = st[S_DGATE]
-    dgate_min = st[S_DGATE_MIN]
-    aymax = st[S_AYMAX]
-    pen_d = st[S_PEN_D]
-    pen_ay = st[S_PEN_AY]
-    fail = st[S_FAIL]
-    fail_t = st[S_FAIL_T]
-    fail_prog = st[S_FAIL_PROGRESS]
-    done = st[S_DONE] != 0.0
-    half_len = pr[P_HALF_LEN]
-    half_w = pr[P_HALF_W]
-    ay_limit = pr[P_AYLIM]
-    x_finish = pr[P_X_FINISH]
-    x0 = pr[P_X0]
+    t = st[KY.S_T]
+    psi = st[KY.S_PSI]
+    psid = st[KY.S_PSI_DOT]
+    phi = st[KY.S_PHI]
+    w = st[KY.S_PHI_DOT]
+    vy = st[KY.S_VY]
+    r = st[KY.S_R]
+    x = st[KY.S_X]
+    y = st[KY.S_Y]
+    yaw = st[KY.S_YAW]
+    c = st[KY.S_COS]
+    s = st[KY.S_SIN]
+    xd = st[KY.S_XDOT]
+    yd = st[KY.S_YDOT]
+    fvy_prev = st[KY.S_FVY_PREV]
+    fyaw_prev = st[KY.S_FYAW_PREV]
+    int_psid2 = st[KY.S_INT_PSIDOT2]
+    nsub_done = st[KY.S_NSUB]
+    ay = st[KY.S_AY]
+    m_phi = st[KY.S_MPHI]
+    fvy = st[KY.S_FVY]
+    fyaw = st[KY.S_FYAW]
+    roll = st[KY.S_ROLL]
+    roll_rate = st[KY.S_ROLL_RATE]
+    froll = st[KY.S_FROLL]
+    froll_prev = st[KY.S_FROLL_PREV]
+    ay_prev = st[KY.S_AY_PREV]
+    fz_fl = st[KY.S_FZ_FL]
+    fz_fr = st[KY.S_FZ_FR]
+    fz_rl = st[KY.S_FZ_RL]
+    fz_rr = st[KY.S_FZ_RR]
+    md = st[KY.S_MD]
+    d_all = st[KY.S_D]
+    d_gate = st[KY.S_DGATE]
+    dgate_min = st[KY.S_DGATE_MIN]
+    aymax = st[KY.S_AYMAX]
+    pen_d = st[KY.S_PEN_D]
+    pen_ay = st[KY.S_PEN_AY]
+    fail = st[KY.S_FAIL]
+    fail_t = st[KY.S_FAIL_T]
+    fail_prog = st[KY.S_FAIL_PROGRESS]
+    done = st[KY.S_DONE] != 0.0
+    half_len = pr[KY.P_HALF_LEN]
+    half_w = pr[KY.P_HALF_W]
+    ay_limit = pr[KY.P_AYLIM]
+    x_finish = pr[KY.P_X_FINISH]
+    x0 = pr[KY.P_X0]
     inv_span = 1.0 / (x_finish + half_len - x0)
-    t_max = pr[P_TMAX]
-    stop_on_violation = pr[P_STOP_ON_VIOLATION] > 0.5
+    t_max = pr[KY.P_TMAX]
+    stop_on_violation = pr[KY.P_STOP_ON_VIOLATION] > 0.5
     for k in range(u.shape[0]):
         if not done:
             psi0 = psi
@@ -596,8 +326,8 @@ def run_row(st, pr, seg, nseg, u, n_sub, dt, rec, record):
                 md = u[k]
             else:
                 psid = (u[k] - psi0) / seg_time
-            if st[S_STARTED] == 0.0:
-                st[S_STARTED] = 1.0
+            if st[KY.S_STARTED] == 0.0:
+                st[KY.S_STARTED] = 1.0
                 fvy_prev = fvy  # first substep: Euler start for AB2
                 fyaw_prev = fyaw
                 froll_prev = froll
@@ -656,13 +386,13 @@ def run_row(st, pr, seg, nseg, u, n_sub, dt, rec, record):
                     ay_est = 2.0 * ay - ay_prev
                     ay_prev = ay
                     (ay, fvy, fyaw, m_phi, froll, fz_fl, fz_fr, fz_rl,
-                     fz_rr) = twin_track_forces(phi, vy, r, roll, roll_rate, ay_est, v, lf, lr,
-                                                inv_mass, inv_iz, trail, csh, ee, linear, cw_f,
-                                                cw_r, k_roll_eff, pr)
+                     fz_rr) = KV.twin_track_forces(phi, vy, r, roll, roll_rate, ay_est, v, lf,
+                                                   lr, inv_mass, inv_iz, trail, csh, ee, linear,
+                                                   cw_f, cw_r, k_roll_eff, pr)
                 else:
-                    ay, fvy, fyaw, m_phi = vehicle_forces(phi, vy, r, v, inv_v, lf, lr, cf, cr,
-                                                          bf, br, csh, ee, df, dr, linear,
-                                                          inv_mass, inv_iz, trail)
+                    ay, fvy, fyaw, m_phi = KV.vehicle_forces(phi, vy, r, v, inv_v, lf, lr, cf,
+                                                             cr, bf, br, csh, ee, df, dr, linear,
+                                                             inv_mass, inv_iz, trail)
                 # criterion and constraints on the new state
                 ay_abs = abs(ay)
                 d_all, d_gate, min_cx = KC.boundary_distance(x, y, c, s, xp, yp, cp, sp, half_len,
@@ -677,11 +407,11 @@ def run_row(st, pr, seg, nseg, u, n_sub, dt, rec, record):
                     pen_ay += (ay_abs - ay_limit) * dt
                 code = _failure(d_all, ay_abs, yaw, phi, ay_limit)
                 end, late = _ends(code, min_cx > x_finish, t, t_max, stop_on_violation)
-                if code == FAIL_NONE:
+                if code == KY.FAIL_NONE:
                     code = late  # the time limit, if the run ends by it
                 # the first failure is kept, except that divergence overrides it (the numbers
                 # after it mean nothing)
-                if code != FAIL_NONE and (fail == FAIL_NONE or code == FAIL_DIVERGED):
+                if code != KY.FAIL_NONE and (fail == KY.FAIL_NONE or code == KY.FAIL_DIVERGED):
                     fail = code
                     fail_t = t
                     fail_prog = _progress(x, x0, inv_span)
@@ -690,50 +420,50 @@ def run_row(st, pr, seg, nseg, u, n_sub, dt, rec, record):
                     break
             if not torque_mode and not done:
                 psi = u[k]
-            st[S_T] = t
-            st[S_PSI] = psi
-            st[S_PSI_DOT] = psid
-            st[S_PHI] = phi
-            st[S_PHI_DOT] = w
-            st[S_VY] = vy
-            st[S_R] = r
-            st[S_X] = x
-            st[S_Y] = y
-            st[S_YAW] = yaw
-            st[S_COS] = c
-            st[S_SIN] = s
-            st[S_XDOT] = xd
-            st[S_YDOT] = yd
-            st[S_FVY_PREV] = fvy_prev
-            st[S_FYAW_PREV] = fyaw_prev
-            st[S_INT_PSIDOT2] = int_psid2
-            st[S_NSUB] = nsub_done
-            st[S_AY] = ay
-            st[S_MPHI] = m_phi
-            st[S_FVY] = fvy
-            st[S_FYAW] = fyaw
-            st[S_ROLL] = roll
-            st[S_ROLL_RATE] = roll_rate
-            st[S_FROLL] = froll
-            st[S_FROLL_PREV] = froll_prev
-            st[S_AY_PREV] = ay_prev
-            st[S_FZ_FL] = fz_fl
-            st[S_FZ_FR] = fz_fr
-            st[S_FZ_RL] = fz_rl
-            st[S_FZ_RR] = fz_rr
-            st[S_MD] = md
-            st[S_D] = d_all
-            st[S_DGATE] = d_gate
-            st[S_DGATE_MIN] = dgate_min
-            st[S_KMAX2] = 0.0 if dgate_min == np.inf else 1.0 / (dgate_min * dgate_min)
-            st[S_AYMAX] = aymax
-            st[S_PEN_D] = pen_d
-            st[S_PEN_AY] = pen_ay
-            st[S_FAIL] = fail
-            st[S_FAIL_T] = fail_t
-            st[S_FAIL_PROGRESS] = fail_prog
-            st[S_PROGRESS] = _progress(x, x0, inv_span)
-            st[S_DONE] = 1.0 if done else 0.0
+            st[KY.S_T] = t
+            st[KY.S_PSI] = psi
+            st[KY.S_PSI_DOT] = psid
+            st[KY.S_PHI] = phi
+            st[KY.S_PHI_DOT] = w
+            st[KY.S_VY] = vy
+            st[KY.S_R] = r
+            st[KY.S_X] = x
+            st[KY.S_Y] = y
+            st[KY.S_YAW] = yaw
+            st[KY.S_COS] = c
+            st[KY.S_SIN] = s
+            st[KY.S_XDOT] = xd
+            st[KY.S_YDOT] = yd
+            st[KY.S_FVY_PREV] = fvy_prev
+            st[KY.S_FYAW_PREV] = fyaw_prev
+            st[KY.S_INT_PSIDOT2] = int_psid2
+            st[KY.S_NSUB] = nsub_done
+            st[KY.S_AY] = ay
+            st[KY.S_MPHI] = m_phi
+            st[KY.S_FVY] = fvy
+            st[KY.S_FYAW] = fyaw
+            st[KY.S_ROLL] = roll
+            st[KY.S_ROLL_RATE] = roll_rate
+            st[KY.S_FROLL] = froll
+            st[KY.S_FROLL_PREV] = froll_prev
+            st[KY.S_AY_PREV] = ay_prev
+            st[KY.S_FZ_FL] = fz_fl
+            st[KY.S_FZ_FR] = fz_fr
+            st[KY.S_FZ_RL] = fz_rl
+            st[KY.S_FZ_RR] = fz_rr
+            st[KY.S_MD] = md
+            st[KY.S_D] = d_all
+            st[KY.S_DGATE] = d_gate
+            st[KY.S_DGATE_MIN] = dgate_min
+            st[KY.S_KMAX2] = 0.0 if dgate_min == np.inf else 1.0 / (dgate_min * dgate_min)
+            st[KY.S_AYMAX] = aymax
+            st[KY.S_PEN_D] = pen_d
+            st[KY.S_PEN_AY] = pen_ay
+            st[KY.S_FAIL] = fail
+            st[KY.S_FAIL_T] = fail_t
+            st[KY.S_FAIL_PROGRESS] = fail_prog
+            st[KY.S_PROGRESS] = _progress(x, x0, inv_span)
+            st[KY.S_DONE] = 1.0 if done else 0.0
         if record:
             _record(st, rec[k + 1])
 
@@ -771,14 +501,14 @@ def steering_only(psi, m_phi, dt, pr):
     n = psi.shape[0]
     phi_out = np.zeros(n)
     w_out = np.zeros(n)
-    p = pr[P_GEAR]
+    p = pr[KY.P_GEAR]
     phi = 0.0
     w = 0.0
     for i in range(n - 1):
-        m_psi = gear_torque(psi[i], phi, p, pr[P_STIFFNESS], pr[P_FREEPLAY])
-        m_tot = wheel_torque(m_psi, m_phi[i], phi, p, pr[P_KSC])
-        phi, w = wheel_step(phi, w, m_tot, pr[P_MK], pr[P_MS], pr[P_IPHI], pr[P_MU],
-                            pr[P_WSTRIBECK], dt)
+        m_psi = gear_torque(psi[i], phi, p, pr[KY.P_STIFFNESS], pr[KY.P_FREEPLAY])
+        m_tot = wheel_torque(m_psi, m_phi[i], phi, p, pr[KY.P_KSC])
+        phi, w = wheel_step(phi, w, m_tot, pr[KY.P_MK], pr[KY.P_MS], pr[KY.P_IPHI], pr[KY.P_MU],
+                            pr[KY.P_WSTRIBECK], dt)
         phi_out[i + 1] = phi
         w_out[i + 1] = w
     return phi_out, w_out

@@ -13,7 +13,7 @@ from numba import njit
 
 from steer_env import kernel_math as KM
 
-# the kernel_math sources compiled in here (``steer_env.jit_sources``; a test checks)
+# a fingerprint of the sources compiled in here (``steer_env.jit_sources``; a test checks)
 COMPILED_AGAINST = "7f449a07b5bb"
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}

@@ -30,6 +30,7 @@ from numba import njit, prange
 
 from steer_env import kernel as K
 from steer_env import kernel_lanes_contact as KLC
+from steer_env import kernel_layout as KY
 from steer_env import kernel_math as KM
 from steer_env.kernel_lanes_contact import (
     NX,
@@ -51,8 +52,8 @@ from steer_env.kernel_lanes_contact import (
     X_YP,
 )
 
-# the kernel and kernel_math sources compiled in here (``steer_env.jit_sources``)
-COMPILED_AGAINST = "864ea2f5f233"
+# a fingerprint of the sources compiled in here (``steer_env.jit_sources``; a test checks)
+COMPILED_AGAINST = "3b9a797db739"
 
 LANES = 32  # rows per block: 8 AVX2 vectors
 MIN_LANES = 4  # fewer rows than this run one by one (``run_row``): the block costs more
@@ -101,14 +102,14 @@ def _wheel_step(phi, w, m, mk, ms, inertia, mu, dt):
 def _load(S, P, SEG, NSEG, rows, nl, L, Q, X):
     for ln in range(nl):
         b = rows[ln]
-        for q in range(K.NS):
+        for q in range(KY.NS):
             L[q, ln] = S[b, q]
-        for q in range(K.NP):
+        for q in range(KY.NP):
             Q[q, ln] = P[b, q]
-        X[X_INV_V, ln] = 1.0 / P[b, K.P_V]
-        X[X_INV_MASS, ln] = 1.0 / P[b, K.P_MASS]
-        X[X_INV_IZ, ln] = 1.0 / P[b, K.P_IZ]
-        X[X_INV_SPAN, ln] = 1.0 / (P[b, K.P_X_FINISH] + P[b, K.P_HALF_LEN] - P[b, K.P_X0])
+        X[X_INV_V, ln] = 1.0 / P[b, KY.P_V]
+        X[X_INV_MASS, ln] = 1.0 / P[b, KY.P_MASS]
+        X[X_INV_IZ, ln] = 1.0 / P[b, KY.P_IZ]
+        X[X_INV_SPAN, ln] = 1.0 / (P[b, KY.P_X_FINISH] + P[b, KY.P_HALF_LEN] - P[b, KY.P_X0])
         KLC.cursor(SEG[b], NSEG[b], -np.inf, X, ln)
 
 
@@ -118,14 +119,14 @@ def _integrate_torque(L, Q, X, nl, dt):
     damping, the lock) into ``X_PSI_T`` / ``X_PSID_T``, which ``_integrate`` selects for the
     torque-excited lanes; run only for blocks that have any."""
     for ln in range(nl):
-        ipsi = Q[K.P_IPSI, ln]
-        cpsi = Q[K.P_CPSI, ln]
-        psi_max = Q[K.P_PSI_MAX, ln]
-        psi = L[K.S_PSI, ln]
-        psid = L[K.S_PSI_DOT, ln]
-        md = L[K.S_MD, ln]
-        m_psi = K.gear_torque(psi, L[K.S_PHI, ln], Q[K.P_GEAR, ln], Q[K.P_STIFFNESS, ln],
-                              Q[K.P_FREEPLAY, ln])
+        ipsi = Q[KY.P_IPSI, ln]
+        cpsi = Q[KY.P_CPSI, ln]
+        psi_max = Q[KY.P_PSI_MAX, ln]
+        psi = L[KY.S_PSI, ln]
+        psid = L[KY.S_PSI_DOT, ln]
+        md = L[KY.S_MD, ln]
+        m_psi = K.gear_torque(psi, L[KY.S_PHI, ln], Q[KY.P_GEAR, ln], Q[KY.P_STIFFNESS, ln],
+                              Q[KY.P_FREEPLAY, ln])
         den = ipsi + 0.5 * dt * cpsi
         psid_t = ((ipsi - 0.5 * dt * cpsi) * psid + dt * (md - m_psi)) / den
         psi_t = psi + dt * psid_t
@@ -142,41 +143,41 @@ def _integrate(L, Q, X, nl, i, dt):
     ``_integrate_torque``."""
     for ln in range(nl):
         act = X[X_ACT, ln] != 0.0
-        p = Q[K.P_GEAR, ln]
-        v = Q[K.P_V, ln]
-        torque_mode = Q[K.P_TORQUE_MODE, ln] > 0.5
+        p = Q[KY.P_GEAR, ln]
+        v = Q[KY.P_V, ln]
+        torque_mode = Q[KY.P_TORQUE_MODE, ln] > 0.5
         psi_t = X[X_PSI_T, ln]
         psid_t = X[X_PSID_T, ln]
-        psi = L[K.S_PSI, ln]
-        psid = L[K.S_PSI_DOT, ln]
-        phi = L[K.S_PHI, ln]
-        w = L[K.S_PHI_DOT, ln]
-        vy = L[K.S_VY, ln]
-        r = L[K.S_R, ln]
-        x = L[K.S_X, ln]
-        y = L[K.S_Y, ln]
-        yaw = L[K.S_YAW, ln]
-        c = L[K.S_COS, ln]
-        s = L[K.S_SIN, ln]
-        xd = L[K.S_XDOT, ln]
-        yd = L[K.S_YDOT, ln]
-        fvy = L[K.S_FVY, ln]
-        fyaw = L[K.S_FYAW, ln]
-        fvy_prev = L[K.S_FVY_PREV, ln]
-        fyaw_prev = L[K.S_FYAW_PREV, ln]
-        nsub = L[K.S_NSUB, ln]
+        psi = L[KY.S_PSI, ln]
+        psid = L[KY.S_PSI_DOT, ln]
+        phi = L[KY.S_PHI, ln]
+        w = L[KY.S_PHI_DOT, ln]
+        vy = L[KY.S_VY, ln]
+        r = L[KY.S_R, ln]
+        x = L[KY.S_X, ln]
+        y = L[KY.S_Y, ln]
+        yaw = L[KY.S_YAW, ln]
+        c = L[KY.S_COS, ln]
+        s = L[KY.S_SIN, ln]
+        xd = L[KY.S_XDOT, ln]
+        yd = L[KY.S_YDOT, ln]
+        fvy = L[KY.S_FVY, ln]
+        fyaw = L[KY.S_FYAW, ln]
+        fvy_prev = L[KY.S_FVY_PREV, ln]
+        fyaw_prev = L[KY.S_FYAW_PREV, ln]
+        nsub = L[KY.S_NSUB, ln]
         psi0 = X[X_PSI0, ln]
-        t = L[K.S_T, ln]
-        int_psid2 = L[K.S_INT_PSIDOT2, ln]
-        m_phi = L[K.S_MPHI, ln]
+        t = L[KY.S_T, ln]
+        int_psid2 = L[KY.S_INT_PSIDOT2, ln]
+        m_phi = L[KY.S_MPHI, ln]
 
-        m_psi = K.gear_torque(psi, phi, p, Q[K.P_STIFFNESS, ln], Q[K.P_FREEPLAY, ln])
+        m_psi = K.gear_torque(psi, phi, p, Q[KY.P_STIFFNESS, ln], Q[KY.P_FREEPLAY, ln])
         # torque excitation (``_integrate_torque``) or the kinematic ramp
         psi_n = psi_t if torque_mode else psi0 + (i + 1) * dt * psid
         psid_n = psid_t if torque_mode else psid
-        m_tot = K.wheel_torque(m_psi, m_phi, phi, p, Q[K.P_KSC, ln])
-        phi_n, w_n = _wheel_step(phi, w, m_tot, Q[K.P_MK, ln], Q[K.P_MS, ln], Q[K.P_IPHI, ln],
-                                 Q[K.P_MU, ln], dt)
+        m_tot = K.wheel_torque(m_psi, m_phi, phi, p, Q[KY.P_KSC, ln])
+        phi_n, w_n = _wheel_step(phi, w, m_tot, Q[KY.P_MK, ln], Q[KY.P_MS, ln], Q[KY.P_IPHI, ln],
+                                 Q[KY.P_MU, ln], dt)
         vy_n = vy + dt * (1.5 * fvy - 0.5 * fvy_prev)
         r_n = r + dt * (1.5 * fyaw - 0.5 * fyaw_prev)
         dyaw = 0.5 * dt * (r + r_n)
@@ -189,24 +190,24 @@ def _integrate(L, Q, X, nl, i, dt):
         X[X_YP, ln] = y
         X[X_CP, ln] = c
         X[X_SP, ln] = s
-        L[K.S_PSI, ln] = psi_n if act else psi
-        L[K.S_PSI_DOT, ln] = psid_n if act else psid
-        L[K.S_PHI, ln] = phi_n if act else phi
-        L[K.S_PHI_DOT, ln] = w_n if act else w
-        L[K.S_VY, ln] = vy_n if act else vy
-        L[K.S_R, ln] = r_n if act else r
-        L[K.S_FVY_PREV, ln] = fvy if act else fvy_prev
-        L[K.S_FYAW_PREV, ln] = fyaw if act else fyaw_prev
-        L[K.S_YAW, ln] = yaw + dyaw if act else yaw
-        L[K.S_COS, ln] = c_n if act else c
-        L[K.S_SIN, ln] = s_n if act else s
-        L[K.S_XDOT, ln] = xd_n if act else xd
-        L[K.S_YDOT, ln] = yd_n if act else yd
-        L[K.S_X, ln] = x + 0.5 * dt * (xd + xd_n) if act else x
-        L[K.S_Y, ln] = y + 0.5 * dt * (yd + yd_n) if act else y
-        L[K.S_NSUB, ln] = nsub_n if act else nsub
-        L[K.S_T, ln] = nsub_n * dt if act else t
-        L[K.S_INT_PSIDOT2, ln] = int_psid2 + psid_n * psid_n * dt if act else int_psid2
+        L[KY.S_PSI, ln] = psi_n if act else psi
+        L[KY.S_PSI_DOT, ln] = psid_n if act else psid
+        L[KY.S_PHI, ln] = phi_n if act else phi
+        L[KY.S_PHI_DOT, ln] = w_n if act else w
+        L[KY.S_VY, ln] = vy_n if act else vy
+        L[KY.S_R, ln] = r_n if act else r
+        L[KY.S_FVY_PREV, ln] = fvy if act else fvy_prev
+        L[KY.S_FYAW_PREV, ln] = fyaw if act else fyaw_prev
+        L[KY.S_YAW, ln] = yaw + dyaw if act else yaw
+        L[KY.S_COS, ln] = c_n if act else c
+        L[KY.S_SIN, ln] = s_n if act else s
+        L[KY.S_XDOT, ln] = xd_n if act else xd
+        L[KY.S_YDOT, ln] = yd_n if act else yd
+        L[KY.S_X, ln] = x + 0.5 * dt * (xd + xd_n) if act else x
+        L[KY.S_Y, ln] = y + 0.5 * dt * (yd + yd_n) if act else y
+        L[KY.S_NSUB, ln] = nsub_n if act else nsub
+        L[KY.S_T, ln] = nsub_n * dt if act else t
+        L[KY.S_INT_PSIDOT2, ln] = int_psid2 + psid_n * psid_n * dt if act else int_psid2
 
 
 @njit(**_INLINE)
@@ -217,31 +218,31 @@ def _forces(L, Q, X, nl, curved):
     again with ``curved`` gives what that run alone would."""
     for ln in range(nl):
         act = X[X_ACT, ln] != 0.0
-        phi = L[K.S_PHI, ln]
-        vy = L[K.S_VY, ln]
-        r = L[K.S_R, ln]
-        lf = Q[K.P_LF, ln]
-        lr = Q[K.P_LR, ln]
+        phi = L[KY.S_PHI, ln]
+        vy = L[KY.S_VY, ln]
+        r = L[KY.S_R, ln]
+        lf = Q[KY.P_LF, ln]
+        lr = Q[KY.P_LR, ln]
         inv_v = X[X_INV_V, ln]
-        linear = Q[K.P_LINEAR, ln] > 0.5
-        csh = Q[K.P_CSHAPE, ln]
-        ee = Q[K.P_CURVATURE, ln]
-        ay_old = L[K.S_AY, ln]
-        fvy_old = L[K.S_FVY, ln]
-        fyaw_old = L[K.S_FYAW, ln]
-        m_phi_old = L[K.S_MPHI, ln]
+        linear = Q[KY.P_LINEAR, ln] > 0.5
+        csh = Q[KY.P_CSHAPE, ln]
+        ee = Q[KY.P_CURVATURE, ln]
+        ay_old = L[KY.S_AY, ln]
+        fvy_old = L[KY.S_FVY, ln]
+        fyaw_old = L[KY.S_FYAW, ln]
+        m_phi_old = L[KY.S_MPHI, ln]
         af = phi - KM.atan_lanes((vy + lf * r) * inv_v)
         ar = -KM.atan_lanes((vy - lr * r) * inv_v)
-        ff = _tyre_force(af, Q[K.P_CF, ln], Q[K.P_BF, ln], csh, Q[K.P_DF, ln], ee, linear,
+        ff = _tyre_force(af, Q[KY.P_CF, ln], Q[KY.P_BF, ln], csh, Q[KY.P_DF, ln], ee, linear,
                          curved)
-        fr = _tyre_force(ar, Q[K.P_CR, ln], Q[K.P_BR, ln], csh, Q[K.P_DR, ln], ee, linear,
+        fr = _tyre_force(ar, Q[KY.P_CR, ln], Q[KY.P_BR, ln], csh, Q[KY.P_DR, ln], ee, linear,
                          curved)
         cphi = KM.cos_lanes(phi)
         ay = (ff * cphi + fr) * X[X_INV_MASS, ln]
-        L[K.S_AY, ln] = ay if act else ay_old
-        L[K.S_FVY, ln] = ay - Q[K.P_V, ln] * r if act else fvy_old
-        L[K.S_FYAW, ln] = (lf * ff * cphi - lr * fr) * X[X_INV_IZ, ln] if act else fyaw_old
-        L[K.S_MPHI, ln] = -Q[K.P_TRAIL, ln] * ff if act else m_phi_old
+        L[KY.S_AY, ln] = ay if act else ay_old
+        L[KY.S_FVY, ln] = ay - Q[KY.P_V, ln] * r if act else fvy_old
+        L[KY.S_FYAW, ln] = (lf * ff * cphi - lr * fr) * X[X_INV_IZ, ln] if act else fyaw_old
+        L[KY.S_MPHI, ln] = -Q[KY.P_TRAIL, ln] * ff if act else m_phi_old
 
 
 @njit(**_INLINE)
@@ -253,45 +254,45 @@ def _criterion(L, Q, X, nl, dt):
         act = X[X_ACT, ln] != 0.0
         d_all = X[X_D_ALL, ln]
         d_gate = X[X_D_GATE, ln]
-        ay_abs = abs(L[K.S_AY, ln])
-        ay_limit = Q[K.P_AYLIM, ln]
-        t = L[K.S_T, ln]
-        dgate_min = L[K.S_DGATE_MIN, ln]
-        aymax = L[K.S_AYMAX, ln]
-        pen_d = L[K.S_PEN_D, ln]
-        pen_ay = L[K.S_PEN_AY, ln]
-        fail = L[K.S_FAIL, ln]
-        fail_t = L[K.S_FAIL_T, ln]
-        fail_prog = L[K.S_FAIL_PROGRESS, ln]
-        d_old = L[K.S_D, ln]
-        dgate_old = L[K.S_DGATE, ln]
-        yaw = L[K.S_YAW, ln]
-        phi = L[K.S_PHI, ln]
-        x = L[K.S_X, ln]
+        ay_abs = abs(L[KY.S_AY, ln])
+        ay_limit = Q[KY.P_AYLIM, ln]
+        t = L[KY.S_T, ln]
+        dgate_min = L[KY.S_DGATE_MIN, ln]
+        aymax = L[KY.S_AYMAX, ln]
+        pen_d = L[KY.S_PEN_D, ln]
+        pen_ay = L[KY.S_PEN_AY, ln]
+        fail = L[KY.S_FAIL, ln]
+        fail_t = L[KY.S_FAIL_T, ln]
+        fail_prog = L[KY.S_FAIL_PROGRESS, ln]
+        d_old = L[KY.S_D, ln]
+        dgate_old = L[KY.S_DGATE, ln]
+        yaw = L[KY.S_YAW, ln]
+        phi = L[KY.S_PHI, ln]
+        x = L[KY.S_X, ln]
         dgate_min_n = d_gate if (d_gate > 0.0 and d_gate < dgate_min) else dgate_min
         aymax_n = ay_abs if ay_abs > aymax else aymax
         pen_d_n = pen_d - d_all * dt if d_all <= 0.0 else pen_d
         pen_ay_n = pen_ay + (ay_abs - ay_limit) * dt if ay_abs > ay_limit else pen_ay
         code = K._failure(d_all, ay_abs, yaw, phi, ay_limit)
         # ``kernel._ends``: a hard failure, the finish, then the time limit
-        hard = code >= K.FAIL_HEADING or (code != K.FAIL_NONE and
-                                          Q[K.P_STOP_ON_VIOLATION, ln] > 0.5)
-        finished = X[X_MIN_CX, ln] > Q[K.P_X_FINISH, ln]
-        timeout = t >= Q[K.P_TMAX, ln] - 1e-9
+        hard = code >= KY.FAIL_HEADING or (code != KY.FAIL_NONE and
+                                          Q[KY.P_STOP_ON_VIOLATION, ln] > 0.5)
+        finished = X[X_MIN_CX, ln] > Q[KY.P_X_FINISH, ln]
+        timeout = t >= Q[KY.P_TMAX, ln] - 1e-9
         end = hard or finished or timeout
-        late = K.FAIL_TIME_LIMIT if (timeout and not (hard or finished)) else K.FAIL_NONE
-        code = late if code == K.FAIL_NONE else code
-        first = act and code != K.FAIL_NONE and (fail == K.FAIL_NONE or code == K.FAIL_DIVERGED)
-        prog = K._progress(x, Q[K.P_X0, ln], X[X_INV_SPAN, ln])
-        L[K.S_FAIL, ln] = code if first else fail
-        L[K.S_FAIL_T, ln] = t if first else fail_t
-        L[K.S_FAIL_PROGRESS, ln] = prog if first else fail_prog
-        L[K.S_D, ln] = d_all if act else d_old
-        L[K.S_DGATE, ln] = d_gate if act else dgate_old
-        L[K.S_DGATE_MIN, ln] = dgate_min_n if act else dgate_min
-        L[K.S_AYMAX, ln] = aymax_n if act else aymax
-        L[K.S_PEN_D, ln] = pen_d_n if act else pen_d
-        L[K.S_PEN_AY, ln] = pen_ay_n if act else pen_ay
+        late = KY.FAIL_TIME_LIMIT if (timeout and not (hard or finished)) else KY.FAIL_NONE
+        code = late if code == KY.FAIL_NONE else code
+        first = act and code != KY.FAIL_NONE and (fail == KY.FAIL_NONE or code == KY.FAIL_DIVERGED)
+        prog = K._progress(x, Q[KY.P_X0, ln], X[X_INV_SPAN, ln])
+        L[KY.S_FAIL, ln] = code if first else fail
+        L[KY.S_FAIL_T, ln] = t if first else fail_t
+        L[KY.S_FAIL_PROGRESS, ln] = prog if first else fail_prog
+        L[KY.S_D, ln] = d_all if act else d_old
+        L[KY.S_DGATE, ln] = d_gate if act else dgate_old
+        L[KY.S_DGATE_MIN, ln] = dgate_min_n if act else dgate_min
+        L[KY.S_AYMAX, ln] = aymax_n if act else aymax
+        L[KY.S_PEN_D, ln] = pen_d_n if act else pen_d
+        L[KY.S_PEN_AY, ln] = pen_ay_n if act else pen_ay
         still = act and not end
         X[X_ACT, ln] = 1.0 if still else 0.0
         n_act += 1 if still else 0
@@ -332,8 +333,8 @@ def run_block(S, P, SEG, NSEG, U, n_sub, dt, REC, record, rows):
     lane_rows = rows.copy()  # the row in each lane
     gone = np.empty(nl, np.int64)  # rows that have left the block
     n_gone = 0
-    L = np.empty((K.NS, LANES))
-    Q = np.empty((K.NP, LANES))
+    L = np.empty((KY.NS, LANES))
+    Q = np.empty((KY.NP, LANES))
     X = np.zeros((NX, LANES))
     _load(S, P, SEG, NSEG, lane_rows, nl, L, Q, X)
     seg_time = n_sub * dt
@@ -345,7 +346,7 @@ def run_block(S, P, SEG, NSEG, U, n_sub, dt, REC, record, rows):
         # on its position)
         kept = 0
         for ln in range(nl):
-            if L[K.S_DONE, ln] != 0.0:
+            if L[KY.S_DONE, ln] != 0.0:
                 gone[n_gone] = lane_rows[ln]
                 n_gone += 1
                 continue
@@ -361,35 +362,35 @@ def run_block(S, P, SEG, NSEG, U, n_sub, dt, REC, record, rows):
         for ln in range(nl):
             b = lane_rows[ln]
             X[X_ACT, ln] = 1.0
-            X[X_PSI0, ln] = L[K.S_PSI, ln]
-            if Q[K.P_TORQUE_MODE, ln] > 0.5:
-                L[K.S_MD, ln] = U[b, k]
+            X[X_PSI0, ln] = L[KY.S_PSI, ln]
+            if Q[KY.P_TORQUE_MODE, ln] > 0.5:
+                L[KY.S_MD, ln] = U[b, k]
             else:
-                L[K.S_PSI_DOT, ln] = (U[b, k] - L[K.S_PSI, ln]) / seg_time
-            if L[K.S_STARTED, ln] == 0.0:
-                L[K.S_STARTED, ln] = 1.0
-                L[K.S_FVY_PREV, ln] = L[K.S_FVY, ln]  # first substep: Euler start for AB2
-                L[K.S_FYAW_PREV, ln] = L[K.S_FYAW, ln]
-                L[K.S_FROLL_PREV, ln] = L[K.S_FROLL, ln]
-                L[K.S_AY_PREV, ln] = L[K.S_AY, ln]
+                L[KY.S_PSI_DOT, ln] = (U[b, k] - L[KY.S_PSI, ln]) / seg_time
+            if L[KY.S_STARTED, ln] == 0.0:
+                L[KY.S_STARTED, ln] = 1.0
+                L[KY.S_FVY_PREV, ln] = L[KY.S_FVY, ln]  # first substep: Euler start for AB2
+                L[KY.S_FYAW_PREV, ln] = L[KY.S_FYAW, ln]
+                L[KY.S_FROLL_PREV, ln] = L[KY.S_FROLL, ln]
+                L[KY.S_AY_PREV, ln] = L[KY.S_AY, ln]
         # blocks of the default models only (angle excitation, no Magic Formula curvature)
         # skip a division and two atan per lane and substep
         torque = False
         curved = False
         for ln in range(nl):
-            torque |= Q[K.P_TORQUE_MODE, ln] > 0.5
-            curved |= Q[K.P_CURVATURE, ln] != 0.0
+            torque |= Q[KY.P_TORQUE_MODE, ln] > 0.5
+            curved |= Q[KY.P_CURVATURE, ln] != 0.0
         _substeps(L, Q, X, SEG, NSEG, lane_rows, nl, n_sub, dt, torque, curved)
         for ln in range(nl):
             b = lane_rows[ln]
             done = X[X_ACT, ln] == 0.0
-            if Q[K.P_TORQUE_MODE, ln] <= 0.5 and not done:
-                L[K.S_PSI, ln] = U[b, k]
-            dgate_min = L[K.S_DGATE_MIN, ln]
-            L[K.S_KMAX2, ln] = 0.0 if dgate_min == np.inf else 1.0 / (dgate_min * dgate_min)
-            L[K.S_PROGRESS, ln] = K._progress(L[K.S_X, ln], Q[K.P_X0, ln], X[X_INV_SPAN, ln])
-            L[K.S_DONE, ln] = 1.0 if done else 0.0
-            for q in range(K.NS):
+            if Q[KY.P_TORQUE_MODE, ln] <= 0.5 and not done:
+                L[KY.S_PSI, ln] = U[b, k]
+            dgate_min = L[KY.S_DGATE_MIN, ln]
+            L[KY.S_KMAX2, ln] = 0.0 if dgate_min == np.inf else 1.0 / (dgate_min * dgate_min)
+            L[KY.S_PROGRESS, ln] = K._progress(L[KY.S_X, ln], Q[KY.P_X0, ln], X[X_INV_SPAN, ln])
+            L[KY.S_DONE, ln] = 1.0 if done else 0.0
+            for q in range(KY.NS):
                 S[b, q] = L[q, ln]
             if record:
                 K._record(S[b], REC[b, k + 1])
@@ -406,7 +407,7 @@ def _split(P, n_rows):
     nl = 0
     ns = 0
     for b in range(n_rows):
-        if P[b, K.P_MODEL] < 0.5 and P[b, K.P_WSTRIBECK] == 0.0:
+        if P[b, KY.P_MODEL] < 0.5 and P[b, KY.P_WSTRIBECK] == 0.0:
             lanes[nl] = b
             nl += 1
         else:

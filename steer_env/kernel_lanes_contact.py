@@ -12,12 +12,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from steer_env import kernel as K
 from steer_env import kernel_contact as KC
+from steer_env import kernel_layout as KY
 from steer_env import kernel_math as KM
 
-# the kernel, kernel_contact and kernel_math sources compiled in here (``steer_env.jit_sources``)
-COMPILED_AGAINST = "9b0c6f2b6e4e"
+# a fingerprint of the sources compiled in here (``steer_env.jit_sources``; a test checks)
+COMPILED_AGAINST = "80d7d1c8049a"
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 _INLINE = {**_JIT, "inline": "always"}
@@ -65,12 +65,12 @@ def fast_boundary(L, Q, X, nl):
     n_full = 0
     for ln in range(nl):
         act = X[X_ACT, ln] != 0.0
-        half_len = Q[K.P_HALF_LEN, ln]
-        half_w = Q[K.P_HALF_W, ln]
-        x = L[K.S_X, ln]
-        y = L[K.S_Y, ln]
-        c = L[K.S_COS, ln]
-        s = L[K.S_SIN, ln]
+        half_len = Q[KY.P_HALF_LEN, ln]
+        half_w = Q[KY.P_HALF_W, ln]
+        x = L[KY.S_X, ln]
+        y = L[KY.S_Y, ln]
+        c = L[KY.S_COS, ln]
+        s = L[KY.S_SIN, ln]
         x0 = X[X_CUR_X0, ln]
         x1 = X[X_CUR_X1, ln]
         prev_x1 = X[X_PREV_X1, ln]
@@ -118,14 +118,14 @@ def one_segment_contact(L, Q, X, nl):
     bits. ``X_FULL`` = 0 where it has set the distances; the other lanes keep theirs."""
     rng = KC.CONE_RANGE_M
     for ln in range(nl):
-        x = L[K.S_X, ln]
-        y = L[K.S_Y, ln]
-        c = L[K.S_COS, ln]
-        s = L[K.S_SIN, ln]
+        x = L[KY.S_X, ln]
+        y = L[KY.S_Y, ln]
+        c = L[KY.S_COS, ln]
+        s = L[KY.S_SIN, ln]
         cp = X[X_CP, ln]
         sp = X[X_SP, ln]
-        hl = Q[K.P_HALF_LEN, ln]
-        hw = Q[K.P_HALF_W, ln]
+        hl = Q[KY.P_HALF_LEN, ln]
+        hw = Q[KY.P_HALF_W, ln]
         x0 = X[X_CUR_X0, ln]
         x1 = X[X_CUR_X1, ln]
         yr = X[X_CUR_YR, ln]
@@ -203,16 +203,16 @@ def boundary(L, Q, X, SEG, NSEG, rows, nl):
         if full == 0.0:
             continue
         b = rows[ln]
-        x = L[K.S_X, ln]
-        y = L[K.S_Y, ln]
-        c = L[K.S_COS, ln]
-        s = L[K.S_SIN, ln]
+        x = L[KY.S_X, ln]
+        y = L[KY.S_Y, ln]
+        c = L[KY.S_COS, ln]
+        s = L[KY.S_SIN, ln]
         xp = X[X_XP, ln]
         yp = X[X_YP, ln]
         cp = X[X_CP, ln]
         sp = X[X_SP, ln]
-        half_len = Q[K.P_HALF_LEN, ln]
-        half_w = Q[K.P_HALF_W, ln]
+        half_len = Q[KY.P_HALF_LEN, ln]
+        half_w = Q[KY.P_HALF_W, ln]
         if full == 1.0:  # the cursor is right: phase 2a has found the fast path closed
             d_all, d_gate, _ = KC.boundary_distance_full(x, y, c, s, xp, yp, cp, sp, half_len,
                                                          half_w, SEG[b], NSEG[b])

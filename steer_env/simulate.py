@@ -17,6 +17,7 @@ from typing import Union
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from steer_env import kernel_layout as KY
 from steer_env.batch import (
     KernelBatch,
     RunSpec,
@@ -132,7 +133,7 @@ def _summarise(batch: KernelBatch, rec: NDArray[np.float64] | None) -> BatchResu
     pen_ay = batch.a_y_excess_mps
     d_min = None
     if rec is not None:
-        d_min = np.min(rec[:, :, K.R_D], axis=1)
+        d_min = np.min(rec[:, :, KY.R_D], axis=1)
     return BatchResult(
         jw=jw,
         terms={n: terms[:, i].copy() for i, n in enumerate(TERM_NAMES)},
@@ -154,27 +155,27 @@ def _summarise(batch: KernelBatch, rec: NDArray[np.float64] | None) -> BatchResu
 def _row_result(br: BatchResult, i: int) -> SimResult:
     assert br.rec is not None
     r = br.rec[i]
-    t = r[:, K.R_T]
+    t = r[:, KY.R_T]
     # after the run ended the record repeats the final state: cut it there
     n = int(np.searchsorted(t, t[-1], side="left")) + 1
     r = r[:n]
     spec = br.specs[i]
     twin = spec.vehicle.model == "twin_track"
     return SimResult(
-        t=r[:, K.R_T].copy(),
-        psi=r[:, K.R_PSI].copy(),
-        psi_dot=r[:, K.R_PSI_DOT].copy(),
-        phi=r[:, K.R_PHI].copy(),
-        phi_dot=r[:, K.R_PHI_DOT].copy(),
-        x=r[:, K.R_X].copy(),
-        y=r[:, K.R_Y].copy(),
-        yaw=r[:, K.R_YAW].copy(),
-        v_y=r[:, K.R_VY].copy(),
-        yaw_rate=r[:, K.R_R].copy(),
-        a_y=r[:, K.R_AY].copy(),
-        d=r[:, K.R_D].copy(),
-        m_phi=r[:, K.R_MPHI].copy(),
-        m_d=r[:, K.R_MD].copy(),
+        t=r[:, KY.R_T].copy(),
+        psi=r[:, KY.R_PSI].copy(),
+        psi_dot=r[:, KY.R_PSI_DOT].copy(),
+        phi=r[:, KY.R_PHI].copy(),
+        phi_dot=r[:, KY.R_PHI_DOT].copy(),
+        x=r[:, KY.R_X].copy(),
+        y=r[:, KY.R_Y].copy(),
+        yaw=r[:, KY.R_YAW].copy(),
+        v_y=r[:, KY.R_VY].copy(),
+        yaw_rate=r[:, KY.R_R].copy(),
+        a_y=r[:, KY.R_AY].copy(),
+        d=r[:, KY.R_D].copy(),
+        m_phi=r[:, KY.R_MPHI].copy(),
+        m_d=r[:, KY.R_MD].copy(),
         jw=float(br.jw[i]),
         terms={k: float(v[i]) for k, v in br.terms.items()},
         feasible=bool(br.feasible[i]),
@@ -186,12 +187,12 @@ def _row_result(br: BatchResult, i: int) -> SimResult:
         penetration_ms=float(br.penetration_ms[i]),
         a_y_excess_mps=float(br.a_y_excess_mps[i]),
         a_y_max=float(br.a_y_max[i]),
-        d_min=float(np.min(r[:, K.R_D])),
+        d_min=float(np.min(r[:, KY.R_D])),
         progress=float(br.progress[i]),
         nominal_time_s=spec.nominal_time_s,
         spec=spec,
-        roll=r[:, K.R_ROLL].copy() if twin else None,
-        wheel_loads_n=r[:, K.R_FZ_FL:K.R_FZ_RR + 1].copy() if twin else None,
+        roll=r[:, KY.R_ROLL].copy() if twin else None,
+        wheel_loads_n=r[:, KY.R_FZ_FL:KY.R_FZ_RR + 1].copy() if twin else None,
     )
 
 
@@ -297,7 +298,7 @@ def simulate_batch(
     if len(sig_list) != b:
         raise ValueError(f"signals has {len(sig_list)} entries; expected one per spec ({b})")
     n_seg = control_segments(specs, h)
-    rec_bytes = b * (n_seg + 1) * K.NREC * 8
+    rec_bytes = b * (n_seg + 1) * KY.NREC * 8
     if record and rec_bytes > MAX_RECORD_BYTES:
         raise ValueError(
             f"record=True would need {rec_bytes / 2**30:.1f} GiB for {b} runs of {n_seg + 1} "
@@ -315,7 +316,7 @@ def simulate_batch(
             u[i] = vals[:-1]
     batch = KernelBatch(specs, dt=dt)
     batch.reset(psi0_rad=psi0)
-    rec = np.zeros((b, n_seg + 1, K.NREC)) if record else None
+    rec = np.zeros((b, n_seg + 1, KY.NREC)) if record else None
     batch.step(u, n_sub, rec)
     return _summarise(batch, rec)
 

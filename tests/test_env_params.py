@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import steer_env  # noqa: F401  (registers the ids)
-from steer_env import kernel as K
+from steer_env import kernel_layout as KY
 from steer_env.envs import EPISODE_PARAMS, EpisodeParams, UncertaintySet
 from steer_env.envs.config import EnvConfig
 from steer_env.envs.episode import FAST_COLUMNS, PARAM_NAMES
@@ -37,8 +37,8 @@ def test_the_table_drives_the_dataclass_options_info_and_kernel_columns():
     assert set(PARAM_NAMES) <= set(info)
     assert "friction_kinetic_nm" not in info  # one name: the reset option's
     cols = dict(FAST_COLUMNS)
-    assert cols[PARAM_NAMES.index("freeplay_rad")] == K.P_FREEPLAY
-    assert cols[PARAM_NAMES.index("friction_nm")] == K.P_MK
+    assert cols[PARAM_NAMES.index("freeplay_rad")] == KY.P_FREEPLAY
+    assert cols[PARAM_NAMES.index("friction_nm")] == KY.P_MK
     cfg = EnvConfig()
     for p in EPISODE_PARAMS:  # every keyword the table names exists
         for name in (p.fixed_field, p.range_field):

@@ -203,8 +203,8 @@ def test_next_gate_preview_tells_the_overtaking_transitions_apart():
     st = env.batch.kb.S[0]
     seen = {}
     for label, seg in (("entry", entry), ("exit", exit_)):
-        st[steer_env.kernel.S_X] = 0.5 * (seg.x_start_m + seg.x_end_m) - 20.0
-        st[steer_env.kernel.S_Y] = 0.0
+        st[steer_env.kernel_layout.S_X] = 0.5 * (seg.x_start_m + seg.x_end_m) - 20.0
+        st[steer_env.kernel_layout.S_Y] = 0.0
         obs = env.step(np.zeros(1, np.float32))[0]
         seen[label] = dict(zip(names, obs.tolist(), strict=True))
     # the bounds in force 20 m ahead are the same road edges in both transitions ...
@@ -267,8 +267,8 @@ def test_start_offset_draws_only_when_on():
         _, ia = a.reset(seed=seed)
         _, ib = b.reset(seed=seed)
         assert ia["freeplay_rad"] == ib["freeplay_rad"]  # same draws before the offset
-        ys.append(float(b.batch.kb.S[0, steer_env.kernel.S_Y]))
-        assert a.batch.kb.S[0, steer_env.kernel.S_Y] == 0.0
+        ys.append(float(b.batch.kb.S[0, steer_env.kernel_layout.S_Y]))
+        assert a.batch.kb.S[0, steer_env.kernel_layout.S_Y] == 0.0
     assert len(set(ys)) == 4 and max(abs(y) for y in ys) <= 0.2
 
 

@@ -11,6 +11,7 @@ from steer_env import kernel as K
 from steer_env import kernel_contact as KC
 from steer_env import kernel_lanes as KL
 from steer_env import kernel_lanes_contact as KLC
+from steer_env import kernel_layout as KY
 from steer_env import kernel_math as KM
 from steer_env.batch import KernelBatch, RunSpec
 from steer_env.params import VEHICLES
@@ -74,11 +75,11 @@ def _inputs(specs, k, seed=1):
 
 def _run(run, specs, u, n_sub=50, pieces=1):
     batch = KernelBatch(specs)
-    rec = np.zeros((len(specs), u.shape[1] + 1, K.NREC))
+    rec = np.zeros((len(specs), u.shape[1] + 1, KY.NREC))
     step = u.shape[1] // pieces
     for j in range(pieces):
         part = np.ascontiguousarray(u[:, j * step:(j + 1) * step])
-        r = np.zeros((len(specs), part.shape[1] + 1, K.NREC))
+        r = np.zeros((len(specs), part.shape[1] + 1, KY.NREC))
         run(batch.S, batch.P, batch.SEG, batch.NSEG, part, n_sub, 1e-3, r, True)
         rec[:, j * step:(j + 1) * step + 1] = r
     return batch.S, rec
@@ -103,9 +104,9 @@ def test_lanes_in_pieces_and_with_ended_rows_equal_rows():
     u = _inputs(specs, 120, seed=5)
     s_rows, rec_rows = _run(K.run_serial, specs, u)
     s, rec = _run(KL.run_lanes_serial, specs, u, pieces=120)
-    ended = s_rows[:, K.S_DONE] != 0.0
+    ended = s_rows[:, KY.S_DONE] != 0.0
     assert ended.any() and not ended.all()
-    assert len(np.unique(s_rows[ended, K.S_NSUB])) > 3  # rows ended at several times
+    assert len(np.unique(s_rows[ended, KY.S_NSUB])) > 3  # rows ended at several times
     np.testing.assert_array_equal(s, s_rows)
     np.testing.assert_array_equal(rec, rec_rows)
 
@@ -123,16 +124,16 @@ def _contact_in_lanes(poses, seg, half_len, half_w, d_out, full_out):
     marked for the exact contact with its cursor and x-extent set as phase 2a would."""
     for j0 in range(0, poses.shape[0], KL.LANES):
         nl = min(KL.LANES, poses.shape[0] - j0)
-        L = np.zeros((K.NS, KL.LANES))
-        Q = np.zeros((K.NP, KL.LANES))
+        L = np.zeros((KY.NS, KL.LANES))
+        Q = np.zeros((KY.NP, KL.LANES))
         X = np.zeros((KLC.NX, KL.LANES))
         for ln in range(nl):
             x, y, yaw, xp, yp, yaw_p = poses[j0 + ln]
             c, s, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(yaw_p), np.sin(yaw_p)
-            L[K.S_X, ln], L[K.S_Y, ln], L[K.S_COS, ln], L[K.S_SIN, ln] = x, y, c, s
+            L[KY.S_X, ln], L[KY.S_Y, ln], L[KY.S_COS, ln], L[KY.S_SIN, ln] = x, y, c, s
             X[KLC.X_XP, ln], X[KLC.X_YP, ln], X[KLC.X_CP, ln], X[KLC.X_SP, ln] = xp, yp, cp, sp
-            Q[K.P_HALF_LEN, ln] = half_len
-            Q[K.P_HALF_W, ln] = half_w
+            Q[KY.P_HALF_LEN, ln] = half_len
+            Q[KY.P_HALF_W, ln] = half_w
             ext = half_len * abs(c) + half_w * abs(s)
             ext_p = half_len * abs(cp) + half_w * abs(sp)
             lo = min(x - ext, xp - ext_p)

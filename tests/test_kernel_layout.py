@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 
 import steer_env as se
-from steer_env import kernel as K
+from steer_env import kernel_layout as KY
 from steer_env.batch import RunSpec, pack_params
 from steer_env.jit_sources import JIT_DEPENDENCIES, expected, source_fingerprint
 
 
 def test_each_layout_is_unique_and_contiguous_up_to_its_size():
-    lay = K.layout()
-    for prefix, size in (("S_", K.NS), ("P_", K.NP), ("R_", K.NREC)):
+    lay = KY.layout()
+    for prefix, size in (("S_", KY.NS), ("P_", KY.NP), ("R_", KY.NREC)):
         cols = sorted(v for k, v in lay.items() if k.startswith(prefix))
         assert cols == list(range(size)), prefix
 
@@ -24,7 +24,7 @@ def test_pack_params_writes_every_column():
     for spec in (RunSpec(duration_s=3.0), RunSpec(track=overtaking, speed_kmh=80.0,
                                                   excitation="torque", psi_max_rad=4.0)):
         row = pack_params(spec)
-        assert row.shape == (K.NP,) and not np.isnan(row).any()
+        assert row.shape == (KY.NP,) and not np.isnan(row).any()
 
 
 @pytest.mark.parametrize("module", sorted(JIT_DEPENDENCIES))
@@ -41,3 +41,34 @@ def test_the_fingerprint_moves_with_the_sources(tmp_path, monkeypatch):
     before = source_fingerprint(("fp_a",))
     (tmp_path / "fp_a.py").write_text("X = 2\n")
     assert source_fingerprint(("fp_a",)) != before
+
+
+def _kernel_imports(module: str) -> set[str]:
+    """The ``steer_env.kernel*`` modules that ``module`` imports (any import form)."""
+    import ast
+
+    spec = importlib.util.find_spec(module)
+    assert spec is not None and spec.origin is not None
+    tree = ast.parse(open(spec.origin, encoding="utf-8").read())
+    found: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module == "steer_env":
+            found |= {f"steer_env.{a.name}" for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            found.add(node.module)
+        elif isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+    return {m for m in found if m.startswith("steer_env.kernel")}
+
+
+@pytest.mark.parametrize("module", sorted(JIT_DEPENDENCIES))
+def test_compiled_modules_list_every_kernel_module_they_reach(module):
+    """A kernel module imported (directly or through another) but missing from the table
+    would let an edit there leave this module's cached build stale."""
+    reached: set[str] = set()
+    todo = [module]
+    while todo:
+        for m in _kernel_imports(todo.pop()) - reached:
+            reached.add(m)
+            todo.append(m)
+    assert reached <= set(JIT_DEPENDENCIES[module]), sorted(reached - set(JIT_DEPENDENCIES[module]))

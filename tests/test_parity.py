@@ -6,6 +6,7 @@ import pytest
 import steer_env as se
 from baselines.sinusoid import TwoPulse
 from steer_env import kernel as K
+from steer_env import kernel_layout as KY
 from steer_env.batch import KernelBatch, RunSpec
 from steer_env.cli.simulate import DEFAULT_SIGNALS
 from steer_env.tracks import iso3888_2
@@ -45,7 +46,7 @@ def test_serial_and_parallel_kernels_agree_bitwise():
     out = []
     for run in (K.run_serial, K.run_parallel):
         batch = KernelBatch(specs)
-        rec = np.zeros((b, u.shape[1] + 1, K.NREC))
+        rec = np.zeros((b, u.shape[1] + 1, KY.NREC))
         run(batch.S, batch.P, batch.SEG, batch.NSEG, u, 50, 1e-3, rec, True)
         out.append((batch.S.copy(), rec))
     np.testing.assert_array_equal(out[0][0], out[1][0])
@@ -73,6 +74,6 @@ def test_reset_with_initial_steering_angle_equals_simulate():
     kb.reset(psi0_rad=np.full(2, samples[0]))
     kb.step(np.tile(samples[1:], (2, 1)), 50)
     ref = se.simulate(samples, track="iso3888-2", speed_kmh=40.0, signal_dt=0.05)
-    assert kb.jw_so_far()[0] == ref.jw_raw and kb.S[0, K.S_PSI] == ref.psi[-1]
+    assert kb.jw_so_far()[0] == ref.jw_raw and kb.S[0, KY.S_PSI] == ref.psi[-1]
     with pytest.raises(ValueError, match="psi0_rad"):
         kb.reset(psi0_rad=np.zeros(3))

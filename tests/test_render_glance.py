@@ -130,7 +130,7 @@ def test_frame_from_batch_carries_rate_and_episode_parameters():
     assert f.stuck  # at rest at the start: the wheels are stuck (phi_dot == 0.0)
     env.step(np.array([1.0], dtype=np.float32))
     f = frame_from_batch(env.unwrapped.batch)
-    from steer_env.kernel import S_PHI_DOT
+    from steer_env.kernel_layout import S_PHI_DOT
 
     assert f.phi_dot_rad_s == env.unwrapped.batch.kb.S[0, S_PHI_DOT]
     env.close()

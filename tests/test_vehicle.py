@@ -89,15 +89,15 @@ def test_no_chatter_with_the_aligning_moment(freeplay, friction, trail):
 
 def test_torque_mode_steering_lock_is_an_end_stop():
     """A large driver torque drives the steering wheel onto the lock, which holds it there."""
-    from steer_env import kernel as K
+    from steer_env import kernel_layout as KY
     from steer_env.batch import KernelBatch, RunSpec
 
     spec = RunSpec(track=None, speed_kmh=40.0, duration_s=2.0, excitation="torque",
                    psi_max_rad=1.0)
     kb = KernelBatch([spec])
-    rec = np.zeros((1, 41, K.NREC))
+    rec = np.zeros((1, 41, KY.NREC))
     kb.step(np.full((1, 40), 15.0), 50, rec)
-    psi = rec[0, :, K.R_PSI]
+    psi = rec[0, :, KY.R_PSI]
     assert psi.max() == 1.0 and np.all(psi <= 1.0)
     assert np.count_nonzero(psi == 1.0) > 10  # held at the stop, not bouncing
     with pytest.raises(ValueError, match="psi_max_rad"):
@@ -106,17 +106,18 @@ def test_torque_mode_steering_lock_is_an_end_stop():
 
 def test_recorded_a_y_belongs_to_the_recorded_state():
     """a_y (criterion and record) is the lateral acceleration of the state it is stored with."""
-    from steer_env import kernel as K
+    from steer_env import kernel_layout as KY
+    from steer_env import kernel_vehicle as KV
     from steer_env.batch import RunSpec, pack_params
 
     r = se.simulate(lambda t: 1.5 * np.sin(np.pi * np.asarray(t)), track=None, speed_kmh=50.0,
                     duration_s=3.0)
     pr = pack_params(RunSpec(track=None, speed_kmh=50.0, duration_s=3.0))
-    v = pr[K.P_V]
-    ay = np.array([K.vehicle_forces(ph, vy, yr, v, 1 / v, pr[K.P_LF], pr[K.P_LR], pr[K.P_CF],
-                                    pr[K.P_CR], pr[K.P_BF], pr[K.P_BR], pr[K.P_CSHAPE],
-                                    pr[K.P_CURVATURE], pr[K.P_DF], pr[K.P_DR], False,
-                                    1 / pr[K.P_MASS], 1 / pr[K.P_IZ], pr[K.P_TRAIL])[0]
+    v = pr[KY.P_V]
+    ay = np.array([KV.vehicle_forces(ph, vy, yr, v, 1 / v, pr[KY.P_LF], pr[KY.P_LR], pr[KY.P_CF],
+                                    pr[KY.P_CR], pr[KY.P_BF], pr[KY.P_BR], pr[KY.P_CSHAPE],
+                                    pr[KY.P_CURVATURE], pr[KY.P_DF], pr[KY.P_DR], False,
+                                    1 / pr[KY.P_MASS], 1 / pr[KY.P_IZ], pr[KY.P_TRAIL])[0]
                    for ph, vy, yr in zip(r.phi, r.v_y, r.yaw_rate, strict=True)])
     np.testing.assert_allclose(r.a_y, ay, rtol=0, atol=1e-12)
     assert r.a_y_max == pytest.approx(np.max(np.abs(r.a_y)), rel=1e-15)
@@ -126,12 +127,13 @@ def test_a_blow_up_ends_the_run_as_diverged():
     """Called past the stability limit (which KernelBatch refuses), the kernel stops the run
     with failure 'diverged' instead of integrating on to inf or NaN."""
     from steer_env import kernel as K
+    from steer_env import kernel_layout as KY
     from steer_env.batch import KernelBatch, RunSpec
 
     kb = KernelBatch([RunSpec(track=None, speed_kmh=40.0, duration_s=2.0,
                               steering=se.SteeringParams(inertia_kgm2=0.05,
                                                          damping_nms_per_rad=0.0))], dt=1e-3)
-    rec = np.zeros((1, 2, K.NREC))
+    rec = np.zeros((1, 2, KY.NREC))
     K.run_serial(kb.S, kb.P, kb.SEG, kb.NSEG, np.full((1, 1), 1.0), 2000, 5e-2, rec, False)
     assert kb.failures() == ["diverged"] and kb.done[0]
-    assert np.all(np.isfinite(kb.S[0, [K.S_PHI, K.S_AY, K.S_X, K.S_Y]]))
+    assert np.all(np.isfinite(kb.S[0, [KY.S_PHI, KY.S_AY, KY.S_X, KY.S_Y]]))

@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 
 from steer_env import kernel as K
 from steer_env import kernel_lanes as KL
+from steer_env import kernel_layout as KY
 from steer_env.batch import KernelBatch, RunSpec, pack_params, threaded
 from steer_env.envs.config import (
     TORQUE_PSI_DOT_BOUND_RAD_S,
@@ -75,7 +76,7 @@ from steer_env.envs.step import (
 from steer_env.params import CriterionParams, check_range, table1_w3
 from steer_env.signals import two_pulse_samples
 
-_FAILURE_NAMES = K.FAILURE_NAMES
+_FAILURE_NAMES = KY.FAILURE_NAMES
 _SPEED = PARAM_NAMES.index("speed_kmh")
 # up to this many rows (the single env, the few sub-envs an SB3 step resets) a loop over the
 # rows is faster than numpy's per-call cost of the vectorised paths
@@ -171,9 +172,9 @@ class LaneChangeBatch:
         self._seg_template = self.kb.SEG[0].copy()
         self.gate_widen_m = 0.0
         self.set_gate_widen(cfg.gate_widen_m)
-        self._y0 = float(self.kb.P[0, K.P_Y0])
+        self._y0 = float(self.kb.P[0, KY.P_Y0])
         self.U = np.zeros((b, 1))
-        self._rec = np.zeros((b, 1, K.NREC))
+        self._rec = np.zeros((b, 1, KY.NREC))
         # below the lanes kernel's smallest block the row kernel alone (a lighter first compile)
         self._step_serial = env_step_rows if b < KL.MIN_LANES else env_step_serial
         self.actions = np.zeros(b)
@@ -376,7 +377,7 @@ class LaneChangeBatch:
         kb.SEG[idx] = self._seg
         if cfg.start_offset_range_m > 0.0:
             u = np.array([self.rngs[i].random() for i in rows])
-            kb.P[idx, K.P_Y0] = self._y0 + cfg.start_offset_range_m * (2.0 * u - 1.0)
+            kb.P[idx, KY.P_Y0] = self._y0 + cfg.start_offset_range_m * (2.0 * u - 1.0)
         K.init_serial(kb.S, kb.P, kb.SEG, kb.NSEG, mask)
         observe_reset(kb.S, kb.P, kb.SEG, kb.NSEG, kb.W, kb.T_nominal, mask, self._preview,
                       self._C, self._bounds, self._inv_scale, self.terms, self._pen, self.obs,
@@ -481,7 +482,7 @@ class LaneChangeBatch:
     # --- info ------------------------------------------------------------------------------------
     def info_arrays(self) -> dict[str, NDArray[Any]]:
         """Per-row info as numeric arrays (B,): the INFO_FLOAT_KEYS (float64), ``failure_code``
-        (int64: ``steer_env.kernel.FAILURE_NAMES`` names them) and ``is_success`` (bool); no
+        (int64: ``steer_env.kernel_layout.FAILURE_NAMES`` names them) and ``is_success`` (bool); no
         object arrays, so TensorDict-based readers (TorchRL) can stack them."""
         out = self.out
         arrays: dict[str, NDArray[Any]] = {
@@ -491,7 +492,7 @@ class LaneChangeBatch:
             arrays[k] = self._episode_arr[:, j].copy()
         codes = out[:, O_FAIL].astype(np.int64)
         arrays["failure_code"] = codes
-        arrays["is_success"] = (out[:, O_TERMINATED] != 0.0) & (codes == K.FAIL_NONE)
+        arrays["is_success"] = (out[:, O_TERMINATED] != 0.0) & (codes == KY.FAIL_NONE)
         return arrays
 
     def info_row(self, i: int, v: list[float] | None = None) -> dict[str, Any]:
@@ -515,7 +516,7 @@ class LaneChangeBatch:
             **self._episode_info[i],
             "failure": _FAILURE_NAMES[code],
             "failure_code": code,
-            "is_success": v[O_TERMINATED] != 0.0 and code == K.FAIL_NONE,
+            "is_success": v[O_TERMINATED] != 0.0 and code == KY.FAIL_NONE,
         }
 
     def info_rows(self, idx: Sequence[int] | NDArray[np.int64]) -> list[dict[str, Any]]:
@@ -533,7 +534,7 @@ class LaneChangeBatch:
             "freeplay_rad": ep.freeplay_rad,
             "friction_nm": ep.friction_nm,
             "jw_so_far": float(self.terms[i, 0] + self.terms[i, 1] + self.terms[i, 2]),
-            "failure": K.FAILURE_NAMES[int(self.kb.failure_code[i])],
+            "failure": KY.FAILURE_NAMES[int(self.kb.failure_code[i])],
         }
 
 

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from steer_env import kernel as K
+from steer_env import kernel_layout as KY
 from steer_env.params import SPEED_RANGE_KMH, check_range
 
 if TYPE_CHECKING:  # config imports this module
@@ -49,11 +49,11 @@ class EpisodeParamSpec:
 
 EPISODE_PARAMS: tuple[EpisodeParamSpec, ...] = (
     EpisodeParamSpec("freeplay_rad", (0.0, 0.5), "freeplay_rad", "freeplay_range_rad",
-                     K.P_FREEPLAY, 0.1, "freeplay e0 of the steering gear", "steering-wheel rad"),
-    EpisodeParamSpec("friction_nm", (0.0, 500.0), "friction_nm", "friction_range_nm", K.P_MK,
+                     KY.P_FREEPLAY, 0.1, "freeplay e0 of the steering gear", "steering-wheel rad"),
+    EpisodeParamSpec("friction_nm", (0.0, 500.0), "friction_nm", "friction_range_nm", KY.P_MK,
                      10.0, "kinetic king-pin friction M_T0K", "Nm"),
     # derived: friction_static_ratio x M_T0K unless set
-    EpisodeParamSpec("friction_static_nm", (0.0, 500.0), None, None, K.P_MS, 10.0,
+    EpisodeParamSpec("friction_static_nm", (0.0, 500.0), None, None, KY.P_MS, 10.0,
                      "static king-pin friction M_T0S", "Nm"),
     # the track's default unless fixed or drawn
     EpisodeParamSpec("speed_kmh", SPEED_RANGE_KMH, "speed_kmh", "speed_range_kmh", None, 90.0,

@@ -19,14 +19,14 @@ from numba import njit, prange
 
 from steer_env import kernel as K
 from steer_env import kernel_lanes as KL
+from steer_env import kernel_layout as KY
 from steer_env.envs.config import INFO_FLOAT_KEYS
 from steer_env.envs.observation import N_PRIVILEGED, N_SENSOR
 
 MODE_RATE, MODE_ANGLE, MODE_TORQUE = 0, 1, 2
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
-# numba caches this module by its own file: the kernel sources it compiles in (checked by a
-# test, ``steer_env.jit_sources``); after editing them, update the value, which recompiles it.
-COMPILED_AGAINST = "00d8eb287ba5"
+# a fingerprint of the sources compiled in here (``steer_env.jit_sources``; a test checks)
+COMPILED_AGAINST = "21a757541e37"
 
 # Scalar settings, packed into one float64 array ``C`` (fewer arguments make the per-step
 # dispatch cheaper).
@@ -60,14 +60,14 @@ def actions_to_inputs(S, a, C, SCALE, BASE, ACTIVE, U):
         x = a[b]
         if not math.isfinite(x):
             return b
-        ACTIVE[b] = S[b, K.S_DONE] == 0.0
+        ACTIVE[b] = S[b, KY.S_DONE] == 0.0
         x = min(max(x, -1.0), 1.0)
         if mode == MODE_RATE:
-            u = S[b, K.S_PSI] + x * SCALE[b] * h
+            u = S[b, KY.S_PSI] + x * SCALE[b] * h
             U[b, 0] = min(max(u, -psi_max), psi_max)
         elif mode == MODE_ANGLE:
             if residual:
-                k = min(int(S[b, K.S_T] / h + 0.5), last)
+                k = min(int(S[b, KY.S_T] / h + 0.5), last)
                 u = BASE[k] + x * SCALE[b]
                 U[b, 0] = min(max(u, -psi_max), psi_max)
             else:
@@ -92,12 +92,12 @@ def observe_row(st, pr, seg, nseg, preview, nfeat, privileged, bounds, inv_scale
     ``bounds`` (2, obs_dim) = (low, high) in SI units, then times ``inv_scale`` (obs_dim,)."""
     lo = bounds[0]
     hi = bounds[1]
-    y = st[K.S_Y]
-    sensors = (st[K.S_PSI], st[K.S_PSI_DOT], st[K.S_R], st[K.S_AY], st[K.S_YAW], y, pr[K.P_V],
-               st[K.S_PROGRESS])
+    y = st[KY.S_Y]
+    sensors = (st[KY.S_PSI], st[KY.S_PSI_DOT], st[KY.S_R], st[KY.S_AY], st[KY.S_YAW], y, pr[KY.P_V],
+               st[KY.S_PROGRESS])
     for i in range(N_SENSOR):
         out[i] = _clip(sensors[i], lo[i], hi[i]) * inv_scale[i]
-    x = st[K.S_X]
+    x = st[KY.S_X]
     n = preview.shape[0]
     last_gate = nseg - 1  # tracks end with a gate
     for j in range(n):
@@ -120,9 +120,9 @@ def observe_row(st, pr, seg, nseg, preview, nfeat, privileged, bounds, inv_scale
             out[o + 3] = _clip(seg[g, 3] - y, lo[o + 3], hi[o + 3]) * inv_scale[o + 3]
     if privileged:
         o = N_SENSOR + nfeat * n
-        vals = (st[K.S_PHI], st[K.S_PHI_DOT], st[K.S_VY], st[K.S_MPHI], st[K.S_D],
-                pr[K.P_FREEPLAY], pr[K.P_MK], pr[K.P_MS],
-                1.0 if st[K.S_PHI_DOT] == 0.0 else 0.0)
+        vals = (st[KY.S_PHI], st[KY.S_PHI_DOT], st[KY.S_VY], st[KY.S_MPHI], st[KY.S_D],
+                pr[KY.P_FREEPLAY], pr[KY.P_MK], pr[KY.P_MS],
+                1.0 if st[KY.S_PHI_DOT] == 0.0 else 0.0)
         for i in range(N_PRIVILEGED):
             out[o + i] = _clip(vals[i], lo[o + i], hi[o + i]) * inv_scale[o + i]
 
@@ -132,20 +132,20 @@ def _info_row(st, w, tn, out):
     """The state part of the info (INFO_STATE_KEYS, the paper's exact Jw terms) and the
     failure code into ``out``. ``jw``: the criterion so far while the episode runs, then Jw:
     exact when the episode ended in success, inf otherwise (the paper's convention)."""
-    t0 = w[0] / tn * st[K.S_INT_PSIDOT2]
-    t1 = w[1] * st[K.S_KMAX2]
-    t2 = w[2] * st[K.S_AYMAX] * st[K.S_AYMAX]
+    t0 = w[0] / tn * st[KY.S_INT_PSIDOT2]
+    t1 = w[1] * st[KY.S_KMAX2]
+    t2 = w[2] * st[KY.S_AYMAX] * st[KY.S_AYMAX]
     total = t0 + t1 + t2
     out[O_INFO] = total
     out[O_INFO + 1] = t0
     out[O_INFO + 2] = t1
     out[O_INFO + 3] = t2
-    out[O_INFO + 4] = st[K.S_D]
-    out[O_INFO + 5] = st[K.S_AY]
-    out[O_INFO + 6] = st[K.S_PROGRESS]
-    out[O_INFO + 7] = st[K.S_T]
-    code = st[K.S_FAIL]
-    if st[K.S_DONE] == 0.0 or code == K.FAIL_NONE:
+    out[O_INFO + 4] = st[KY.S_D]
+    out[O_INFO + 5] = st[KY.S_AY]
+    out[O_INFO + 6] = st[KY.S_PROGRESS]
+    out[O_INFO + 7] = st[KY.S_T]
+    code = st[KY.S_FAIL]
+    if st[KY.S_DONE] == 0.0 or code == KY.FAIL_NONE:
         out[O_INFO + 8] = total
     else:
         out[O_INFO + 8] = np.inf
@@ -156,8 +156,8 @@ def _info_row(st, w, tn, out):
 def _rewarded_terms(st, w, tn, C):
     """The three terms of the criterion the reward pays: exact, or with kappa^2 capped at
     ``C_KCAP2`` and a_ymax at ``C_AYCAP`` (both inf in the paper mode: min(x, inf) == x)."""
-    ay = min(st[K.S_AYMAX], C[C_AYCAP])
-    return (w[0] / tn * st[K.S_INT_PSIDOT2], w[1] * min(st[K.S_KMAX2], C[C_KCAP2]),
+    ay = min(st[KY.S_AYMAX], C[C_AYCAP])
+    return (w[0] / tn * st[KY.S_INT_PSIDOT2], w[1] * min(st[KY.S_KMAX2], C[C_KCAP2]),
             w[2] * ay * ay)
 
 
@@ -171,7 +171,7 @@ def observe_reset(S, P, SEG, NSEG, W, TN, rows, preview, C, bounds, inv_scale, T
     for b in range(S.shape[0]):
         if rows[b]:
             TERMS[b, :] = 0.0
-            PEN[b] = S[b, K.S_PEN_D] + S[b, K.S_PEN_AY]
+            PEN[b] = S[b, KY.S_PEN_D] + S[b, KY.S_PEN_AY]
             OUT[b, :] = 0.0
             _info_row(S[b], W[b], TN[b], OUT[b])
             observe_row(S[b], P[b], SEG[b], NSEG[b], preview, nfeat, privileged, bounds,
@@ -189,23 +189,23 @@ def post_row(b, S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, PEN, preview, C, bounds, 
     st = S[b]
     j_prev = TERMS[b, 0] + TERMS[b, 1] + TERMS[b, 2]
     t0, t1, t2 = _rewarded_terms(st, W[b], TN[b], C)
-    done = st[K.S_DONE] != 0.0
-    code = int(st[K.S_FAIL])
+    done = st[KY.S_DONE] != 0.0
+    code = int(st[KY.S_FAIL])
     r = 0.0
     if ACTIVE[b]:
-        if done and code != K.FAIL_NONE and code != K.FAIL_TIME_LIMIT:
-            pen = pen_base + pen_extra * (1.0 - st[K.S_PROGRESS])
+        if done and code != KY.FAIL_NONE and code != KY.FAIL_TIME_LIMIT:
+            pen = pen_base + pen_extra * (1.0 - st[KY.S_PROGRESS])
             r = -((t0 - TERMS[b, 0]) + (t2 - TERMS[b, 2])) - pen
         else:
             r = -((t0 + t1 + t2) - j_prev)
     OUT[b, O_REWARD] = r
-    OUT[b, O_TERMINATED] = 1.0 if done and code != K.FAIL_TIME_LIMIT else 0.0
-    OUT[b, O_TRUNCATED] = 1.0 if done and code == K.FAIL_TIME_LIMIT else 0.0
+    OUT[b, O_TERMINATED] = 1.0 if done and code != KY.FAIL_TIME_LIMIT else 0.0
+    OUT[b, O_TRUNCATED] = 1.0 if done and code == KY.FAIL_TIME_LIMIT else 0.0
     TERMS[b, 0] = t0
     TERMS[b, 1] = t1
     TERMS[b, 2] = t2
     _info_row(st, W[b], TN[b], OUT[b])
-    pen = st[K.S_PEN_D] + st[K.S_PEN_AY]
+    pen = st[KY.S_PEN_D] + st[KY.S_PEN_AY]
     OUT[b, O_INFO + 9] = pen - PEN[b] if ACTIVE[b] else 0.0
     PEN[b] = pen
     observe_row(st, P[b], SEG[b], NSEG[b], preview, nfeat, privileged, bounds, inv_scale, OBS[b])

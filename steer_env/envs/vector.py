@@ -11,7 +11,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
-from steer_env import kernel as K
+from steer_env import kernel_layout as KY
 from steer_env.envs.config import OPTION_KEYS, EnvConfig
 from steer_env.envs.core import BatchAccessors, LaneChangeBatch
 from steer_env.envs.episode import check_options
@@ -55,7 +55,7 @@ class LaneChangeVectorEnv(BatchAccessors, VectorEnv):
         **kwargs: the single env's keywords (``EnvConfig``).
     """
 
-    FAILURE_NAMES = K.FAILURE_NAMES
+    FAILURE_NAMES = KY.FAILURE_NAMES
     metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP,  # noqa: RUF012
                                 "render_modes": []}
 
