@@ -173,8 +173,11 @@ def main() -> None:
         print(f"| {label} | {np.median(v):.3f} | {min(v):.3f}-{max(v):.3f} | "
               f"{np.median(v) / total:.0%} |")
     rows = np.median([q["resets per step"] for q in parts])
-    per_row = np.median([q["reset_rows"] / q["resets per step"] * 1e3 for q in parts])
-    print(f"\nsub-envs reset per step: {rows:.1f}, {per_row:.1f} us each")
+    if all(q["resets per step"] > 0 for q in parts):
+        per_row = np.median([q["reset_rows"] / q["resets per step"] * 1e3 for q in parts])
+        print(f"\nsub-envs reset per step: {rows:.1f}, {per_row:.1f} us each")
+    else:
+        print(f"\nsub-envs reset per step: {rows:.1f} (too few for a time per sub-env)")
 
 
 if __name__ == "__main__":

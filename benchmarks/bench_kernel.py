@@ -21,7 +21,7 @@ import time
 import numba
 import numpy as np
 
-from steer_env import SteeringParams, kernel, kernel_lanes
+from steer_env import SteeringParams, kernel, kernel_lanes, kernel_layout
 from steer_env.batch import KernelBatch, RunSpec
 from steer_env.params import VEHICLES
 from steer_env.tracks import iso3888_2
@@ -62,7 +62,7 @@ PATHS = {  # name -> (serial, parallel)
 def timed(batch: KernelBatch, u: np.ndarray, parallel: bool,
           repeat: int) -> tuple[dict[str, list[float]], float]:
     """Wall times of ``repeat`` runs of each path (alternating), and the substeps per run."""
-    rec = np.zeros((batch.size, 1, kernel.NREC))
+    rec = np.zeros((batch.size, 1, kernel_layout.NREC))
     walls: dict[str, list[float]] = {name: [] for name in PATHS}
     nsub = 0.0
     for k in range(repeat + 1):

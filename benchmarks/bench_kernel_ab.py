@@ -26,7 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_kernel as B
 
-from steer_env import kernel, kernel_lanes
+from steer_env import kernel, kernel_lanes, kernel_layout
 
 
 def kernel_at(rev: str) -> ModuleType:
@@ -51,7 +51,7 @@ def main() -> None:
     args = p.parse_args()
     other = kernel_at(args.rev)
     batch, u = B.make_batch(args.batch)
-    rec = np.zeros((batch.size, 1, kernel.NREC))
+    rec = np.zeros((batch.size, 1, kernel_layout.NREC))
     runs = {args.rev: other.run_serial, "this checkout, rows": kernel.run_serial,
             "this checkout, lanes": kernel_lanes.run_lanes_serial}
     times: dict[str, list[float]] = {name: [] for name in runs}

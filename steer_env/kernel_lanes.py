@@ -66,7 +66,7 @@ _INLINE = {**_JIT, "inline": "always"}
 
 @njit(**_INLINE)
 def _tyre_force(alpha, c_alpha, b, c, d, e, linear, curved):
-    """``kernel.tyre_force`` in select form; ``curved``: whether any lane of the block has a
+    """``kernel_vehicle.tyre_force`` in select form; ``curved``: whether any lane of the block has a
     curvature factor (else its second ``atan`` is left out: what it selects is the first)."""
     ba = b * alpha
     at = KM.atan_lanes(ba)
@@ -212,7 +212,7 @@ def _integrate(L, Q, X, nl, i, dt):
 
 @njit(**_INLINE)
 def _forces(L, Q, X, nl, curved):
-    """Phase 1b: the tyre forces on the new state (``kernel.vehicle_forces``); ``curved``
+    """Phase 1b: the tyre forces on the new state (``kernel_vehicle.vehicle_forces``); ``curved``
     (a constant where this is inlined) as in ``_tyre_force``. It reads only the state it does
     not write (and, for the lanes that have ended, what it leaves as it was), so running it
     again with ``curved`` gives what that run alone would."""

@@ -152,9 +152,9 @@ class VehicleParams:
 
     ``model="single_track"`` (default): one tyre per axle, the fields up to
     ``curvature_factor``. ``model="twin_track"`` adds four wheels and a roll degree of freedom
-    of the sprung mass (``steer_env.kernel.twin_track_forces``); the axle cornering stiffnesses
-    are then the sums of the two wheels' at the static load, so both models share one linear
-    limit. The twin-track fields (ignored by the single-track model), their defaults and
+    of the sprung mass (``steer_env.kernel_vehicle.twin_track_forces``); the axle cornering
+    stiffnesses are then the sums of the two wheels' at the static load, so both models share
+    one linear limit. The twin-track fields (ignored by the single-track model), their defaults and
     sources, for the same 1500 kg car:
 
     - ``track_front_m`` / ``track_rear_m`` = 1.55 m: a mid-size saloon of this mass and

@@ -1,8 +1,10 @@
-"""The benchmark runner's table and index (the benchmarks themselves run by hand, on an idle
-machine: ``python benchmarks/run_all.py``)."""
+"""The benchmark runner's table and index, and every benchmark run through on a tiny budget
+(the measurements themselves run by hand, on an idle machine: ``python benchmarks/run_all.py``).
+"""
 
 from __future__ import annotations
 
+import importlib.util
 import subprocess
 import sys
 from pathlib import Path
@@ -21,6 +23,30 @@ def test_every_benchmark_accepts_its_arguments(name):
     proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / args[0]), *args[1:],
                            "--help"], capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
+
+
+# run_all's parts on budgets of a few seconds: what the run prints, not how fast
+TINY = {
+    "kernel": ["--sizes", "4", "--repeat", "1", "--vehicles", "single_track"],
+    "env": ["--rounds", "1", "--steps", "200", "--lane-keeping-steps", "20", "--num-envs", "8",
+            "--vec-steps", "5"],
+    "env_step": ["--repeat", "1", "--calls", "200", "--num-envs", "8", "--vector-steps", "5"],
+    "commands": ["--repeat", "1", "--optimise-repeat", "1", "--cold-repeat", "0"],
+    "optimise": ["--quick", "--repeats", "1"],
+    "training": ["--algos", "ppo", "--timesteps", "256"],
+}
+
+
+@pytest.mark.parametrize("name", list(run_all.BENCHMARKS))
+def test_every_benchmark_runs_through_on_a_tiny_budget(name):
+    script = run_all.BENCHMARKS[name][0][0]
+    extra = TINY[name]
+    if name == "env" and importlib.util.find_spec("highway_env") is None:
+        extra = [*extra, "--no-highway"]
+    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), *extra],
+                          capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.strip(), proc.stderr[-3000:]
 
 
 def test_the_index_gathers_the_parts_present_in_table_order(tmp_path):
