@@ -1,7 +1,9 @@
 """The env's share of an SB3 learner's wall time: the shipped PPO (and SAC) settings on a v1 id,
 one torch and one numba thread, with the time spent inside the VecEnv's ``step`` / ``reset``
 measured around the adapter (everything else is the learner: rollout bookkeeping, the policy's
-forward passes and the gradient updates). A throwaway VecEnv is stepped first, so that numba's
+forward passes and the gradient updates), and of it the time in ``LaneChangeBatch.step`` (the
+one compiled call of a step: actions, kernel, reward, observation), which any env layer pays,
+so its share is the floor of the env's. A throwaway VecEnv is stepped first, so that numba's
 compiling (or loading its cache) stays out of the timing.
 
     python benchmarks/bench_training.py --timesteps 50000
@@ -17,8 +19,16 @@ from agents.config import load_config
 
 
 def _timed_env(venv: Any, clock: list[float]) -> Any:
-    """Wrap the adapter's step_wait / reset so that their wall time adds up in ``clock``."""
+    """Wrap the adapter's step_wait / reset so that their wall time adds up in ``clock[0]``,
+    and its batch's compiled step so that its time adds up in ``clock[1]``."""
     step_wait, reset = venv.step_wait, venv.reset
+    core = venv.batch
+    core_step = core.step
+
+    def timed_core_step() -> None:
+        t = time.perf_counter()
+        core_step()
+        clock[1] += time.perf_counter() - t
 
     def timed_step_wait() -> Any:
         t = time.perf_counter()
@@ -33,6 +43,7 @@ def _timed_env(venv: Any, clock: list[float]) -> Any:
         return out
 
     venv.step_wait, venv.reset = timed_step_wait, timed_reset
+    core.step = timed_core_step
     return venv
 
 
@@ -52,7 +63,7 @@ def measure(algo: str, env_id: str, timesteps: int) -> dict[str, float]:
     warm.reset()
     warm.step(np.zeros((cfg.n_envs, *warm.action_space.shape), warm.action_space.dtype))
     warm.close()
-    clock = [0.0]
+    clock = [0.0, 0.0]
     raw = _timed_env(make_sb3_vec_env(env_id, n_envs=cfg.n_envs, seed=0), clock)
     venv = VecNormalize(VecMonitor(raw), norm_obs=cfg.normalize in (True, "obs"),
                         norm_reward=cfg.normalize in (True, "reward"))
@@ -61,7 +72,8 @@ def measure(algo: str, env_id: str, timesteps: int) -> dict[str, float]:
     model.learn(total_timesteps=timesteps)
     wall = time.perf_counter() - t0
     return {"wall_s": wall, "env_s": clock[0], "steps_per_s": model.num_timesteps / wall,
-            "env_share": clock[0] / wall}
+            "env_share": clock[0] / wall, "step_share": clock[1] / wall,
+            "learner_us": (wall - clock[0]) / model.num_timesteps * 1e6}
 
 
 def main() -> None:
@@ -71,12 +83,14 @@ def main() -> None:
     p.add_argument("--algos", nargs="+", default=["ppo", "sac"])
     args = p.parse_args()
     print(f"{args.env_id}, {args.timesteps:,} timesteps, shipped hyperparameters, 1 thread")
-    print("| algo | wall [s] | env steps/s | env time [s] | env share |")
-    print("|---|---:|---:|---:|---:|")
+    print("| algo | wall [s] | env steps/s | env time [s] | env share | of which the compiled "
+          "step | learner [us per env step] |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
     for algo in args.algos:
         m = measure(algo, args.env_id, args.timesteps)
         print(f"| {algo} | {m['wall_s']:.1f} | {m['steps_per_s']:,.0f} | {m['env_s']:.2f} | "
-              f"{m['env_share']:.1%} |", flush=True)
+              f"{m['env_share']:.1%} | {m['step_share']:.1%} | {m['learner_us']:.0f} |",
+              flush=True)
 
 
 if __name__ == "__main__":
