@@ -245,13 +245,16 @@ def _cma_seed(seed: int, start: int, restart: int) -> int:
 
 
 def import_cma() -> Any:
-    """``cma``, imported without its optional ``scipy.stats`` and ``matplotlib.pyplot`` (about
-    1.2 s of a 5 s ``steer-env optimise``): cma uses the first only for Kendall's tau in its
-    surrogate models, which we do not use (it falls back to its own code), and the second for
-    its plots. Both stay importable as usual afterwards."""
+    """``cma``, imported without its optional ``scipy.stats`` and ``matplotlib`` (about 1.2 s
+    of a 5 s ``steer-env optimise``, and then 0.1 s of a 2 s one): cma uses the first only for
+    Kendall's tau in its surrogate models, which we do not use (it falls back to its own code),
+    and the second for its plots (its one import at load time is of ``matplotlib.pyplot``, in
+    a try; the others are inside its plotting functions). All stay importable as usual
+    afterwards."""
     if "cma" in sys.modules:
         return sys.modules["cma"]
-    blocked = [m for m in ("scipy.stats", "matplotlib.pyplot") if m not in sys.modules]
+    blocked = [m for m in ("scipy.stats", "matplotlib", "matplotlib.pyplot")
+               if m not in sys.modules]
     for m in blocked:
         sys.modules[m] = None  # type: ignore[assignment]  # an import of it then fails
     try:
