@@ -141,3 +141,21 @@ def test_config_validation() -> None:
         OptimiseConfig(n_starts=1.5)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="seed"):
         OptimiseConfig(seed=-1)
+
+
+def test_cma_loads_without_matplotlib_and_scipy_stats_which_stay_importable() -> None:
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "from baselines.optimise import import_cma\n"
+            "cma = import_cma()\n"
+            "print(sorted(m for m in ('matplotlib', 'matplotlib.pyplot', 'scipy.stats')\n"
+            "             if m in sys.modules))\n"
+            "es = cma.CMAEvolutionStrategy([0.5, 0.5], 0.2, {'verbose': -9, 'seed': 3})\n"
+            "es.tell(es.ask(), [1.0] * es.popsize)\n"
+            "import matplotlib.figure\n"
+            "print(type(sys.modules['matplotlib']).__name__)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split("\n")
+    assert out[0] == "[]" and out[1] == "module"
