@@ -82,3 +82,16 @@ def test_no_fork_from_a_process_with_another_thread():
     finally:
         release.set()
         t.join()
+
+
+def test_a_failed_fork_draws_in_this_process(tmp_path, monkeypatch):
+    from steer_env.io import atomic_write_text
+
+    def no_fork(*args, **kwargs):
+        raise BlockingIOError(11, "Resource temporarily unavailable")
+
+    monkeypatch.setattr("multiprocessing.context.ForkContext.Process", no_fork)
+    with PlotProcess(fork=True) as plots:
+        assert not plots.forked
+        assert plots.submit(atomic_write_text, tmp_path / "a.txt", "x").result() == (
+            tmp_path / "a.txt")

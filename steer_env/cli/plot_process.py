@@ -7,7 +7,8 @@ sent: the same function on the same arguments, so the same file.
 
 Forking is done only where it is safe: on Linux (macOS's system libraries are not fork-safe)
 and from a process with a single Python thread (a lock another thread held would stay locked
-in the child). Anywhere else ``PlotProcess`` draws in this process, the same figure.
+in the child). Anywhere else, or where the fork fails (a process limit), ``PlotProcess`` draws
+in this process, the same figure.
 """
 
 from __future__ import annotations
@@ -56,9 +57,14 @@ class PlotProcess:
     def __init__(self, fork: bool | None = None) -> None:
         self._pool: ProcessPoolExecutor | None = None
         if can_fork() if fork is None else fork:
-            self._pool = ProcessPoolExecutor(max_workers=1,
-                                             mp_context=multiprocessing.get_context("fork"))
-            self._pool.submit(_warm_up)
+            pool = ProcessPoolExecutor(max_workers=1,
+                                       mp_context=multiprocessing.get_context("fork"))
+            try:
+                pool.submit(_warm_up)  # forks the child
+            except OSError:
+                pool.shutdown(wait=False)
+            else:
+                self._pool = pool
 
     @property
     def forked(self) -> bool:
