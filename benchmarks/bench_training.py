@@ -13,37 +13,28 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable
 from typing import Any
 
 from agents.config import load_config
 
 
+def _clocked(fn: Callable[..., Any], clock: list[float], k: int) -> Callable[..., Any]:
+    """``fn``, its wall time added to ``clock[k]`` at every call."""
+    def timed(*args: Any, **kwargs: Any) -> Any:
+        t = time.perf_counter()
+        out = fn(*args, **kwargs)
+        clock[k] += time.perf_counter() - t
+        return out
+    return timed
+
+
 def _timed_env(venv: Any, clock: list[float]) -> Any:
     """Wrap the adapter's step_wait / reset so that their wall time adds up in ``clock[0]``,
     and its batch's compiled step so that its time adds up in ``clock[1]``."""
-    step_wait, reset = venv.step_wait, venv.reset
-    core = venv.batch
-    core_step = core.step
-
-    def timed_core_step() -> None:
-        t = time.perf_counter()
-        core_step()
-        clock[1] += time.perf_counter() - t
-
-    def timed_step_wait() -> Any:
-        t = time.perf_counter()
-        out = step_wait()
-        clock[0] += time.perf_counter() - t
-        return out
-
-    def timed_reset() -> Any:
-        t = time.perf_counter()
-        out = reset()
-        clock[0] += time.perf_counter() - t
-        return out
-
-    venv.step_wait, venv.reset = timed_step_wait, timed_reset
-    core.step = timed_core_step
+    venv.step_wait = _clocked(venv.step_wait, clock, 0)
+    venv.reset = _clocked(venv.reset, clock, 0)
+    venv.batch.step = _clocked(venv.batch.step, clock, 1)
     return venv
 
 

@@ -53,7 +53,7 @@ from steer_env.kernel_lanes_contact import (
 )
 
 # a fingerprint of the sources compiled in here (``steer_env.jit_sources``; a test checks)
-COMPILED_AGAINST = "3b9a797db739"
+COMPILED_AGAINST = "2b6c6d03e03f"
 
 LANES = 32  # rows per block: 8 AVX2 vectors
 MIN_LANES = 4  # fewer rows than this run one by one (``run_row``): the block costs more

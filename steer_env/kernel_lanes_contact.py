@@ -17,7 +17,7 @@ from steer_env import kernel_layout as KY
 from steer_env import kernel_math as KM
 
 # a fingerprint of the sources compiled in here (``steer_env.jit_sources``; a test checks)
-COMPILED_AGAINST = "80d7d1c8049a"
+COMPILED_AGAINST = "c7353375b257"
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 _INLINE = {**_JIT, "inline": "always"}

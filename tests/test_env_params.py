@@ -53,13 +53,13 @@ def test_the_table_drives_the_dataclass_options_info_and_kernel_columns():
     {"friction_range_nm": (10.0, 250.0), "friction_static_ratio": 2.0},  # up to the 500 Nm cap
 ])
 def test_the_vectorised_draw_is_the_per_episode_draw(kwargs):
-    from steer_env.envs.episode import draw_episode, draw_episodes
+    from steer_env.envs.episode import draw_episodes, draw_values
 
     cfg = EnvConfig.from_kwargs(kwargs)
     a = [np.random.default_rng(s) for s in range(40)]
     b = [np.random.default_rng(s) for s in range(40)]
     for _ in range(3):  # later episodes of the same generators too
-        one = np.array([draw_episode(r, cfg).as_tuple() for r in a])
+        one = np.array([draw_values(r, cfg) for r in a])
         many = draw_episodes(b, cfg)
         assert many.dtype == np.float64 and np.array_equal(one, many)
     assert all(x.bit_generator.state == y.bit_generator.state for x, y in zip(a, b, strict=True))

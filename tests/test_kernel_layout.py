@@ -62,13 +62,15 @@ def _kernel_imports(module: str) -> set[str]:
 
 
 @pytest.mark.parametrize("module", sorted(JIT_DEPENDENCIES))
-def test_compiled_modules_list_every_kernel_module_they_reach(module):
+def test_compiled_modules_list_exactly_the_kernel_modules_they_reach(module):
     """A kernel module imported (directly or through another) but missing from the table
-    would let an edit there leave this module's cached build stale."""
+    would let an edit there leave this module's cached build stale; one listed but not reached
+    would recompile it for nothing."""
     reached: set[str] = set()
     todo = [module]
     while todo:
         for m in _kernel_imports(todo.pop()) - reached:
             reached.add(m)
             todo.append(m)
-    assert reached <= set(JIT_DEPENDENCIES[module]), sorted(reached - set(JIT_DEPENDENCIES[module]))
+    listed = set(JIT_DEPENDENCIES[module])
+    assert reached == listed, (sorted(reached - listed), sorted(listed - reached))

@@ -319,7 +319,7 @@ class LaneChangeBatch:
 
     def _set_row_spec(self, i: int, vals: list[float]) -> None:
         """Row i's kernel parameters and action scale from a full RunSpec (the slow path)."""
-        ep = EpisodeParams(**dict(zip(PARAM_NAMES, vals, strict=True)))
+        ep = EpisodeParams(*vals)
         self.kb.set_spec(i, self.spec_for(ep))
         self.scale[i] = self._scale_for(ep.speed_kmh)
 

@@ -184,13 +184,6 @@ def draw_values(
     return [float(values[k]) for k in PARAM_NAMES]
 
 
-def draw_episode(
-    rng: np.random.Generator, cfg: EnvConfig, options: Mapping[str, Any] | None = None
-) -> EpisodeParams:
-    """``draw_values`` as an ``EpisodeParams``."""
-    return EpisodeParams(*draw_values(rng, cfg, options))
-
-
 @dataclass(frozen=True)
 class UncertaintySet:
     """A box of episode parameters to train on and evaluate over (RRLS's uncertainty set).

@@ -26,7 +26,7 @@ from steer_env.envs.observation import N_PRIVILEGED, N_SENSOR
 MODE_RATE, MODE_ANGLE, MODE_TORQUE = 0, 1, 2
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 # a fingerprint of the sources compiled in here (``steer_env.jit_sources``; a test checks)
-COMPILED_AGAINST = "817ca10f11f2"
+COMPILED_AGAINST = "05ff75cd15c2"
 
 # Scalar settings, packed into one float64 array ``C`` (fewer arguments make the per-step
 # dispatch cheaper).
