@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.policy_io import RANDOMISED_KEYS, acting_policy, read_meta
-from baselines.controllers import CellContext, PolicyController
+from baselines.controller import CellContext, PolicyController
 
 
 def controller_factory(path: str | Path) -> Callable[[CellContext], PolicyController]:

@@ -1,12 +1,15 @@
-"""Evaluate a trained agent on a freeplay x friction grid and on random draws.
+"""``steer-env evaluate``: a trained run on a freeplay x friction grid and on random draws,
+through the one cell evaluator of the benchmark (``baselines.rollout``).
 
-Each grid cell runs ``episodes`` episodes (seeds ``seed + k``) with the deterministic policy on
-the run's env id, freeplay and friction fixed to the cell's values. With those fixed the env is
-deterministic (fixed start, unless the run randomised the speed or the start offset), so one
-episode per cell is the default. ``draws`` episodes more sample freeplay and friction from the
-training ranges. Reported per cell: success rate, mean return, mean Jw over the successful
-episodes (the env's exact criterion, ``info["jw"]``), and the failure causes; the worst cell's
-trajectory is plotted. Results are written as Markdown, CSV and JSON, atomically.
+The run's deterministic policy (``agents.controller``: weights only, the run's env id,
+keywords and observation normalisation) plays each grid cell as the grid sweep plays it: the
+cell's freeplay, friction (static = kinetic) and the track's speed fixed through reset options,
+one episode per seed (seeds ``seed + k``, k < ``episodes``; one episode when the env is
+deterministic, as with fixed parameters and no start offset it is). ``draws`` episodes more
+sample freeplay and friction from the run's training ranges (seeds ``seed + 1_000_000 + k``).
+Reported per cell: the grid's summary (``summarise_cell``: success rate, mean Jw over the
+feasible episodes ``jw_feasible_mean``, worst Jw, the terms, failures) and the mean return;
+the worst cell's path is plotted. Written as Markdown, CSV and JSON, atomically.
 """
 
 from __future__ import annotations
@@ -14,75 +17,47 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import warnings
-from collections import Counter
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from agents.policy_io import (
-    RANDOMISED_KEYS,
-    load_run_policy,
-    read_meta,
-    with_run_normalisation,
-)
+from agents.controller import controller_factory
+from agents.policy_io import read_meta
+from baselines.controller import CellContext, PolicyController
+from baselines.rollout import make_env, run_cell, run_episode, summarise_cell
+from steer_env.envs.registry import ENV_IDS
 from steer_env.io import atomic_savefig, atomic_write_json, atomic_write_text
-from steer_env.params import FREEPLAY_GRID_RAD, FRICTION_GRID_NM
 from steer_env.provenance import provenance
+from steer_env.quantities import FREEPLAY, FRICTION, Cell
+from steer_env.tracks import DEFAULT_SPEED_KMH
+
+# the draws' seeds start this far above the cells'
+DRAW_SEED_OFFSET = 1_000_000
 
 
 @dataclass(frozen=True)
 class CellResult:
+    """One grid cell's outcome: freeplay [rad], kinetic friction [Nm], episodes run, success
+    rate, mean return, mean Jw of the feasible episodes (inf: none) and failures by cause."""
+
     freeplay_rad: float
     friction_nm: float
     episodes: int
     success_rate: float
     mean_return: float
-    mean_jw_success: float
+    jw_feasible_mean: float
     failures: dict[str, int]
 
 
-def rollout(model: Any, venv: Any, max_steps: int = 100_000) -> dict[str, Any]:
-    """One episode per sub-env of ``venv`` with the deterministic policy (recurrent policies
-    keep their state); returns arrays ``returns``, ``success``, ``jw`` (exact, inf unless
-    successful), ``d_min`` and the list ``failures``."""
-    n = venv.num_envs
-    obs = venv.reset()
-    returns = np.zeros(n)
-    finished = np.zeros(n, dtype=bool)
-    success = np.zeros(n, dtype=bool)
-    jw = np.full(n, np.inf)
-    d_min = np.full(n, np.inf)
-    failures: list[str | None] = [None] * n
-    state = None
-    starts = np.ones(n, dtype=bool)
-    for _ in range(max_steps):
-        action, state = model.predict(obs, state=state, episode_start=starts,
-                                      deterministic=True)
-        obs, rew, done, infos = venv.step(action)
-        starts = np.asarray(done)
-        live = ~finished
-        returns[live] += np.asarray(rew)[live]
-        for i in np.flatnonzero(live):
-            d_min[i] = min(d_min[i], float(infos[i]["d_m"]))
-        for i in np.flatnonzero(live & starts):
-            finished[i] = True
-            success[i] = bool(infos[i].get("is_success", False))
-            failures[i] = infos[i].get("failure")
-            jw[i] = float(infos[i]["jw"])
-        if finished.all():
-            break
-    return {"returns": returns, "success": success, "jw": jw, "d_min": d_min,
-            "failures": failures}
-
-
-def _venv(meta: dict[str, Any], run: Path, kwargs: dict[str, Any], n: int, seed: int) -> Any:
-    from steer_env.envs.sb3 import make_sb3_vec_env
-
-    raw = make_sb3_vec_env(meta["env_id"], n_envs=n, seed=seed, **kwargs)
-    return with_run_normalisation(run, meta, raw)
+def _summary(result: dict[str, Any]) -> dict[str, Any]:
+    eps = result["episodes"]
+    return {"episodes": len(eps), "success_rate": result["success_rate"],
+            "mean_return": float(np.mean([e["ret"] for e in eps])),
+            "jw_feasible_mean": result["jw_feasible_mean"], "failures": result["failures"]}
 
 
 def evaluate(
@@ -90,8 +65,8 @@ def evaluate(
     *,
     episodes: int = 1,
     seed: int = 10_000,
-    freeplay_grid: tuple[float, ...] = FREEPLAY_GRID_RAD,
-    friction_grid: tuple[float, ...] = FRICTION_GRID_NM,
+    freeplay_grid: tuple[float, ...] = FREEPLAY.paper_grid,  # type: ignore[assignment]
+    friction_grid: tuple[float, ...] = FRICTION.paper_grid,  # type: ignore[assignment]
     draws: int = 0,
     out_dir: str | Path | None = None,
     plot: bool = True,
@@ -111,75 +86,71 @@ def evaluate(
         warnings.warn(f"{run}: the run is incomplete ({meta.get('timesteps_done', 0)} of "
                       f"{meta.get('timesteps_total')} steps); evaluating its last checkpoint",
                       stacklevel=2)
-    base = {k: v for k, v in meta["env_kwargs"].items() if k not in RANDOMISED_KEYS}
-    model = None
-    cells = []
-    worst: tuple[tuple[float, float], dict[str, Any]] | None = None
+    track = ENV_IDS[meta["env_id"]]
+    speed = DEFAULT_SPEED_KMH[track]
+    ctrl = controller_factory(run)(CellContext(track, speed))
+    seeds = [seed + k for k in range(episodes)]
+    envs: dict[tuple[str, str], Any] = {}
+    cells: list[CellResult] = []
+    worst: tuple[tuple[float, float], Cell] | None = None
     for fp in freeplay_grid:
         for fr in friction_grid:
-            kw = {**base, "freeplay_rad": fp, "friction_nm": fr}
-            venv = _venv(meta, run, kw, episodes, seed)
-            if model is None:
-                model = load_run_policy(run, venv)
-            res = rollout(model, venv)
-            venv.close()
-            ok = res["success"]
-            cell = CellResult(
-                freeplay_rad=fp, friction_nm=fr, episodes=episodes,
-                success_rate=float(ok.mean()), mean_return=float(res["returns"].mean()),
-                mean_jw_success=float(res["jw"][ok].mean()) if ok.any() else float("inf"),
-                failures=dict(Counter(f for f in res["failures"] if f is not None)),
-            )
-            cells.append(cell)
-            key = (cell.success_rate, -cell.mean_jw_success)
+            cell = Cell(speed, 1.0, float(fp), float(fr))
+            res = _summary(run_cell(ctrl, track, cell, seeds, envs))
+            c = CellResult(freeplay_rad=cell.freeplay_rad, friction_nm=cell.friction_nm, **res)
+            cells.append(c)
+            key = (c.success_rate, -c.jw_feasible_mean)
             if worst is None or key < worst[0]:
-                worst = (key, kw)
+                worst = (key, cell)
     draw_summary = None
     if draws:
-        venv = _venv(meta, run, dict(meta["env_kwargs"]), draws, seed + 1_000_000)
-        res = rollout(model, venv)
-        venv.close()
-        ok = res["success"]
-        draw_summary = {"draws": draws, "success_rate": float(ok.mean()),
-                        "mean_jw_success": float(res["jw"][ok].mean()) if ok.any() else None,
-                        "failures": dict(Counter(f for f in res["failures"] if f)),
-                        "seed": seed + 1_000_000}
+        trained = PolicyController(ctrl.policy, name=ctrl.name, env_kwargs=meta["env_kwargs"],
+                                   on_reset=ctrl.on_reset, env_id=meta["env_id"])
+        env = make_env(meta["env_id"], trained.env_kwargs)
+        first = seed + DRAW_SEED_OFFSET
+        eps = [run_episode(env, trained, first + k, {}) for k in range(draws)]
+        env.close()
+        s = summarise_cell(eps)
+        draw_summary = {"draws": draws, "success_rate": s["success_rate"],
+                        "jw_feasible_mean": _finite_or_none(s["jw_feasible_mean"]),
+                        "failures": s["failures"], "seed": first}
+    for env in envs.values():
+        env.close()
     out = Path(out_dir) if out_dir is not None else run
     write_tables(cells, meta, out, seed, episodes, draw_summary)
     if plot and worst is not None:
-        plot_episode(run, meta, worst[1], out / "eval_worst.png", seed)
+        plot_episode(ctrl, meta, worst[1], out / "eval_worst.png", seed)
     return cells
 
 
-def plot_episode(run: Path, meta: dict[str, Any], kwargs: dict[str, Any], path: Path,
+def _finite_or_none(v: float) -> float | None:
+    return v if math.isfinite(v) else None
+
+
+def plot_episode(ctrl: PolicyController, meta: dict[str, Any], cell: Cell, path: Path,
                  seed: int) -> None:
     """The path of one deterministic episode (the worst cell) over the track."""
-    from steer_env.plotting import _figure, draw_track
+    from steer_env.render.figures import _figure, draw_track
 
-    venv = _venv(meta, run, kwargs, 1, seed)
-    model = load_run_policy(run, venv)
-    core = venv.unwrapped.batch
-    obs = venv.reset()
-    xs, ys = [core.kb.x_m[0]], [core.kb.y_m[0]]
-    state, start = None, np.ones(1, dtype=bool)
-    info: dict[str, Any] = {}
-    for _ in range(100_000):
-        action, state = model.predict(obs, state=state, episode_start=start, deterministic=True)
-        obs, _, done, infos = venv.step(action)
-        start = np.asarray(done)
-        info = infos[0]
-        if done[0]:
-            break
-        xs.append(core.kb.x_m[0])
-        ys.append(core.kb.y_m[0])
-    venv.close()
+    env = make_env(meta["env_id"], ctrl.env_kwargs)
+    xs: list[float] = []
+    ys: list[float] = []
+
+    def record(env: Any) -> None:
+        kb = env.unwrapped.core.kb
+        if not kb.done[0]:
+            xs.append(float(kb.x_m[0]))
+            ys.append(float(kb.y_m[0]))
+
+    ep = run_episode(env, ctrl, seed, cell.options(), on_step=record)
+    track = env.unwrapped.track
+    env.close()
     fig, ax = _figure(figsize=(10, 3.2))
-    draw_track(ax, core.track)
+    draw_track(ax, track)
     ax.plot(xs, ys, color="tab:blue", lw=1.5)
-    outcome = "success" if info.get("is_success") else f"failure: {info.get('failure')}"
-    jw = info.get("jw", float("inf"))
-    ax.set_title(f"{meta['algo']} on {meta['env_id']}, freeplay {kwargs['freeplay_rad']:g} rad, "
-                 f"friction {kwargs['friction_nm']:g} Nm: {outcome}, Jw {jw:.4g}")
+    outcome = "success" if ep.success else f"failure: {ep.failure}"
+    ax.set_title(f"{meta['algo']} on {meta['env_id']}, freeplay {cell.freeplay_rad:g} rad, "
+                 f"friction {cell.friction_nm:g} Nm: {outcome}, Jw {ep.jw:.4g}")
     ax.set_xlabel("X [m]")
     ax.set_ylabel("Y [m]")
     fig.tight_layout()
@@ -193,29 +164,29 @@ def write_tables(cells: list[CellResult], meta: dict[str, Any], out: Path, seed:
             f"{json.dumps(meta['env_kwargs'])}), {episodes} episodes per cell from seed {seed}, "
             "deterministic policy. Made by: " + prov["command"])
     lines = [f"<!-- {head} -->", "",
-             "| freeplay [rad] | friction [Nm] | success | mean return | mean Jw (successes) "
+             "| freeplay [rad] | friction [Nm] | success | mean return | mean Jw (feasible) "
              "| failures |", "|---:|---:|---:|---:|---:|---|"]
     for c in cells:
-        jw = "∞" if not np.isfinite(c.mean_jw_success) else f"{c.mean_jw_success:.3f}"
+        jw = "∞" if not math.isfinite(c.jw_feasible_mean) else f"{c.jw_feasible_mean:.3f}"
         fails = ", ".join(f"{k} {v}" for k, v in sorted(c.failures.items())) or "-"
         lines.append(f"| {c.freeplay_rad:g} | {c.friction_nm:g} | {c.success_rate:.0%} | "
                      f"{c.mean_return:.3f} | {jw} | {fails} |")
     if draws:
-        jw = draws["mean_jw_success"]
+        jw = draws["jw_feasible_mean"]
         lines += ["", f"Random draws from the training ranges: {draws['draws']} episodes, "
-                  f"success {draws['success_rate']:.1%}, mean Jw of the successes "
+                  f"success {draws['success_rate']:.1%}, mean Jw of the feasible ones "
                   f"{'∞' if jw is None else f'{jw:.3f}'}."]
     atomic_write_text(out / "eval.md", "\n".join(lines) + "\n")
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(["freeplay_rad", "friction_nm", "episodes", "success_rate", "mean_return",
-                "mean_jw_success"])
+                "jw_feasible_mean"])
     for c in cells:
         w.writerow([c.freeplay_rad, c.friction_nm, c.episodes, c.success_rate, c.mean_return,
-                    "inf" if not np.isfinite(c.mean_jw_success) else c.mean_jw_success])
+                    c.jw_feasible_mean if math.isfinite(c.jw_feasible_mean) else "inf"])
     atomic_write_text(out / "eval.csv", buf.getvalue())
-    rows = [{**asdict(c), "mean_jw_success": c.mean_jw_success
-             if np.isfinite(c.mean_jw_success) else None} for c in cells]
+    rows = [{**asdict(c), "jw_feasible_mean": _finite_or_none(c.jw_feasible_mean)}
+            for c in cells]
     atomic_write_json(out / "eval.json", {"cells": rows, "draws": draws, "provenance": prov,
                                           "model": meta,
-                                          "note": "mean_jw_success null = no success"})
+                                          "note": "jw_feasible_mean null = no feasible episode"})

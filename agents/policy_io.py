@@ -254,7 +254,7 @@ def acting_policy(run: Path) -> tuple[dict[str, Any], Any, Any]:
     new episode (a recurrent policy's state is cleared)."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from steer_env.envs.sb3 import make_sb3_vec_env
+    from steer_env.adapters.sb3 import make_sb3_vec_env
 
     meta = read_meta(run)
     kwargs = {k: v for k, v in meta["env_kwargs"].items() if k not in RANDOMISED_KEYS}

@@ -17,13 +17,13 @@ import numpy as np
 
 from agents.train import read_curves
 from steer_env.io import atomic_savefig, atomic_write_text
-from steer_env.params import FREEPLAY_GRID_RAD, FRICTION_GRID_NM
 from steer_env.provenance import provenance
+from steer_env.quantities import FREEPLAY, FRICTION
 
 GRID = Path(__file__).resolve().parent.parent / "results" / "grid"
 TRACK_OF = {"steer_env/Overtaking-v1": "overtaking", "steer_env/ISO3888-1-v1": "iso3888-1",
             "steer_env/ISO3888-2-v1": "iso3888-2"}
-CELLS = [(fp, fr) for fp in FREEPLAY_GRID_RAD for fr in FRICTION_GRID_NM]
+CELLS = [(fp, fr) for fp in FREEPLAY.paper_grid for fr in FRICTION.paper_grid]
 
 
 def _jw(v: Any) -> float:
@@ -140,7 +140,7 @@ def write_report(runs: Sequence[Any], root: Path) -> Path:
                 row += f" {fmt(ol['optimum'][i])} | {fmt(ol['nominal'][i])} |"
             for r in shown:
                 c = evals[r.name]["cells"][i]
-                jw = _jw(c["mean_jw_success"])
+                jw = _jw(c["jw_feasible_mean"])
                 ratio = (f" ({jw / ol['optimum'][i]:.1f}x)" if ol and math.isfinite(jw)
                          and math.isfinite(ol["optimum"][i]) else "")
                 row += f" {fmt(jw)}{ratio} |"
@@ -160,9 +160,9 @@ def write_report(runs: Sequence[Any], root: Path) -> Path:
             if ev:
                 cells = ev["cells"]
                 n_ok = sum(c["success_rate"] == 1.0 for c in cells)
-                ratios = [_jw(c["mean_jw_success"]) / ol["optimum"][i]
+                ratios = [_jw(c["jw_feasible_mean"]) / ol["optimum"][i]
                           for i, c in enumerate(cells) if ol and math.isfinite(
-                              _jw(c["mean_jw_success"])) and math.isfinite(ol["optimum"][i])]
+                              _jw(c["jw_feasible_mean"])) and math.isfinite(ol["optimum"][i])]
                 d = ev.get("draws") or {}
                 draws = f"{d['success_rate']:.1%} of {d['draws']}" if d else "-"
                 mean_ratio = f"{np.mean(ratios):.2f}x" if ratios else "-"

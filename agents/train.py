@@ -101,7 +101,7 @@ def make_training_env(env_id: str, cfg: AgentConfig, seed: int, env_kwargs: dict
     """SB3 VecEnv over the kernel, with VecMonitor and (optionally) VecNormalize."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from steer_env.envs.sb3 import make_sb3_vec_env
+    from steer_env.adapters.sb3 import make_sb3_vec_env
 
     try:
         raw = make_sb3_vec_env(env_id, n_envs=cfg.n_envs, seed=seed, **env_kwargs)
@@ -153,14 +153,48 @@ def read_curves(run: Path) -> list[dict[str, float]]:
         return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(fh)]
 
 
+def rollout(model: Any, venv: Any, max_steps: int = 100_000) -> dict[str, Any]:
+    """The learning curve's monitor (not a cell evaluation: ``agents.evaluate`` is): one
+    episode per sub-env of ``venv`` with the deterministic policy (recurrent policies keep
+    their state); returns arrays ``returns``, ``success``, ``jw`` (exact, inf unless
+    successful), ``d_min`` and the list ``failures``."""
+    n = venv.num_envs
+    obs = venv.reset()
+    returns = np.zeros(n)
+    finished = np.zeros(n, dtype=bool)
+    success = np.zeros(n, dtype=bool)
+    jw = np.full(n, np.inf)
+    d_min = np.full(n, np.inf)
+    failures: list[str | None] = [None] * n
+    state = None
+    starts = np.ones(n, dtype=bool)
+    for _ in range(max_steps):
+        action, state = model.predict(obs, state=state, episode_start=starts,
+                                      deterministic=True)
+        obs, rew, done, infos = venv.step(action)
+        starts = np.asarray(done)
+        live = ~finished
+        returns[live] += np.asarray(rew)[live]
+        for i in np.flatnonzero(live):
+            d_min[i] = min(d_min[i], float(infos[i]["d_m"]))
+        for i in np.flatnonzero(live & starts):
+            finished[i] = True
+            success[i] = bool(infos[i].get("is_success", False))
+            failures[i] = infos[i].get("failure")
+            jw[i] = float(infos[i]["jw"])
+        if finished.all():
+            break
+    return {"returns": returns, "success": success, "jw": jw, "d_min": d_min,
+            "failures": failures}
+
+
 def _callbacks(run_dir: Path, meta: dict[str, Any], cfg: AgentConfig, every: int,
                eval_every: int, eval_episodes: int, total: int, progress: bool,
                stop: list[int]) -> Any:
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents.evaluate import rollout
-    from steer_env.envs.sb3 import make_sb3_vec_env
+    from steer_env.adapters.sb3 import make_sb3_vec_env
 
     curves = [{k: r[k] for k in CURVE_FIELDS} for r in read_curves(run_dir)]
 

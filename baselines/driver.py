@@ -319,8 +319,6 @@ def _obs_scale(env: Any, n: int) -> NDArray[np.float64]:
     raw = getattr(env.unwrapped, "observation_scale", None)
     if raw is None:
         return np.ones(n)
-    if callable(raw):
-        raw = raw()
     return np.broadcast_to(np.asarray(raw, dtype=np.float64), (n,)).copy()
 
 
@@ -398,7 +396,7 @@ class PreviewDriver:
               steering: SteeringParams | None = None) -> PreviewGains:
         """The frozen gains at a speed [m/s], designed on the nominal car (freeplay and
         friction zeroed)."""
-        st = (steering or SteeringParams()).replace(freeplay_rad=0.0, friction_kinetic_nm=0.0,
+        st = (steering or SteeringParams()).replace(freeplay_rad=0.0, friction_nm=0.0,
                                                      friction_static_nm=0.0)
         return _gains(round(float(speed_mps), 6), vehicle or VehicleParams(), st, self.config)
 

@@ -69,7 +69,7 @@ def model_dict(spec: RunSpec) -> dict[str, Any]:
         "track": None if spec.track is None else spec.track.name,
         "speed_kmh": spec.speed_kmh,
         "freeplay_rad": spec.steering.freeplay_rad,
-        "friction_kinetic_nm": spec.steering.friction_kinetic_nm,
+        "friction_nm": spec.steering.friction_nm,
         "friction_static_nm": spec.steering.friction_static_nm,
         "a_y_limit_mps2": spec.criterion.a_y_limit_mps2,
     }

@@ -21,17 +21,15 @@ constraints fail, Jw = inf. Here:
 from __future__ import annotations
 
 import math
-import sys
 import time
-import warnings
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from baselines.cma_instances import Slot, cma_seed, global_rng_kept, import_cma, own_rng
 from baselines.evaluation import (
     MISS_OFFSET,
     Evaluation,
@@ -191,84 +189,7 @@ def _json_float(v: float) -> float | str:
 
 
 # --- the lockstep CMA-ES driver -------------------------------------------------------------------
-class _Slot:
-    """One CMA-ES instance position of a problem (restarted in place)."""
-
-    def __init__(self, problem_index: int, start_index: int, rows: slice) -> None:
-        self.p = problem_index
-        self.s = start_index
-        self.rows = rows
-        self.es: Any = None
-        self.restarts = -1
-        self.generations = 0
-        self.active = True
-        self.best = math.inf
-        self.best_gen = 0
-        self.asked: list[NDArray[np.float64]] = []
-        self.rng_state: Any = None
-
-
-@contextmanager
-def _global_rng_kept() -> Iterator[None]:
-    """Leave numpy's global RNG as the caller had it: cma draws from it, and ``_own_rng``
-    switches it between the instances (inside this, so that the caller's state is saved and
-    restored once rather than around every ask and tell: each costs 30 us)."""
-    outer = np.random.get_state()  # noqa: NPY002 (cma uses the legacy global RNG)
-    try:
-        yield
-    finally:
-        np.random.set_state(outer)  # noqa: NPY002 (cma uses the legacy global RNG)
-
-
-@contextmanager
-def _own_rng(slot: _Slot, seed: int | None = None) -> Iterator[None]:
-    """Run cma code with the slot's own state of numpy's global RNG (cma draws from it), inside
-    ``_global_rng_kept``.
-
-    Without this, instances that ask in turn would share one random stream, and a problem's
-    result would depend on the other problems optimised beside it.
-    """
-    if seed is not None:
-        np.random.seed(seed % (2**32))  # noqa: NPY002 (cma uses the legacy global RNG)
-    elif slot.rng_state is not None:
-        np.random.set_state(slot.rng_state)  # noqa: NPY002 (cma uses the legacy global RNG)
-    try:
-        yield
-    finally:
-        slot.rng_state = np.random.get_state()  # noqa: NPY002 (cma uses the legacy global RNG)
-
-
-def _cma_seed(seed: int, start: int, restart: int) -> int:
-    """A cma seed (>= 1) from a problem's seed, the instance slot and its restart count."""
-    ss = np.random.SeedSequence([int(seed), int(start), int(restart)])
-    return int(ss.generate_state(1)[0] % (2**31 - 2)) + 1
-
-
-def import_cma() -> Any:
-    """``cma``, imported without its optional ``scipy.stats`` and ``matplotlib`` (about 1.2 s
-    of a 5 s ``steer-env optimise``, and then 0.1 s of a 2 s one): cma uses the first only for
-    Kendall's tau in its surrogate models, which we do not use (it falls back to its own code),
-    and the second for its plots (its one import at load time is of ``matplotlib.pyplot``, in
-    a try; the others are inside its plotting functions). All stay importable as usual
-    afterwards."""
-    if "cma" in sys.modules:
-        return sys.modules["cma"]
-    blocked = [m for m in ("scipy.stats", "matplotlib", "matplotlib.pyplot")
-               if m not in sys.modules]
-    for m in blocked:
-        sys.modules[m] = None  # type: ignore[assignment]  # an import of it then fails
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # cma's "could not import matplotlib.pyplot"
-            import cma
-    finally:
-        for m in blocked:
-            if m in sys.modules and sys.modules[m] is None:
-                del sys.modules[m]
-    return cma
-
-
-@_global_rng_kept()
+@global_rng_kept()
 def optimise_many(
     problems: Sequence[Problem],
     config: OptimiseConfig | None = None,
@@ -287,14 +208,14 @@ def optimise_many(
         raise ValueError("no problems to optimise")
     t_start = time.perf_counter()
     pop = cfg.popsize
-    slots: list[_Slot] = []
+    slots: list[Slot] = []
     specs: list[RunSpec] = []
     for ip, pr in enumerate(problems):
         if pr.spec.track is None:
             raise ValueError(f"problem {ip} ({pr.label!r}) has no track")
         for s in range(cfg.n_starts):
             r0 = len(specs)
-            slots.append(_Slot(ip, s, slice(r0, r0 + pop)))
+            slots.append(Slot(ip, s, slice(r0, r0 + pop)))
             specs.extend([pr.spec] * pop)
     n_sub = round(cfg.signal_dt / cfg.dt)
     n_seg = control_segments(specs, cfg.signal_dt)
@@ -309,10 +230,10 @@ def optimise_many(
 
     starts = _screen(problems, cfg, evals, best_val, best_u, history)
 
-    def start(slot: _Slot) -> None:
+    def start(slot: Slot) -> None:
         pr = problems[slot.p]
         slot.restarts += 1
-        seed = _cma_seed(pr.seed, slot.s, slot.restarts)
+        seed = cma_seed(pr.seed, slot.s, slot.restarts)
         if slot.restarts == 0 and slot.s < len(starts[slot.p]):
             x0, sigma = starts[slot.p][slot.s]
         else:
@@ -320,7 +241,7 @@ def optimise_many(
             sigma = cfg.sigma0
         opts = {"bounds": [0.0, 1.0], "popsize": pop, "seed": seed, "verbose": -9,
                 "tolfun": 1e-7, "tolx": 1e-7, "tolflatfitness": 10}
-        with _own_rng(slot, seed):
+        with own_rng(slot, seed):
             slot.es = cma.CMAEvolutionStrategy(list(np.clip(x0, 0.01, 0.99)), sigma, opts)
         slot.best = math.inf
         slot.best_gen = slot.generations
@@ -343,7 +264,7 @@ def optimise_many(
             mask = np.zeros(len(specs), dtype=np.bool_)
             psi0 = np.zeros(len(specs))
             for sl in active:
-                with _own_rng(sl):
+                with own_rng(sl):
                     sl.asked = [np.asarray(a, dtype=np.float64) for a in sl.es.ask()]
                 x = problems[sl.p].family.decode(np.array(sl.asked))
                 vals = problems[sl.p].family.samples(x, t_knots)
@@ -356,7 +277,7 @@ def optimise_many(
             rank = ev.rank_value
             for sl in active:
                 f = rank[sl.rows]
-                with _own_rng(sl):
+                with own_rng(sl):
                     sl.es.tell(sl.asked, list(f))
                 sl.generations += 1
                 evals[sl.p] += len(f)
@@ -411,7 +332,7 @@ def _screen(problems: list[Problem], cfg: OptimiseConfig, evals: NDArray[np.int6
     for pr in problems:
         given = (np.zeros((0, pr.family.dim)) if pr.x0 is None
                  else np.clip(np.atleast_2d(np.asarray(pr.x0, dtype=np.float64)), 0.0, 1.0))
-        rng = np.random.default_rng(_cma_seed(pr.seed, 10**6, 0))
+        rng = np.random.default_rng(cma_seed(pr.seed, 10**6, 0))
         rnd = rng.uniform(0.0, 1.0, size=(cfg.n_screen, pr.family.dim))
         rows.append(np.concatenate([given, rnd]))
         n_given.append(given.shape[0])

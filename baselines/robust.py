@@ -30,19 +30,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from baselines.cma_instances import Slot, cma_seed, global_rng_kept, import_cma, own_rng
 from baselines.evaluation import MISS_OFFSET, evaluate, make_spec, sample_rows
-from baselines.optimise import (
-    OptimiseConfig,
-    _cma_seed,
-    _global_rng_kept,
-    _own_rng,
-    _Slot,
-    import_cma,
-)
+from baselines.optimise import OptimiseConfig
 from baselines.sinusoid import SignalBounds, SymmetricTwoPulseFamily, TwoPulse, TwoPulseFamily
 from steer_env.batch import RunSpec, control_segments
 from steer_env.io import atomic_write_json
-from steer_env.params import FREEPLAY_GRID_RAD, FRICTION_GRID_NM, SteeringParams
+from steer_env.params import SteeringParams
+from steer_env.quantities import FREEPLAY, FRICTION
 from steer_env.simulate import TERM_NAMES
 
 OBJECTIVES = ("worst", "mean")
@@ -135,13 +130,13 @@ def aggregate(rank: NDArray[np.float64], feasible: NDArray[np.bool_], objective:
                     MISS_OFFSET * (1.0 + n_inf + g / (1.0 + g)))
 
 
-@_global_rng_kept()
+@global_rng_kept()
 def optimise_robust(
     track: str = "overtaking",
     speed_kmh: float | None = None,
     objective: str = "worst",
-    freeplay_grid: Sequence[float] = FREEPLAY_GRID_RAD,
-    friction_grid: Sequence[float] = FRICTION_GRID_NM,
+    freeplay_grid: Sequence[float] = FREEPLAY.paper_grid,
+    friction_grid: Sequence[float] = FRICTION.paper_grid,
     config: OptimiseConfig | None = None,
     families: Sequence[str] = FAMILIES,
     x0: Sequence[TwoPulse] = (),
@@ -166,10 +161,10 @@ def optimise_robust(
     if not models:
         raise ValueError("the grid has no models")
     specs: list[RunSpec] = [make_spec(track, speed_kmh, SteeringParams(
-        freeplay_rad=fp, friction_kinetic_nm=fr)) for fp, fr in models]
+        freeplay_rad=fp, friction_nm=fr)) for fp, fr in models]
     speed = specs[0].speed_kmh
     widest = make_spec(track, speed, SteeringParams(freeplay_rad=max(freeplay_grid),
-                                                    friction_kinetic_nm=max(friction_grid)))
+                                                    friction_nm=max(friction_grid)))
     bounds = SignalBounds.for_spec(widest)
     fams = {"full": TwoPulseFamily(bounds), "symmetric": SymmetricTwoPulseFamily(bounds)}
     n_models = len(specs)
@@ -203,11 +198,11 @@ def optimise_robust(
 
     # screening: uniform random points of each family (and the given x0); the best by each
     # ranking start the instances that are driven by that ranking
-    slots: list[tuple[str, str, _Slot]] = []
+    slots: list[tuple[str, str, Slot]] = []
     starts: dict[tuple[str, str], list[NDArray[np.float64]]] = {}
     for fi, fname in enumerate(families):
         fam = fams[fname]
-        rng = np.random.default_rng(_cma_seed(cfg.seed, 10**6 + fi, 0))
+        rng = np.random.default_rng(cma_seed(cfg.seed, 10**6 + fi, 0))
         u = rng.uniform(0.0, 1.0, size=(max(cfg.n_screen, cfg.n_starts), fam.dim))
         if fname == "full" and len(x0):
             given = fams["full"].encode(np.stack([sig.as_array() for sig in x0]))
@@ -219,11 +214,11 @@ def optimise_robust(
             order = np.argsort(vals[sur], kind="stable")[:cfg.n_starts]
             starts[(fname, sur)] = [u[k] for k in order]
             for k in range(cfg.n_starts):
-                slots.append((fname, sur, _Slot(fi, 10 * si + k, slice(0, 0))))
+                slots.append((fname, sur, Slot(fi, 10 * si + k, slice(0, 0))))
 
-    def start(fname: str, sur: str, sl: _Slot) -> None:
+    def start(fname: str, sur: str, sl: Slot) -> None:
         sl.restarts += 1
-        seed = _cma_seed(cfg.seed, 100 * sl.p + sl.s, sl.restarts)
+        seed = cma_seed(cfg.seed, 100 * sl.p + sl.s, sl.restarts)
         if sl.restarts == 0:
             u0, sigma = starts[(fname, sur)][sl.s % 10], cfg.screen_sigma0
         else:
@@ -231,7 +226,7 @@ def optimise_robust(
             sigma = cfg.sigma0
         opts = {"bounds": [0.0, 1.0], "popsize": cfg.popsize, "seed": seed, "verbose": -9,
                 "tolfun": 1e-7, "tolx": 1e-7, "tolflatfitness": 10}
-        with _own_rng(sl, seed):
+        with own_rng(sl, seed):
             sl.es = cma.CMAEvolutionStrategy(list(np.clip(u0, 0.01, 0.99)), sigma, opts)
         sl.best = math.inf
         sl.best_gen = sl.generations
@@ -253,7 +248,7 @@ def optimise_robust(
                 break
             xs = []
             for fname, _, sl in active:
-                with _own_rng(sl):
+                with own_rng(sl):
                     sl.asked = [np.asarray(a, dtype=np.float64) for a in sl.es.ask()]
                 xs.append(fams[fname].decode(np.array(sl.asked)))
             x_all = np.concatenate(xs)
@@ -264,7 +259,7 @@ def optimise_robust(
             for fname, sur, sl in active:
                 f = vals[sur][k:k + len(sl.asked)]
                 k += len(sl.asked)
-                with _own_rng(sl):
+                with own_rng(sl):
                     sl.es.tell(sl.asked, list(f))
                 sl.generations += 1
                 fb = float(np.min(f))

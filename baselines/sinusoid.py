@@ -33,17 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from steer_env.batch import RunSpec
 from steer_env.params import check_range
-from steer_env.signals import two_pulse_samples
-
-# Generic sanity ranges of a TwoPulse (the families' bounds are tighter and track-specific).
-_TWO_PULSE_RANGES = (
-    ("t1_s", 0.0, 600.0),
-    ("a1_rad", -10.0, 10.0),
-    ("f1_hz", 0.01, 20.0),
-    ("t2_s", 0.0, 600.0),
-    ("a2_rad", -10.0, 10.0),
-    ("f2_hz", 0.01, 20.0),
-)
+from steer_env.signals import TWO_PULSE_LIMITS, two_pulse_samples
 
 
 @dataclass(frozen=True)
@@ -61,7 +51,7 @@ class TwoPulse:
     f2_hz: float
 
     def __post_init__(self) -> None:
-        for name, lo, hi in _TWO_PULSE_RANGES:
+        for name, lo, hi in TWO_PULSE_LIMITS:
             object.__setattr__(self, name, check_range("TwoPulse", name, getattr(self, name),
                                                        lo, hi))
 
@@ -78,7 +68,7 @@ class TwoPulse:
         return np.array(astuple(self), dtype=np.float64)
 
     def as_dict(self) -> dict[str, float]:
-        return {name: float(getattr(self, name)) for name, _, _ in _TWO_PULSE_RANGES}
+        return {name: float(getattr(self, name)) for name, _, _ in TWO_PULSE_LIMITS}
 
     @property
     def end_s(self) -> float:

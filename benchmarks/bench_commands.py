@@ -68,7 +68,7 @@ def main() -> None:
     out = tempfile.mkdtemp()
     cases = dict(CASES)
     cases["steer-env optimise --track iso3888-2"] = [
-        sys.executable, "-m", "steer_env.cli", "optimise", "--track", "iso3888-2",
+        sys.executable, "-m", "experiments.cli", "optimise", "--track", "iso3888-2",
         "--no-progress", "--out-dir", out]
     wall(cases["steer-env optimise --track iso3888-2"])  # warm the numba cache
     times: dict[str, list[float]] = {k: [] for k in cases}

@@ -5,7 +5,7 @@
 - highway-env ``lane-keeping-v0`` and Gymnasium ``Pendulum-v1`` through ``gymnasium.make``;
 - the native vector env (``gymnasium.make_vec``, ``--num-envs`` sub-envs, threaded kernel) and
   the stable-baselines3 adapter over the same kernel;
-- the ceilings: the same workloads through ``LaneChangeBatch`` alone (the one compiled call of
+- the ceilings: the same workloads through ``LaneChangeCore`` alone (the one compiled call of
   a step, and the resets of the rows whose episodes ended; no env layer), which every front
   end runs, so no env layer can be faster than it.
 
@@ -32,8 +32,8 @@ import numpy as np
 import steer_env  # noqa: F401  (registers the steer_env ids)
 
 STEER_ID = "steer_env/ISO3888-2-v0"
-CEILING_SINGLE = "ceiling: the single env's LaneChangeBatch alone"
-CEILING_VECTOR = "ceiling: the vector env's LaneChangeBatch alone"
+CEILING_SINGLE = "ceiling: the single env's LaneChangeCore alone"
+CEILING_VECTOR = "ceiling: the vector env's LaneChangeCore alone"
 
 
 def single_runner(make: Callable[[], gym.Env], n: int, seed: int) -> Callable[[], float]:
@@ -78,9 +78,9 @@ def vector_runner(num_envs: int, n: int, seed: int) -> Callable[[], float]:
 
 def batch_runner(num_envs: int, n: int, seed: int) -> Callable[[], float]:
     """The env's (``num_envs`` = 1) or the vector env's workload through its
-    ``LaneChangeBatch`` alone: actions stored, the compiled step, ended rows reset."""
+    ``LaneChangeCore`` alone: actions stored, the compiled step, ended rows reset."""
     env = gym.make(STEER_ID) if num_envs == 1 else gym.make_vec(STEER_ID, num_envs=num_envs)
-    core = env.unwrapped.batch
+    core = env.unwrapped.core
     space = env.unwrapped.single_action_space if num_envs > 1 else env.action_space
     actions = np.random.default_rng(seed).uniform(space.low, space.high, (
         n, num_envs, *space.shape)).astype(space.dtype).reshape(n, num_envs)
@@ -110,7 +110,7 @@ def batch_runner(num_envs: int, n: int, seed: int) -> Callable[[], float]:
 
 
 def sb3_runner(num_envs: int, n: int, seed: int) -> Callable[[], float]:
-    from steer_env.envs.sb3 import make_sb3_vec_env
+    from steer_env.adapters.sb3 import make_sb3_vec_env
 
     venv = make_sb3_vec_env(STEER_ID, n_envs=num_envs, seed=seed)
     actions = np.random.default_rng(seed).uniform(-1, 1, (n, num_envs, 1)).astype(np.float32)

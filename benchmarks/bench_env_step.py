@@ -1,7 +1,7 @@
 """Where an env step's time goes: ``steer_env/ISO3888-2-v0`` (20 Hz, 50 substeps a step).
 
 - the wrapped step (``gymnasium.make``) and the bare env's;
-- ``LaneChangeBatch.step`` while the episode runs (kernel, reward, observation: one compiled
+- ``LaneChangeCore.step`` while the episode runs (kernel, reward, observation: one compiled
   call), and after it ended (the kernel does nothing: the call's own cost);
 - the action check, the info dict, the observation copy and a reset;
 - numba's cost per array argument of a compiled call (a trivial function of 22 arrays, the
@@ -9,8 +9,8 @@
 
 Each figure is the median of ``--repeat`` timings [us per call]. Then the native vector env
 (``--num-envs`` sub-envs, uniform random actions drawn in advance, ``--vector-steps`` steps
-from a seeded reset): its step's time in ``LaneChangeBatch.step`` (actions, kernel, reward and
-observation), in ``LaneChangeBatch.reset_rows`` (the sub-envs whose episodes ended) and the
+from a seeded reset): its step's time in ``LaneChangeCore.step`` (actions, kernel, reward and
+observation), in ``LaneChangeCore.reset_rows`` (the sub-envs whose episodes ended) and the
 rest, clocked around those two calls [ms per step], median of the repeats.
 
     python benchmarks/bench_env_step.py
@@ -51,7 +51,7 @@ def per_call_us(f: Callable[[], object], n: int) -> float:
 
 
 def live_step_us(env: gym.Env, episodes: int) -> float:
-    """Mean wall time of ``LaneChangeBatch.step`` over whole episodes (zero actions)."""
+    """Mean wall time of ``LaneChangeCore.step`` over whole episodes (zero actions)."""
     core = env.unwrapped._core
     a = np.zeros(1, np.float32)
     total, n = 0.0, 0
@@ -72,7 +72,7 @@ def vector_breakdown(num_envs: int, steps: int, seed: int = 0) -> dict[str, floa
     """ms per vector step in the batch's step, in its resets and elsewhere, and the resets per
     step (sub-envs)."""
     venv = gym.make_vec(ENV_ID, num_envs=num_envs)
-    core = venv.unwrapped.batch
+    core = venv.unwrapped.core
     actions = np.random.default_rng(seed).uniform(-1, 1, (steps, num_envs, 1)).astype(
         np.float32)
     clock = {"step": 0.0, "reset_rows": 0.0, "rows": 0.0}
@@ -127,8 +127,8 @@ def main() -> None:
 
     arrays = [np.zeros(3) for _ in range(22)]
     rows: dict[str, list[float]] = {k: [] for k in (
-        "step through gymnasium.make", "bare env step", "LaneChangeBatch.step, episode running",
-        "LaneChangeBatch.step, episode ended (no substeps)", "set_actions", "info dict",
+        "step through gymnasium.make", "bare env step", "LaneChangeCore.step, episode running",
+        "LaneChangeCore.step, episode ended (no substeps)", "set_actions", "info dict",
         "observation copy", "reset",
         "compiled call of 22 arrays", "compiled call of 4 arrays")}
     for _ in range(args.repeat):
@@ -136,11 +136,11 @@ def main() -> None:
         rows["step through gymnasium.make"].append(per_call_us(step(wrapped), args.calls))
         bare.reset(seed=0)
         rows["bare env step"].append(per_call_us(step(bare), args.calls))
-        rows["LaneChangeBatch.step, episode running"].append(live_step_us(wrapped, 100))
+        rows["LaneChangeCore.step, episode running"].append(live_step_us(wrapped, 100))
         for _ in range(400):  # run the episode out: the kernel then skips the row
             core.set_actions(a)
             core.step()
-        rows["LaneChangeBatch.step, episode ended (no substeps)"].append(
+        rows["LaneChangeCore.step, episode ended (no substeps)"].append(
             per_call_us(core.step, args.calls))
         rows["set_actions"].append(per_call_us(lambda: core.set_actions(a), args.calls))
         rows["reset"].append(per_call_us(lambda: bare.reset(), args.calls // 20))
@@ -165,8 +165,8 @@ def main() -> None:
     print("| part | ms per step | range | share |")
     print("|---|---:|---:|---:|")
     total = np.median([q["total"] for q in parts])
-    for name, label in (("step", "LaneChangeBatch.step (actions, kernel, reward, observation)"),
-                        ("reset_rows", "LaneChangeBatch.reset_rows (ended sub-envs)"),
+    for name, label in (("step", "LaneChangeCore.step (actions, kernel, reward, observation)"),
+                        ("reset_rows", "LaneChangeCore.reset_rows (ended sub-envs)"),
                         ("rest", "the rest (autoreset bookkeeping, infos, copies)"),
                         ("total", "the whole step")):
         v = [q[name] for q in parts]

@@ -8,7 +8,7 @@
    processes and a second on warm ones). The tables must be equal (checked).
 2. The 11x11 Overtaking grid (freeplay 0:0.1:11 x friction 0:8.1:11, 80 km/h) for
    optimum-nominal, optimum-cell, robust-worst, robust-mean, driver and the shipped Overtaking
-   agents of ``baselines.reproduce.REPRESENTATIVE_AGENTS`` (with the rl extra): the preparation
+   agents of ``experiments.reproduce.REPRESENTATIVE_AGENTS`` (with the rl extra): the preparation
    (the per-cell optimum of every cell that neither results/paper nor the committed caches
    have: CMA-ES, default budget, concurrently), then the sweep on each backend.
 
@@ -47,8 +47,8 @@ def main() -> None:
     args = ap.parse_args()
     warnings.filterwarnings("ignore", message=".*mini-batch size.*")
 
-    from baselines import grid as G
-    from baselines.reproduce import REPRESENTATIVE_AGENTS, find_agents, register_agents
+    from experiments import grid
+    from experiments.reproduce import REPRESENTATIVE_AGENTS, find_agents, register_agents
 
     lines = ["| sweep | backend | units | episodes | wall [s] | episodes / s |",
              "|---|---|---:|---:|---:|---:|"]
@@ -57,15 +57,15 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="bench_grid_"))
     try:
         # JIT / import warm-up, not timed
-        G.run_grid(G.GridSpec("iso3888-2", (0.0,), (0.0,)), ["driver", "optimum-nominal"],
+        grid.run_grid(grid.GridSpec("iso3888-2", (0.0,), (0.0,)), ["driver", "optimum-nominal"],
                    tmp / "warm", progress=False)
-        spec = G.GridSpec("iso3888-2", G.parse_axis("f", ["0:0.1:11"], 0, 0.5),
-                          G.parse_axis("f", ["0:8.1:11"], 0, 500))
+        spec = grid.GridSpec("iso3888-2", grid.parse_axis("f", ["0:0.1:11"], 0, 0.5),
+                          grid.parse_axis("f", ["0:8.1:11"], 0, 500))
         names = ["driver", "optimum-nominal", "robust-worst"]
         signals = ROOT / "results" / "grid" / "iso3888-2" / "signals"
         label = "ISO 3888-2 11x11, 3 controllers"
         t0 = time.perf_counter()
-        local = G.run_grid(spec, names, tmp / "t_local", progress=False, signals_dir=signals)
+        local = grid.run_grid(spec, names, tmp / "t_local", progress=False, signals_dir=signals)
         wall = time.perf_counter() - t0
         n_ep = sum(r["n_episodes"] for r in local.rows)
         lines.append(_row(label, "local", len(local.rows), n_ep, wall))
@@ -78,7 +78,7 @@ def main() -> None:
             notes.append(f"Ray start-up ({args.cpus} CPUs): {time.perf_counter() - t0:.1f} s")
             for k, what in enumerate(("ray, fresh workers", "ray, warm workers")):
                 t0 = time.perf_counter()
-                res = G.run_grid(spec, names, tmp / f"t_ray{k}", backend="ray", progress=False,
+                res = grid.run_grid(spec, names, tmp / f"t_ray{k}", backend="ray", progress=False,
                                  signals_dir=signals)
                 wall = time.perf_counter() - t0
                 assert _table(res) == _table(local), "ray and local tables differ"
@@ -92,13 +92,13 @@ def main() -> None:
             register_agents(agents)
             names = ["optimum-nominal", "optimum-cell", "robust-worst", "robust-mean", "driver",
                      *(a.name for a in agents)]
-            spec = G.GridSpec("overtaking", G.parse_axis("f", ["0:0.1:11"], 0, 0.5),
-                              G.parse_axis("f", ["0:8.1:11"], 0, 500))
+            spec = grid.GridSpec("overtaking", grid.parse_axis("f", ["0:0.1:11"], 0, 0.5),
+                              grid.parse_axis("f", ["0:8.1:11"], 0, 500))
             signals = tmp / "signals"
             shutil.copytree(ROOT / "results" / "grid" / "overtaking" / "signals", signals)
             label = f"Overtaking 11x11, {len(names)} controllers"
             t0 = time.perf_counter()
-            local = G.run_grid(spec, names, tmp / "o_local", progress=False,
+            local = grid.run_grid(spec, names, tmp / "o_local", progress=False,
                                signals_dir=signals)
             total = time.perf_counter() - t0
             n_ep = sum(r["n_episodes"] for r in local.rows)
@@ -110,7 +110,7 @@ def main() -> None:
                          f"{total:.1f} | - |")
             if not args.no_ray:
                 t0 = time.perf_counter()
-                res = G.run_grid(spec, names, tmp / "o_ray", backend="ray", progress=False,
+                res = grid.run_grid(spec, names, tmp / "o_ray", backend="ray", progress=False,
                                  signals_dir=signals)
                 wall = time.perf_counter() - t0
                 assert _table(res) == _table(local), "ray and local tables differ"

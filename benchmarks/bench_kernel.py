@@ -4,7 +4,7 @@ Full model (Magic Formula tyres, freeplay, stick-slip friction, aligning moment,
 distance and Jw accumulation) on ISO 3888-2 at 40 km/h, a two-pulse steering signal per row,
 for batches of 1 and 4096, on one core and on all cores (numba threads), for each vehicle model
 (``--vehicles``, names of ``steer_env.params.VEHICLES``), through the lanes kernel that
-batches use (``kernel_lanes``) and the row-by-row reference (``kernel.run_serial`` /
+batches use (``lanes``) and the row-by-row reference (``kernel.run_serial`` /
 ``run_parallel``), alternately in each repeat so that load on the machine hits both alike.
 Each figure is the median of ``--repeat`` timed runs after a warm-up run that compiles, with
 the range over the repeats; "vs rows" is the rows path's median time over this path's.
@@ -21,9 +21,10 @@ import time
 import numba
 import numpy as np
 
-from steer_env import SteeringParams, kernel, kernel_lanes, kernel_layout
+from steer_env import SteeringParams
 from steer_env.batch import KernelBatch, RunSpec
 from steer_env.params import VEHICLES
+from steer_env.physics import kernel, lanes, layout
 from steer_env.tracks import iso3888_2
 
 DT = 1e-3
@@ -37,7 +38,7 @@ def make_batch(b: int, vehicle: str = "single_track",
     specs = [
         RunSpec(
             steering=SteeringParams(freeplay_rad=rng.uniform(0, 0.1),
-                                    friction_kinetic_nm=rng.uniform(0, 8.1)),
+                                    friction_nm=rng.uniform(0, 8.1)),
             vehicle=VEHICLES[vehicle],
             track=track,
             speed_kmh=40.0,
@@ -54,7 +55,7 @@ def make_batch(b: int, vehicle: str = "single_track",
 
 
 PATHS = {  # name -> (serial, parallel)
-    "lanes": (kernel_lanes.run_lanes_serial, kernel_lanes.run_lanes_parallel),
+    "lanes": (lanes.run_lanes_serial, lanes.run_lanes_parallel),
     "rows": (kernel.run_serial, kernel.run_parallel),
 }
 
@@ -62,7 +63,7 @@ PATHS = {  # name -> (serial, parallel)
 def timed(batch: KernelBatch, u: np.ndarray, parallel: bool,
           repeat: int) -> tuple[dict[str, list[float]], float]:
     """Wall times of ``repeat`` runs of each path (alternating), and the substeps per run."""
-    rec = np.zeros((batch.size, 1, kernel_layout.NREC))
+    rec = np.zeros((batch.size, 1, layout.NREC))
     walls: dict[str, list[float]] = {name: [] for name in PATHS}
     nsub = 0.0
     for k in range(repeat + 1):

@@ -3,7 +3,7 @@
 The other revision's ``steer_env/kernel.py`` is loaded as a separate module (numba compiles it
 on first use) and runs the same batch of ``bench_kernel.make_batch`` (full model, ISO 3888-2,
 random freeplay and friction, 20 Hz segments) on one core as this checkout's row path
-(``kernel.run_serial``) and lanes path (``kernel_lanes.run_lanes_serial``, what batches use),
+(``kernel.run_serial``) and lanes path (``lanes.run_lanes_serial``, what batches use),
 alternately, so load on the machine hits them alike. CPU time per substep
 (``time.process_time``) is reported as the median and the range over the repeats.
 
@@ -24,9 +24,9 @@ from types import ModuleType
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import bench_kernel as B
+import bench_kernel
 
-from steer_env import kernel, kernel_lanes, kernel_layout
+from steer_env.physics import kernel, lanes, layout
 
 
 def kernel_at(rev: str) -> ModuleType:
@@ -50,16 +50,17 @@ def main() -> None:
     p.add_argument("--repeat", type=int, default=5)
     args = p.parse_args()
     other = kernel_at(args.rev)
-    batch, u = B.make_batch(args.batch)
-    rec = np.zeros((batch.size, 1, kernel_layout.NREC))
+    batch, u = bench_kernel.make_batch(args.batch)
+    rec = np.zeros((batch.size, 1, layout.NREC))
     runs = {args.rev: other.run_serial, "this checkout, rows": kernel.run_serial,
-            "this checkout, lanes": kernel_lanes.run_lanes_serial}
+            "this checkout, lanes": lanes.run_lanes_serial}
     times: dict[str, list[float]] = {name: [] for name in runs}
     for rep in range(args.repeat + 1):  # the first round compiles
         for name, run in runs.items():
             batch.reset()
             t0 = time.process_time()
-            run(batch.S, batch.P, batch.SEG, batch.NSEG, u, B.N_SUB, B.DT, rec, False)
+            run(batch.S, batch.P, batch.SEG, batch.NSEG, u, bench_kernel.N_SUB, bench_kernel.DT,
+                rec, False)
             el = time.process_time() - t0
             if rep:
                 times[name].append(el / batch.n_substeps.sum() * 1e9)

@@ -21,8 +21,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3, help="single-optimisation repeats")
     args = ap.parse_args()
 
-    from baselines import paper
     from baselines.optimise import OptimiseConfig, optimise
+    from experiments import paper
 
     optimise("iso3888-2", config=OptimiseConfig(max_generations=1, n_screen=4))  # JIT warm-up
     times, jws = [], []

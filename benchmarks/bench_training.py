@@ -1,7 +1,7 @@
 """The env's share of an SB3 learner's wall time: the shipped PPO (and SAC) settings on a v1 id,
 one torch and one numba thread, with the time spent inside the VecEnv's ``step`` / ``reset``
 measured around the adapter (everything else is the learner: rollout bookkeeping, the policy's
-forward passes and the gradient updates), and of it the time in ``LaneChangeBatch.step`` (the
+forward passes and the gradient updates), and of it the time in ``LaneChangeCore.step`` (the
 one compiled call of a step: actions, kernel, reward, observation), which any env layer pays,
 so its share is the floor of the env's. A throwaway VecEnv is stepped first, so that numba's
 compiling (or loading its cache) stays out of the timing.
@@ -34,7 +34,7 @@ def _timed_env(venv: Any, clock: list[float]) -> Any:
     and its batch's compiled step so that its time adds up in ``clock[1]``."""
     venv.step_wait = _clocked(venv.step_wait, clock, 0)
     venv.reset = _clocked(venv.reset, clock, 0)
-    venv.batch.step = _clocked(venv.batch.step, clock, 1)
+    venv.core.step = _clocked(venv.core.step, clock, 1)
     return venv
 
 
@@ -45,7 +45,7 @@ def measure(algo: str, env_id: str, timesteps: int) -> dict[str, float]:
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     from agents.config import algo_class
-    from steer_env.envs.sb3 import make_sb3_vec_env
+    from steer_env.adapters.sb3 import make_sb3_vec_env
 
     torch.set_num_threads(1)
     numba.set_num_threads(1)

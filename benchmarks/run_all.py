@@ -33,7 +33,7 @@ BENCHMARKS: dict[str, tuple[list[str], str]] = {
                "kernel substeps/s, lanes and rows paths, batch 1 and 4096"),
     "env": (["bench_env.py", "--rounds", "5"],
             "env steps/s: single env, native vector env, SB3 adapter, beside highway-env "
-            "lane-keeping-v0 and Pendulum-v1, and the ceilings of LaneChangeBatch alone"),
+            "lane-keeping-v0 and Pendulum-v1, and the ceilings of LaneChangeCore alone"),
     "env_step": (["bench_env_step.py"],
                  "where an env step's time goes: the single env's parts, the vector env's"),
     "commands": (["bench_commands.py", "--repeat", "5"],

@@ -7,7 +7,7 @@ numba kernel compiles on first use (cached on disk afterwards).
 from steer_env import tracks
 from steer_env.envs import ENV_IDS, register_envs
 from steer_env.params import CriterionParams, SteeringParams, VehicleParams, table1_w3
-from steer_env.projections import luz, tar
+from steer_env.physics.projections import luz, tar
 from steer_env.simulate import (
     BatchResult,
     SimResult,

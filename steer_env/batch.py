@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from steer_env import kernel_layout as KY
 from steer_env.lazy import lazy_module
 from steer_env.params import (
     DT_RANGE_S,
@@ -24,10 +23,11 @@ from steer_env.params import (
     check_range,
     check_speed_kmh,
 )
+from steer_env.physics import layout
 from steer_env.tracks import Track
 
-K = lazy_module("steer_env.kernel")  # numba: imported when a batch first runs
-KL = lazy_module("steer_env.kernel_lanes")
+kernel = lazy_module("steer_env.physics.kernel")  # numba: imported when a batch first runs
+lanes = lazy_module("steer_env.physics.lanes")
 
 # Runs end at the latest after this many nominal manoeuvre times (failure "time_limit").
 TIME_LIMIT_FACTOR = 2.0
@@ -206,68 +206,68 @@ def pack_params(spec: RunSpec) -> NDArray[np.float64]:
     """The kernel's parameter row for one RunSpec (every column written: a column left NaN is
     an error, so a column added to the kernel cannot be forgotten here)."""
     s, v = spec.steering, spec.vehicle
-    row = np.full(KY.NP, np.nan)
-    row[KY.P_GEAR] = s.gear_ratio
-    row[KY.P_STIFFNESS] = s.stiffness_nm_per_rad
-    row[KY.P_FREEPLAY] = s.freeplay_rad
-    row[KY.P_MK] = s.friction_kinetic_nm
-    row[KY.P_MS] = s.friction_static_nm
-    row[KY.P_IPHI] = s.inertia_kgm2
-    row[KY.P_MU] = s.damping_nms_per_rad
-    row[KY.P_KSC] = s.centring_stiffness_nm_per_rad
-    row[KY.P_WSTRIBECK] = s.stribeck_velocity_rad_s
-    row[KY.P_IPSI] = s.steering_wheel_inertia_kgm2
-    row[KY.P_CPSI] = s.steering_wheel_damping_nms_per_rad
-    row[KY.P_MASS] = v.mass_kg
-    row[KY.P_IZ] = v.yaw_inertia_kgm2
-    row[KY.P_LF] = v.l_front_m
-    row[KY.P_LR] = v.l_rear_m
-    row[KY.P_HALF_LEN] = 0.5 * v.length_m
-    row[KY.P_HALF_W] = 0.5 * v.width_m
-    row[KY.P_TRAIL] = v.trail_m
-    row[KY.P_LINEAR] = 1.0 if v.tyre == "linear" else 0.0
-    row[KY.P_CF] = v.cornering_stiffness_front_n_per_rad
-    row[KY.P_CR] = v.cornering_stiffness_rear_n_per_rad
-    row[KY.P_BF] = v.stiffness_factor_front
-    row[KY.P_BR] = v.stiffness_factor_rear
-    row[KY.P_CSHAPE] = v.shape_factor
-    row[KY.P_CURVATURE] = v.curvature_factor
-    row[KY.P_DF] = v.peak_force_front_n
-    row[KY.P_DR] = v.peak_force_rear_n
-    row[KY.P_V] = spec.speed_mps
-    row[KY.P_AYLIM] = spec.criterion.a_y_limit_mps2
-    row[KY.P_TMAX] = spec.time_limit_s
-    row[KY.P_TORQUE_MODE] = 1.0 if spec.excitation == "torque" else 0.0
-    row[KY.P_STOP_ON_VIOLATION] = 1.0 if spec.stop_on_violation else 0.0
-    row[KY.P_PSI_MAX] = spec.psi_max_rad
+    row = np.full(layout.NP, np.nan)
+    row[layout.P_GEAR] = s.gear_ratio
+    row[layout.P_STIFFNESS] = s.stiffness_nm_per_rad
+    row[layout.P_FREEPLAY] = s.freeplay_rad
+    row[layout.P_MK] = s.friction_nm
+    row[layout.P_MS] = s.friction_static_nm
+    row[layout.P_IPHI] = s.inertia_kgm2
+    row[layout.P_MU] = s.damping_nms_per_rad
+    row[layout.P_KSC] = s.centring_stiffness_nm_per_rad
+    row[layout.P_WSTRIBECK] = s.stribeck_velocity_rad_s
+    row[layout.P_IPSI] = s.steering_wheel_inertia_kgm2
+    row[layout.P_CPSI] = s.steering_wheel_damping_nms_per_rad
+    row[layout.P_MASS] = v.mass_kg
+    row[layout.P_IZ] = v.yaw_inertia_kgm2
+    row[layout.P_LF] = v.l_front_m
+    row[layout.P_LR] = v.l_rear_m
+    row[layout.P_HALF_LEN] = 0.5 * v.length_m
+    row[layout.P_HALF_W] = 0.5 * v.width_m
+    row[layout.P_TRAIL] = v.trail_m
+    row[layout.P_LINEAR] = 1.0 if v.tyre == "linear" else 0.0
+    row[layout.P_CF] = v.cornering_stiffness_front_n_per_rad
+    row[layout.P_CR] = v.cornering_stiffness_rear_n_per_rad
+    row[layout.P_BF] = v.stiffness_factor_front
+    row[layout.P_BR] = v.stiffness_factor_rear
+    row[layout.P_CSHAPE] = v.shape_factor
+    row[layout.P_CURVATURE] = v.curvature_factor
+    row[layout.P_DF] = v.peak_force_front_n
+    row[layout.P_DR] = v.peak_force_rear_n
+    row[layout.P_V] = spec.speed_mps
+    row[layout.P_AYLIM] = spec.criterion.a_y_limit_mps2
+    row[layout.P_TMAX] = spec.time_limit_s
+    row[layout.P_TORQUE_MODE] = 1.0 if spec.excitation == "torque" else 0.0
+    row[layout.P_STOP_ON_VIOLATION] = 1.0 if spec.stop_on_violation else 0.0
+    row[layout.P_PSI_MAX] = spec.psi_max_rad
     lt_f, lt_r = v.direct_load_transfer_kg()
-    row[KY.P_MODEL] = 1.0 if v.model == "twin_track" else 0.0
-    row[KY.P_TRACK_F] = v.track_front_m
-    row[KY.P_TRACK_R] = v.track_rear_m
-    row[KY.P_FZ_F] = v.load_front_n
-    row[KY.P_FZ_R] = v.load_rear_n
-    row[KY.P_ROAD_MU] = v.friction_coefficient
-    row[KY.P_KY_A4] = v.load_shape_a4
-    row[KY.P_KY_A5] = v.load_scale_a5_per_n
-    row[KY.P_LT_F] = lt_f
-    row[KY.P_LT_R] = lt_r
-    row[KY.P_ROLL_KF] = v.roll_stiffness_front_nm_per_rad
-    row[KY.P_ROLL_KR] = v.roll_stiffness_rear_nm_per_rad
-    row[KY.P_ROLL_CF] = v.roll_damping_front_nms_per_rad
-    row[KY.P_ROLL_CR] = v.roll_damping_rear_nms_per_rad
-    row[KY.P_ROLL_MH] = v.sprung_mass_kg * v.roll_arm_m
-    row[KY.P_ROLL_I] = v.roll_inertia_effective_kgm2
+    row[layout.P_MODEL] = 1.0 if v.model == "twin_track" else 0.0
+    row[layout.P_TRACK_F] = v.track_front_m
+    row[layout.P_TRACK_R] = v.track_rear_m
+    row[layout.P_FZ_F] = v.load_front_n
+    row[layout.P_FZ_R] = v.load_rear_n
+    row[layout.P_ROAD_MU] = v.friction_coefficient
+    row[layout.P_KY_A4] = v.load_shape_a4
+    row[layout.P_KY_A5] = v.load_scale_a5_per_n
+    row[layout.P_LT_F] = lt_f
+    row[layout.P_LT_R] = lt_r
+    row[layout.P_ROLL_KF] = v.roll_stiffness_front_nm_per_rad
+    row[layout.P_ROLL_KR] = v.roll_stiffness_rear_nm_per_rad
+    row[layout.P_ROLL_CF] = v.roll_damping_front_nms_per_rad
+    row[layout.P_ROLL_CR] = v.roll_damping_rear_nms_per_rad
+    row[layout.P_ROLL_MH] = v.sprung_mass_kg * v.roll_arm_m
+    row[layout.P_ROLL_I] = v.roll_inertia_effective_kgm2
     if spec.track is None:
-        row[KY.P_X_FINISH] = np.inf
-        row[KY.P_X0] = 0.0
-        row[KY.P_Y0] = 0.0
+        row[layout.P_X_FINISH] = np.inf
+        row[layout.P_X0] = 0.0
+        row[layout.P_Y0] = 0.0
     else:
-        row[KY.P_X_FINISH] = spec.track.x_finish_m
-        row[KY.P_X0] = spec.track.x_start_m + 0.5 * v.length_m
-        row[KY.P_Y0] = spec.track.start_y_m
+        row[layout.P_X_FINISH] = spec.track.x_finish_m
+        row[layout.P_X0] = spec.track.x_start_m + 0.5 * v.length_m
+        row[layout.P_Y0] = spec.track.start_y_m
     unset = np.flatnonzero(np.isnan(row))
     if unset.size:
-        names = [k for k, j in KY.layout().items() if k.startswith("P_") and j in unset]
+        names = [k for k, j in layout.columns().items() if k.startswith("P_") and j in unset]
         raise RuntimeError(f"pack_params left kernel columns {names} unset")
     return row
 
@@ -285,8 +285,8 @@ class KernelBatch:
         self.dt = check_dt(dt)
         self.specs: list[RunSpec] = list(specs)
         b = len(self.specs)
-        self.S = np.zeros((b, KY.NS))
-        self.P = np.zeros((b, KY.NP))
+        self.S = np.zeros((b, layout.NS))
+        self.P = np.zeros((b, layout.NP))
         nseg = max((len(s.track.segments) if s.track else 0) for s in self.specs)
         self.SEG = np.zeros((b, max(nseg, 1), 5))
         self.NSEG = np.zeros(b, dtype=np.int64)
@@ -322,12 +322,12 @@ class KernelBatch:
         """Put the rows where ``mask`` is True (all by default) back at the start; ``psi0_rad``
         (B,), optional: their initial steering-wheel angle (0 by default)."""
         mask = np.ones(self.size, dtype=np.bool_) if mask is None else np.asarray(mask, bool)
-        K.init_serial(self.S, self.P, self.SEG, self.NSEG, mask)
+        kernel.init_serial(self.S, self.P, self.SEG, self.NSEG, mask)
         if psi0_rad is not None:
             psi0 = np.asarray(psi0_rad, dtype=np.float64)
             if psi0.shape != (self.size,) or not np.all(np.isfinite(psi0[mask])):
                 raise ValueError(f"psi0_rad must be a finite array of shape ({self.size},)")
-            self.S[mask, KY.S_PSI] = psi0[mask]
+            self.S[mask, layout.S_PSI] = psi0[mask]
 
     def step(
         self, u: NDArray[np.float64], n_sub: int, rec: NDArray[np.float64] | None = None
@@ -342,8 +342,8 @@ class KernelBatch:
             raise ValueError(f"n_sub = {n_sub} is out of range: allowed [1, inf)")
         record = rec is not None
         if rec is None:
-            rec = np.zeros((self.size, 1, KY.NREC))
-        run = KL.run_lanes_parallel if threaded(self.size) else KL.run_lanes_serial
+            rec = np.zeros((self.size, 1, layout.NREC))
+        run = lanes.run_lanes_parallel if threaded(self.size) else lanes.run_lanes_serial
         run(self.S, self.P, self.SEG, self.NSEG, u, int(n_sub), self.dt, rec, record)
 
     # --- criterion ------------------------------------------------------------------------------
@@ -351,9 +351,9 @@ class KernelBatch:
         """(B, 3): the steering, precision and comfort parts of Jw accumulated so far."""
         S = self.S
         out = np.empty((self.size, 3))
-        out[:, 0] = self.W[:, 0] / self.T_nominal * S[:, KY.S_INT_PSIDOT2]
-        out[:, 1] = self.W[:, 1] * S[:, KY.S_KMAX2]
-        out[:, 2] = self.W[:, 2] * S[:, KY.S_AYMAX] ** 2
+        out[:, 0] = self.W[:, 0] / self.T_nominal * S[:, layout.S_INT_PSIDOT2]
+        out[:, 1] = self.W[:, 1] * S[:, layout.S_KMAX2]
+        out[:, 2] = self.W[:, 2] * S[:, layout.S_AYMAX] ** 2
         return out
 
     def jw_so_far(self) -> NDArray[np.float64]:
@@ -362,7 +362,8 @@ class KernelBatch:
     def failures(self) -> list[str | None]:
         """Each row's failure name; None where there is none. On open ground (no track) the
         run ends at its duration, which is not a failure."""
-        return [None if (spec.track is None and c == KY.FAIL_TIME_LIMIT) else KY.FAILURE_NAMES[c]
+        return [None if (spec.track is None and c == layout.FAIL_TIME_LIMIT)
+                else layout.FAILURE_NAMES[c]
                 for c, spec in zip(self.failure_code.tolist(), self.specs, strict=True)]
 
     @property
@@ -376,66 +377,67 @@ class KernelBatch:
 
     @property
     def done(self) -> NDArray[np.bool_]:
-        return self.S[:, KY.S_DONE] != 0.0
+        return self.S[:, layout.S_DONE] != 0.0
 
     # --- the state by name (the only Python code that indexes ``S_*``) -------------------------
     @property
     def x_m(self) -> NDArray[np.float64]:
         """(B,) CG positions along the track [m] (a view)."""
-        return self.S[:, KY.S_X]
+        return self.S[:, layout.S_X]
 
     @property
     def y_m(self) -> NDArray[np.float64]:
         """(B,) lateral CG positions [m] (a view)."""
-        return self.S[:, KY.S_Y]
+        return self.S[:, layout.S_Y]
 
     @property
     def penetration_ms(self) -> NDArray[np.float64]:
         """(B,) integral of boundary penetration so far [m s]."""
-        return self.S[:, KY.S_PEN_D].copy()
+        return self.S[:, layout.S_PEN_D].copy()
 
     @property
     def a_y_excess_mps(self) -> NDArray[np.float64]:
         """(B,) integral of the a_y excess over its limit so far [m/s]."""
-        return self.S[:, KY.S_PEN_AY].copy()
+        return self.S[:, layout.S_PEN_AY].copy()
 
     @property
     def a_y_max(self) -> NDArray[np.float64]:
         """(B,) max |a_y| so far [m/s^2]."""
-        return self.S[:, KY.S_AYMAX].copy()
+        return self.S[:, layout.S_AYMAX].copy()
 
     @property
     def progress(self) -> NDArray[np.float64]:
         """(B,) how far along the track the CG is, 0..1."""
-        return self.S[:, KY.S_PROGRESS].copy()
+        return self.S[:, layout.S_PROGRESS].copy()
 
     @property
     def n_substeps(self) -> NDArray[np.float64]:
         """(B,) substeps each row has run."""
-        return self.S[:, KY.S_NSUB].copy()
+        return self.S[:, layout.S_NSUB].copy()
 
     @property
     def failure_time_s(self) -> NDArray[np.float64]:
         """(B,) when the first failure happened [s] (nan without one)."""
         S = self.S
-        return np.where(S[:, KY.S_FAIL] != KY.FAIL_NONE, S[:, KY.S_FAIL_T], np.nan)
+        return np.where(S[:, layout.S_FAIL] != layout.FAIL_NONE, S[:, layout.S_FAIL_T], np.nan)
 
     @property
     def failure_progress(self) -> NDArray[np.float64]:
         """(B,) progress at the first failure (nan without one)."""
         S = self.S
-        return np.where(S[:, KY.S_FAIL] != KY.FAIL_NONE, S[:, KY.S_FAIL_PROGRESS], np.nan)
+        return np.where(S[:, layout.S_FAIL] != layout.FAIL_NONE, S[:, layout.S_FAIL_PROGRESS],
+                        np.nan)
 
     def frame_state(self, i: int) -> dict[str, float]:
         """Row i's pose and readouts for a picture: x_m, y_m, yaw_rad, psi_rad, phi_rad,
         phi_dot_rad_s, t_s, d_m, a_y_mps2."""
         st = self.S[i]
-        return {"x_m": float(st[KY.S_X]), "y_m": float(st[KY.S_Y]),
-                "yaw_rad": float(st[KY.S_YAW]), "psi_rad": float(st[KY.S_PSI]),
-                "phi_rad": float(st[KY.S_PHI]), "phi_dot_rad_s": float(st[KY.S_PHI_DOT]),
-                "t_s": float(st[KY.S_T]), "d_m": float(st[KY.S_D]),
-                "a_y_mps2": float(st[KY.S_AY])}
+        return {"x_m": float(st[layout.S_X]), "y_m": float(st[layout.S_Y]),
+                "yaw_rad": float(st[layout.S_YAW]), "psi_rad": float(st[layout.S_PSI]),
+                "phi_rad": float(st[layout.S_PHI]), "phi_dot_rad_s": float(st[layout.S_PHI_DOT]),
+                "t_s": float(st[layout.S_T]), "d_m": float(st[layout.S_D]),
+                "a_y_mps2": float(st[layout.S_AY])}
 
     @property
     def failure_code(self) -> NDArray[np.int64]:
-        return self.S[:, KY.S_FAIL].astype(np.int64)
+        return self.S[:, layout.S_FAIL].astype(np.int64)

@@ -21,7 +21,7 @@ def lazy_module(name: str) -> ModuleType:
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     parent, _, child = name.rpartition(".")
-    if parent:  # as an import would: the package's attribute (``steer_env.kernel``)
+    if parent:  # as an import would: the package's attribute (``steer_env.physics.kernel``)
         setattr(sys.modules[parent], child, module)
     loader.exec_module(module)
     return module

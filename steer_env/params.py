@@ -12,7 +12,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-GRAVITY_MPS2 = 9.81
+from steer_env.physics.layout import GRAVITY_MPS2
+from steer_env.quantities import FREEPLAY, FRICTION, FRICTION_STATIC, SPEED
 
 
 def check_range(owner: str, name: str, value: Any, lo: float, hi: float) -> float:
@@ -73,9 +74,8 @@ class SteeringParams:
     ratio of about 0.5: ``0.5 * 2 * sqrt(p^2 K I_phi)``.
     """
 
-    freeplay_rad: float = ranged_field(0.0, 0.0, 0.5,
-                                       "half dead zone of the gear, steering-wheel rad")
-    friction_kinetic_nm: float = ranged_field(0.0, 0.0, 500.0, "kinetic dry friction M_T0K, Nm")
+    freeplay_rad: float = ranged_field(0.0, *FREEPLAY.limits, FREEPLAY.label)
+    friction_nm: float = ranged_field(0.0, *FRICTION.limits, FRICTION.label)
     friction_static_nm: float | None = None
     gear_ratio: float = ranged_field(18.0, 1.0, 100.0,
                                      "p, steering-wheel rad per steered-wheel rad")
@@ -94,13 +94,14 @@ class SteeringParams:
 
     def __post_init__(self) -> None:
         if self.friction_static_nm is None:
-            object.__setattr__(self, "friction_static_nm", self.friction_kinetic_nm)
+            object.__setattr__(self, "friction_static_nm", self.friction_nm)
         validate_ranges(self)
-        ms = check_range(type(self).__name__, "friction_static_nm", self.friction_static_nm, 0, 500)
-        if ms < self.friction_kinetic_nm:
+        ms = check_range(type(self).__name__, "friction_static_nm", self.friction_static_nm,
+                         *FRICTION_STATIC.limits)
+        if ms < self.friction_nm:
             raise ValueError(
                 f"SteeringParams.friction_static_nm = {ms} is out of range: allowed "
-                f"[friction_kinetic_nm = {self.friction_kinetic_nm}, 500.0]"
+                f"[friction_nm = {self.friction_nm}, {FRICTION_STATIC.limits[1]}]"
             )
         object.__setattr__(self, "friction_static_nm", ms)
 
@@ -152,7 +153,7 @@ class VehicleParams:
 
     ``model="single_track"`` (default): one tyre per axle, the fields up to
     ``curvature_factor``. ``model="twin_track"`` adds four wheels and a roll degree of freedom
-    of the sprung mass (``steer_env.kernel_vehicle.twin_track_forces``); the axle cornering
+    of the sprung mass (``steer_env.physics.vehicle.twin_track_forces``); the axle cornering
     stiffnesses are then the sums of the two wheels' at the static load, so both models share
     one linear limit. The twin-track fields (ignored by the single-track model), their defaults and
     sources, for the same 1500 kg car:
@@ -459,17 +460,11 @@ def table1_w3(speed_kmh: float) -> float:
     return _TABLE1_W3[-1]
 
 
-# The paper's freeplay x friction grid (Fig. 12): freeplay in steering-wheel rad, king-pin
-# friction in Nm (static = kinetic)
-FREEPLAY_GRID_RAD = (0.0, 0.05, 0.10)
-FRICTION_GRID_NM = (0.0, 4.05, 8.10)
-
-SPEED_RANGE_KMH = (5.0, 200.0)
 DT_RANGE_S = (1e-5, 2e-3)
 
 
 def check_speed_kmh(speed_kmh: float) -> float:
-    return check_range("simulate", "speed_kmh", speed_kmh, *SPEED_RANGE_KMH)
+    return check_range("simulate", "speed_kmh", speed_kmh, *SPEED.limits)
 
 
 def check_dt(dt: float) -> float:

@@ -12,6 +12,16 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+# (name, low, high) of each two-pulse parameter: generic sanity ranges of any signal (a
+# signal family's bounds are tighter and track-specific)
+TWO_PULSE_LIMITS: tuple[tuple[str, float, float], ...] = (
+    ("t1_s", 0.0, 600.0),
+    ("a1_rad", -10.0, 10.0),
+    ("f1_hz", 0.01, 20.0),
+    ("t2_s", 0.0, 600.0),
+    ("a2_rad", -10.0, 10.0),
+    ("f2_hz", 0.01, 20.0),
+)
 # Feasible two-pulse signals (t1, A1, f1, t2, A2, f2) for the default car at each track's
 # default speed, found with the CMA-ES optimiser (baselines.optimise, seed 0) on the nominal model
 # under a_y <= 3.9 m/s^2 (a 0.1 m/s^2 margin to the 4 m/s^2 limit), rounded to 3 decimals.

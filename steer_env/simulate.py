@@ -1,6 +1,6 @@
 """Open-loop simulation API: ``simulate``, ``simulate_batch``, ``simulate_steering``.
 
-All three run the one batched kernel (``steer_env.kernel``). A signal is the steering-wheel
+All three run the one batched kernel (``steer_env.physics.kernel``). A signal is the steering-wheel
 angle psi(t) [rad] (kinematic excitation, the paper's case) or the driver torque M_d(t) [Nm]
 (``excitation="torque"``), given as a callable of time [s] or as samples every ``signal_dt``.
 Between samples psi is linear (so psi' is piecewise constant and the steering term of Jw is
@@ -17,7 +17,6 @@ from typing import Union
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from steer_env import kernel_layout as KY
 from steer_env.batch import (
     KernelBatch,
     RunSpec,
@@ -28,9 +27,10 @@ from steer_env.batch import (
 )
 from steer_env.lazy import lazy_module
 from steer_env.params import CriterionParams, SteeringParams, VehicleParams, check_dt, check_range
+from steer_env.physics import layout
 from steer_env.tracks import Track, get_track
 
-K = lazy_module("steer_env.kernel")  # numba: imported when a batch first runs
+kernel = lazy_module("steer_env.physics.kernel")  # numba: imported when a batch first runs
 
 Signal = Union[Callable[[float], float], ArrayLike]  # noqa: UP007 (a runtime alias)
 TERM_NAMES = ("steering", "precision", "comfort")
@@ -45,7 +45,7 @@ class SimResult:
     Attributes (SI units): t [s], psi, psi_dot [rad, rad/s] (steering wheel), phi, phi_dot
     [rad, rad/s] (steered wheels), x, y [m] (CG), yaw [rad], v_y [m/s], yaw_rate [rad/s],
     a_y [m/s^2], d [m] (signed distance of the body to the bounds and cones, <= 0 across;
-    inf where none is within ``kernel_contact.CONE_RANGE_M``), m_phi [Nm]
+    inf where none is within ``contact.CONE_RANGE_M``), m_phi [Nm]
     (aligning moment), m_d [Nm] (driver torque). ``failure_time_s`` / ``failure_progress``:
     when and how far along the track (0..1) the first failure happened (nan if none). ``jw``
     is inf when infeasible; ``terms`` holds the steering, precision and comfort parts whatever
@@ -133,7 +133,7 @@ def _summarise(batch: KernelBatch, rec: NDArray[np.float64] | None) -> BatchResu
     pen_ay = batch.a_y_excess_mps
     d_min = None
     if rec is not None:
-        d_min = np.min(rec[:, :, KY.R_D], axis=1)
+        d_min = np.min(rec[:, :, layout.R_D], axis=1)
     return BatchResult(
         jw=jw,
         terms={n: terms[:, i].copy() for i, n in enumerate(TERM_NAMES)},
@@ -155,27 +155,27 @@ def _summarise(batch: KernelBatch, rec: NDArray[np.float64] | None) -> BatchResu
 def _row_result(br: BatchResult, i: int) -> SimResult:
     assert br.rec is not None
     r = br.rec[i]
-    t = r[:, KY.R_T]
+    t = r[:, layout.R_T]
     # after the run ended the record repeats the final state: cut it there
     n = int(np.searchsorted(t, t[-1], side="left")) + 1
     r = r[:n]
     spec = br.specs[i]
     twin = spec.vehicle.model == "twin_track"
     return SimResult(
-        t=r[:, KY.R_T].copy(),
-        psi=r[:, KY.R_PSI].copy(),
-        psi_dot=r[:, KY.R_PSI_DOT].copy(),
-        phi=r[:, KY.R_PHI].copy(),
-        phi_dot=r[:, KY.R_PHI_DOT].copy(),
-        x=r[:, KY.R_X].copy(),
-        y=r[:, KY.R_Y].copy(),
-        yaw=r[:, KY.R_YAW].copy(),
-        v_y=r[:, KY.R_VY].copy(),
-        yaw_rate=r[:, KY.R_R].copy(),
-        a_y=r[:, KY.R_AY].copy(),
-        d=r[:, KY.R_D].copy(),
-        m_phi=r[:, KY.R_MPHI].copy(),
-        m_d=r[:, KY.R_MD].copy(),
+        t=r[:, layout.R_T].copy(),
+        psi=r[:, layout.R_PSI].copy(),
+        psi_dot=r[:, layout.R_PSI_DOT].copy(),
+        phi=r[:, layout.R_PHI].copy(),
+        phi_dot=r[:, layout.R_PHI_DOT].copy(),
+        x=r[:, layout.R_X].copy(),
+        y=r[:, layout.R_Y].copy(),
+        yaw=r[:, layout.R_YAW].copy(),
+        v_y=r[:, layout.R_VY].copy(),
+        yaw_rate=r[:, layout.R_R].copy(),
+        a_y=r[:, layout.R_AY].copy(),
+        d=r[:, layout.R_D].copy(),
+        m_phi=r[:, layout.R_MPHI].copy(),
+        m_d=r[:, layout.R_MD].copy(),
         jw=float(br.jw[i]),
         terms={k: float(v[i]) for k, v in br.terms.items()},
         feasible=bool(br.feasible[i]),
@@ -187,12 +187,12 @@ def _row_result(br: BatchResult, i: int) -> SimResult:
         penetration_ms=float(br.penetration_ms[i]),
         a_y_excess_mps=float(br.a_y_excess_mps[i]),
         a_y_max=float(br.a_y_max[i]),
-        d_min=float(np.min(r[:, KY.R_D])),
+        d_min=float(np.min(r[:, layout.R_D])),
         progress=float(br.progress[i]),
         nominal_time_s=spec.nominal_time_s,
         spec=spec,
-        roll=r[:, KY.R_ROLL].copy() if twin else None,
-        wheel_loads_n=r[:, KY.R_FZ_FL:KY.R_FZ_RR + 1].copy() if twin else None,
+        roll=r[:, layout.R_ROLL].copy() if twin else None,
+        wheel_loads_n=r[:, layout.R_FZ_FL:layout.R_FZ_RR + 1].copy() if twin else None,
     )
 
 
@@ -298,7 +298,7 @@ def simulate_batch(
     if len(sig_list) != b:
         raise ValueError(f"signals has {len(sig_list)} entries; expected one per spec ({b})")
     n_seg = control_segments(specs, h)
-    rec_bytes = b * (n_seg + 1) * KY.NREC * 8
+    rec_bytes = b * (n_seg + 1) * layout.NREC * 8
     if record and rec_bytes > MAX_RECORD_BYTES:
         raise ValueError(
             f"record=True would need {rec_bytes / 2**30:.1f} GiB for {b} runs of {n_seg + 1} "
@@ -316,7 +316,7 @@ def simulate_batch(
             u[i] = vals[:-1]
     batch = KernelBatch(specs, dt=dt)
     batch.reset(psi0_rad=psi0)
-    rec = np.zeros((b, n_seg + 1, KY.NREC)) if record else None
+    rec = np.zeros((b, n_seg + 1, layout.NREC)) if record else None
     batch.step(u, n_sub, rec)
     return _summarise(batch, rec)
 
@@ -368,4 +368,4 @@ def simulate_steering_full(
         raise ValueError("psi and m_phi must be finite")
     spec = RunSpec(steering=steering, track=None, speed_kmh=40.0, duration_s=1.0)
     check_stability(spec, dt)
-    return K.steering_only(psi_a, m_a, dt, pack_params(spec))
+    return kernel.steering_only(psi_a, m_a, dt, pack_params(spec))

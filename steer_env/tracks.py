@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from steer_env.params import SPEED_RANGE_KMH, check_range
+from steer_env.params import check_range
+from steer_env.quantities import SPEED
 
 LANE_WIDTH_M = 3.5
 
@@ -51,7 +52,7 @@ class Track:
     def __post_init__(self) -> None:
         check_range(f"Track {self.name!r}", "width_m", self.width_m, 0.5, 3.0)
         check_range(f"Track {self.name!r}", "default_speed_kmh", self.default_speed_kmh,
-                    *SPEED_RANGE_KMH)
+                    *SPEED.limits)
         prev_end = -np.inf
         for i, s in enumerate(self.segments):
             if not isinstance(s, Segment):
@@ -184,18 +185,26 @@ def overtaking(
 # the optimiser results in results/paper record the check.
 DEFAULT_SPEED_KMH: dict[str, float] = {"iso3888-1": 60.0, "iso3888-2": 40.0, "overtaking": 80.0}
 
+# the tracks by name, in the order every sweep and table lists them
 TRACKS: dict[str, Callable[..., Track]] = {
-    "iso3888-1": iso3888_1,
     "iso3888-2": iso3888_2,
+    "iso3888-1": iso3888_1,
     "overtaking": overtaking,
 }
+TRACK_NAMES: tuple[str, ...] = tuple(TRACKS)
+
+
+def track_key(track: object, owner: str = "track") -> str:
+    """A track's name as ``TRACKS`` has it (case and ``_`` / ``-`` free: ``ISO3888_2`` is
+    ``iso3888-2``); an unknown one is a ValueError naming ``owner`` and the allowed names."""
+    key = str(track).lower().replace("_", "-")
+    if key not in TRACKS:
+        raise ValueError(f"{owner} = {track!r} is unknown: allowed {list(TRACK_NAMES)}")
+    return key
 
 
 def get_track(track: str | Track, width_m: float = 1.8) -> Track:
-    """A Track from its name (``iso3888-1``, ``iso3888-2``, ``overtaking``) or itself."""
+    """A Track from its name (``iso3888-2``, ``iso3888-1``, ``overtaking``) or itself."""
     if isinstance(track, Track):
         return track
-    key = str(track).lower().replace("_", "-")
-    if key not in TRACKS:
-        raise ValueError(f"track = {track!r} is unknown: allowed {sorted(TRACKS)}")
-    return TRACKS[key](width_m=width_m)
+    return TRACKS[track_key(track)](width_m=width_m)

@@ -9,7 +9,7 @@ pytest.importorskip("stable_baselines3")
 from agents.config import load_config
 from agents.evaluate import evaluate
 from agents.train import train
-from steer_env.cli import main
+from experiments.cli import main
 
 TINY = {"n_envs": 2, "n_steps": 64, "batch_size": 64, "n_epochs": 1}
 
@@ -71,7 +71,7 @@ def test_tiny_run_per_algorithm_saves_loads_and_evaluates_without_pickle(tmp_pat
     import torch
 
     from agents.policy_io import load_run_policy
-    from steer_env.envs.sb3 import make_sb3_vec_env
+    from steer_env.adapters.sb3 import make_sb3_vec_env
 
     tiny = {"ppo": TINY, "recurrent_ppo": TINY,
             "sac": {"n_envs": 2, "learning_starts": 16, "buffer_size": 1000, "batch_size": 16}}
@@ -129,19 +129,19 @@ def test_curriculum_config_is_checked():
 def test_run_directory_is_a_grid_controller(tmp_path):
     """``steer-env grid --controllers RUN``: the run's policy on its own v1 id, one row per
     cell, the same outcome as ``steer-env evaluate`` on that cell."""
-    from baselines import grid as G
+    from experiments import grid
 
     run = tmp_path / "ppo_ot"
     train("ppo", "steer_env/Overtaking-v1", run, timesteps=64, overrides=TINY, eval_every=0,
           eval_episodes=1, progress=False)
-    spec = G.GridSpec("overtaking", (0.0, 0.1), (0.0,))
-    res = G.run_grid(spec, [str(run)], tmp_path / "grid", progress=False)
+    spec = grid.GridSpec("overtaking", (0.0, 0.1), (0.0,))
+    res = grid.run_grid(spec, [str(run)], tmp_path / "grid", progress=False)
     assert [r["controller"] for r in res.rows] == [str(run)] * 2
     cells = evaluate(run, freeplay_grid=(0.0, 0.1), friction_grid=(0.0,), plot=False)
     for row, cell in zip(res.rows, cells, strict=True):
         assert row["success_rate"] == cell.success_rate
         if cell.success_rate:
-            assert row["jw"] == pytest.approx(cell.mean_jw_success, rel=1e-9)
+            assert row["jw"] == pytest.approx(cell.jw_feasible_mean, rel=1e-9)
 
 
 class _Payload:
@@ -282,7 +282,7 @@ def test_bad_train_options_exit_2_naming_the_field(tmp_path, capsys, extra, word
 
 
 def test_key_value_pairs_read_exponents_as_numbers():
-    from steer_env.cli.rl import parse_pairs
+    from experiments.cli.rl import parse_pairs
 
     pairs = parse_pairs(["learning_rate=1e-4", "n=2E3", "name=e5", "train_freq=[1, episode]"],
                         "--hyperparams")

@@ -148,7 +148,7 @@ def test_cma_loads_without_matplotlib_and_scipy_stats_which_stay_importable() ->
     import sys
 
     code = ("import sys\n"
-            "from baselines.optimise import import_cma\n"
+            "from baselines.cma_instances import import_cma\n"
             "cma = import_cma()\n"
             "print(sorted(m for m in ('matplotlib', 'matplotlib.pyplot', 'scipy.stats')\n"
             "             if m in sys.modules))\n"

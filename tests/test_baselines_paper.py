@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import baselines.paper as paper
 from baselines.optimise import OptimiseConfig
-from baselines.paper import protocol
-from steer_env.cli import main
+from experiments import paper
+from experiments.cli import main
+from experiments.paper import protocol
 
 TINY = OptimiseConfig(popsize=4, n_starts=1, max_generations=2, n_screen=4, patience=2,
                       min_restart_generations=1)

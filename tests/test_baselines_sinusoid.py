@@ -96,7 +96,7 @@ def test_bounds_grow_with_dead_zone_and_shrink_with_speed() -> None:
 
     nominal = SignalBounds.for_spec(make_spec("iso3888-2"))
     loose = SignalBounds.for_spec(make_spec("iso3888-2", steering=SteeringParams(
-        freeplay_rad=0.1, friction_kinetic_nm=8.1)))
+        freeplay_rad=0.1, friction_nm=8.1)))
     fast = SignalBounds.for_spec(make_spec("iso3888-2", 80.0))
     assert loose.amplitude_max_rad > nominal.amplitude_max_rad
     assert fast.amplitude_max_rad < nominal.amplitude_max_rad

@@ -7,7 +7,7 @@ import threading
 
 import pytest
 
-from steer_env.cli.plot_process import PlotProcess, can_fork
+from experiments.cli.plot_process import PlotProcess, can_fork
 
 linux_only = pytest.mark.skipif(not sys.platform.startswith("linux"),
                                 reason="the plotting child is forked on Linux only")
@@ -25,11 +25,11 @@ def _fresh_process(code: str) -> str:
 def test_a_forked_figure_is_the_in_process_figure_byte_for_byte(tmp_path):
     out = _fresh_process(f"""
         from pathlib import Path
-        from steer_env.cli.plot_process import PlotProcess
+        from experiments.cli.plot_process import PlotProcess
         with PlotProcess() as plots:
             from baselines.sinusoid import TwoPulse
             from steer_env import SteeringParams, simulate
-            from steer_env.plotting import plot_runs
+            from steer_env.render.figures import plot_runs
             r = simulate(TwoPulse(0.5, 1.8, 0.4, 2.5, 1.4, 0.35), track="iso3888-2",
                          steering=SteeringParams(freeplay_rad=0.05))
             forked = plots.submit(plot_runs, [r], Path({str(tmp_path)!r}) / "child.png",
@@ -47,7 +47,7 @@ def test_a_forked_figure_is_the_in_process_figure_byte_for_byte(tmp_path):
 @linux_only
 def test_an_error_in_the_child_is_raised_by_result_with_its_message(tmp_path):
     out = _fresh_process(f"""
-        from steer_env.cli.plot_process import PlotProcess
+        from experiments.cli.plot_process import PlotProcess
         from steer_env.io import atomic_write_text
         with PlotProcess() as plots:
             f = plots.submit(atomic_write_text, {str(tmp_path)!r}, "x")

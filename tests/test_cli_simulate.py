@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from steer_env.cli import main
+from experiments.cli import main
 
 
 def test_simulate_writes_png(tmp_path, capsys):
@@ -19,11 +19,11 @@ def test_simulate_writes_png(tmp_path, capsys):
 @pytest.mark.parametrize("args, msg", [
     (["--speed-kmh", "500"], "speed_kmh"),
     (["--freeplay-rad", "-1"], "freeplay_rad"),
-    (["--friction-nm", "nan"], "friction_kinetic_nm"),
+    (["--friction-nm", "nan"], "friction_nm"),
 ])
 def test_bad_options_exit_2_with_the_field(tmp_path, args, msg):
     proc = subprocess.run(
-        [sys.executable, "-m", "steer_env.cli", "simulate", "--out", str(tmp_path / "x.png"),
+        [sys.executable, "-m", "experiments.cli", "simulate", "--out", str(tmp_path / "x.png"),
          *args], capture_output=True, text=True)
     assert proc.returncode == 2
     assert msg in proc.stderr
@@ -31,7 +31,7 @@ def test_bad_options_exit_2_with_the_field(tmp_path, args, msg):
 
 
 def test_every_subcommand_has_help():
-    from steer_env.cli import build_parser
+    from experiments.cli import build_parser
 
     parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")
@@ -42,7 +42,7 @@ def test_every_subcommand_has_help():
 
 
 def test_commands_table_is_what_the_modules_register():
-    from steer_env.cli import COMMANDS, build_parser
+    from experiments.cli import COMMANDS, build_parser
 
     sub = next(a for a in build_parser()._actions if a.dest == "command")
     assert list(sub.choices) == list(COMMANDS)
@@ -52,13 +52,15 @@ def test_commands_table_is_what_the_modules_register():
 
 
 def test_a_command_line_imports_its_own_command_module_only():
-    code = ("import sys; from steer_env.cli import main\n"
+    """... and the command modules' shared one, ``experiments.cli.common``, light itself."""
+    code = ("import sys; from experiments.cli import main\n"
             "try:\n    main(['optimise', '--help'])\nexcept SystemExit:\n    pass\n"
             "print(sorted(m for m in sys.modules\n"
-            "             if m.startswith(('steer_env.cli.', 'baselines'))))")
+            "             if m.startswith(('experiments.cli.', 'baselines'))\n"
+            "             and m != 'experiments.cli.common'))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           check=True)
-    assert proc.stdout.strip().splitlines()[-1] == "['steer_env.cli.optimise']"
+    assert proc.stdout.strip().splitlines()[-1] == "['experiments.cli.optimise']"
 
 
 def test_unusable_output_paths_exit_2_naming_the_path(tmp_path, capsys):

@@ -7,7 +7,7 @@ from cone_geometry import cone_positions, deepest_cone, signed_distance
 
 import steer_env as se
 from baselines.sinusoid import TwoPulse
-from steer_env import kernel_contact as KC
+from steer_env.physics import contact
 from steer_env.tracks import get_track
 
 HALF_LEN, HALF_W = 2.3, 0.9
@@ -17,7 +17,7 @@ GATE = np.array([[10.0, 20.0, -1.0, 1.0, 1.0]])  # one gate: cones at x = 10, 20
 def static(x, y, yaw, seg=GATE, half_len=HALF_LEN, half_w=HALF_W):
     """The kernel's (d_all, d_gate) of a pose that did not move in the substep."""
     c, s = np.cos(yaw), np.sin(yaw)
-    return KC.boundary_distance(x, y, c, s, x, y, c, s, half_len, half_w, seg, len(seg))[:2]
+    return contact.boundary_distance(x, y, c, s, x, y, c, s, half_len, half_w, seg, len(seg))[:2]
 
 
 def test_yawed_body_in_a_gate_gives_the_corner_clearance():
@@ -43,9 +43,10 @@ def test_a_constant_yaw_pass_through_a_gate_gives_its_clearance(yaw_deg):
     d_gate = np.array([static(x, y, yaw, wide)[1] for x in xs])
     assert np.min(d_gate) == pytest.approx(0.2, abs=1e-12)
     front = xs + HALF_LEN * np.cos(yaw) + HALF_W * abs(np.sin(yaw))
-    assert np.all(np.isinf(d_gate[front < 10.0 - KC.CONE_RANGE_M]))  # the cones out of range
+    assert np.all(np.isinf(d_gate[front < 10.0 - contact.CONE_RANGE_M]))  # the cones out of range
     rear = xs - (front - xs)
-    near = (front > 10.0 - KC.CONE_RANGE_M + 1e-9) & (rear < 20.0 + KC.CONE_RANGE_M - 1e-9)
+    reach = contact.CONE_RANGE_M
+    near = (front > 10.0 - reach + 1e-9) & (rear < 20.0 + reach - 1e-9)
     assert np.all(np.isfinite(d_gate[near]))
 
 
@@ -62,12 +63,12 @@ def test_a_side_over_the_entry_cone_is_a_violation():
     y_fl = 1.02 + (x_fl - 10.0) * s / c
     x = x_fl - (HALF_LEN * c - HALF_W * s)
     y = y_fl - (HALF_LEN * s + HALF_W * c)
-    corners = [KC._corner(x, y, c, s, k, HALF_LEN, HALF_W) for k in range(4)]
+    corners = [contact._corner(x, y, c, s, k, HALF_LEN, HALF_W) for k in range(4)]
     in_gate = [(cx, cy) for cx, cy in corners if 10.0 <= cx <= 20.0]
     assert len(in_gate) == 2 and all(-1.8 < cy < 1.0 for _, cy in in_gate)
     d_all, d_gate = static(x, y, yaw, lane)
     assert d_all == pytest.approx(-0.02, abs=1e-12) and d_gate == d_all
-    assert signed_distance(x, y, yaw, lane, HALF_LEN, HALF_W, KC.CONE_RANGE_M)[0] == (
+    assert signed_distance(x, y, yaw, lane, HALF_LEN, HALF_W, contact.CONE_RANGE_M)[0] == (
         pytest.approx(-0.02, abs=1e-3))
 
 
@@ -78,12 +79,12 @@ def test_gate_entry_is_taken_at_the_crossing_point():
     # body moving diagonally: front corners go from x = 9.9 to 10.1, y from 0.6 to 0.8
     half_len, half_w = 2.0, 0.1
     xp, yp, x, y = 7.9, 0.6, 8.1, 0.8
-    _, d_gate, _ = KC.boundary_distance(x, y, 1.0, 0.0, xp, yp, 1.0, 0.0, half_len, half_w,
+    _, d_gate, _ = contact.boundary_distance(x, y, 1.0, 0.0, xp, yp, 1.0, 0.0, half_len, half_w,
                                            seg, 1)
     # at the crossing the front-left corner is at y = 0.7 + 0.1: d = 1.0 - 0.8 = 0.2
     # (at the sample it is at 0.9: d = 0.1, the smaller one)
     assert d_gate == pytest.approx(0.1)
-    _, d_gate, _ = KC.boundary_distance(xp, yp, 1.0, 0.0, x, y, 1.0, 0.0, half_len, half_w,
+    _, d_gate, _ = contact.boundary_distance(xp, yp, 1.0, 0.0, x, y, 1.0, 0.0, half_len, half_w,
                                            seg, 1)
     # moving back out: the exit crossing (0.2) and no sample inside
     assert d_gate == pytest.approx(0.2)
@@ -99,13 +100,13 @@ def test_a_contact_between_two_samples_is_found():
 
     (xp, yp), (x, y) = pose(prev_corner), pose(corner)
     assert static(xp, yp, 0.0)[0] > 0.0 and static(x, y, 0.0)[0] > 0.0
-    d_all, _, _ = KC.boundary_distance(x, y, 1.0, 0.0, xp, yp, 1.0, 0.0, HALF_LEN, HALF_W,
-                                       GATE, 1)
+    d_all, _, _ = contact.boundary_distance(x, y, 1.0, 0.0, xp, yp, 1.0, 0.0, HALF_LEN, HALF_W,
+                                            GATE, 1)
     # it crosses x = 10 a fifth of the way along, at y = 1.008 - 0.2 * 0.016
     assert d_all == pytest.approx(1.0 - 1.0048, abs=1e-12)
     lam = 0.2
     mid = signed_distance(xp + lam * (x - xp), yp + lam * (y - yp), 0.0, GATE, HALF_LEN,
-                          HALF_W, KC.CONE_RANGE_M)[0]
+                          HALF_W, contact.CONE_RANGE_M)[0]
     assert mid < 0.0
 
 
@@ -122,7 +123,7 @@ def test_the_distance_matches_a_brute_force_outline():
                 rng.uniform(-5.0, seg[-1, 1] + 5.0))
             y, yaw = rng.uniform(-3.0, 6.0), rng.uniform(-0.4, 0.4)
             got = static(x, y, yaw, seg)
-            ref = signed_distance(x, y, yaw, seg, HALF_LEN, HALF_W, KC.CONE_RANGE_M)
+            ref = signed_distance(x, y, yaw, seg, HALF_LEN, HALF_W, contact.CONE_RANGE_M)
             for g, r in zip(got, ref, strict=True):
                 assert (np.isinf(g) and np.isinf(r)) or abs(g - r) < 2.5e-3, (name, x, y, yaw)
 
@@ -139,8 +140,8 @@ def test_the_fast_path_equals_the_full_distance():
             dx, dyaw = rng.uniform(0.005, 0.04), rng.uniform(-1e-3, 1e-3)
             args = (x, y, np.cos(yaw), np.sin(yaw), x - dx, y - 0.01, np.cos(yaw - dyaw),
                     np.sin(yaw - dyaw), HALF_LEN, HALF_W, seg, seg.shape[0])
-            fast = KC.boundary_distance(*args)
-            full = KC.boundary_distance_full(*args)
+            fast = contact.boundary_distance(*args)
+            full = contact.boundary_distance_full(*args)
             np.testing.assert_allclose(fast, full, rtol=0, atol=1e-12)
 
 
@@ -165,10 +166,10 @@ def test_a_substep_misses_no_contact_of_its_straight_motion():
                 -0.03, 0.03)
             dx, dy, dyaw = rng.uniform(0.0, 0.03), rng.uniform(-0.02, 0.02), 0.0
             xp, yp, yawp = x - dx, y - dy, yaw - dyaw
-            d_sw = KC.boundary_distance(x, y, np.cos(yaw), np.sin(yaw), xp, yp, np.cos(yawp),
-                                        np.sin(yawp), HALF_LEN, HALF_W, seg, len(seg))[0]
+            d_sw = contact.boundary_distance(x, y, np.cos(yaw), np.sin(yaw), xp, yp, np.cos(yawp),
+                                             np.sin(yawp), HALF_LEN, HALF_W, seg, len(seg))[0]
             along = min(signed_distance(xp + t * dx, yp + t * dy, yaw, seg, HALF_LEN, HALF_W,
-                                        KC.CONE_RANGE_M, spacing_m=0.004)[0] for t in lam)
+                                        contact.CONE_RANGE_M, spacing_m=0.004)[0] for t in lam)
             assert d_sw <= static(x, y, yaw, seg)[0] + 1e-12
             # 4 mm outline sampling, and the 20 intervals along the motion
             assert d_sw >= along - 6e-3, (name, x, y, yaw, d_sw, along)
@@ -195,7 +196,7 @@ def test_no_run_reported_feasible_has_a_cone_inside_the_body():
     feasible = 0
     for freeplay in (0.0, 0.05, 0.1):
         for friction in (0.0, 4.05, 8.1):
-            sp = se.SteeringParams(freeplay_rad=freeplay, friction_kinetic_nm=friction)
+            sp = se.SteeringParams(freeplay_rad=freeplay, friction_nm=friction)
             run = se.simulate(sig, track=track, steering=sp, signal_dt=1e-3)
             if run.feasible:
                 feasible += 1

@@ -9,11 +9,12 @@ import numpy as np
 import pytest
 
 import steer_env  # noqa: F401  (registers the ids)
-from baselines import controllers as C
+from baselines import controller, named
 from baselines.driver import PreviewDriver, default_signal
 from baselines.optimise import MISS_OFFSET, OptimiseConfig
 from baselines.robust import aggregate, optimise_robust
 from baselines.sinusoid import TwoPulse
+from experiments import controllers
 from steer_env import SteeringParams, simulate
 
 
@@ -34,28 +35,28 @@ def _env(track_id, **kw):
 
 
 def test_every_adapter_satisfies_the_protocol():
-    sig = C.OpenLoopSignal(TwoPulse(*default_signal("iso3888-2")))
-    pol = C.PolicyController(lambda obs: 0.0)
+    sig = controller.OpenLoopSignal(TwoPulse(*default_signal("iso3888-2")))
+    pol = controller.PolicyController(lambda obs: 0.0)
     for ctrl in (sig, pol, PreviewDriver()):
-        assert isinstance(ctrl, C.Controller)
+        assert isinstance(ctrl, controller.Controller)
         assert isinstance(ctrl.env_kwargs, dict)
 
 
 def test_open_loop_signal_reproduces_simulate_exactly():
     """Angle mode at 100 Hz is the optimiser's signal_dt = 0.01 s: the same Jw, not close."""
     sig = TwoPulse(*default_signal("iso3888-2"))
-    ctrl = C.OpenLoopSignal(sig)
+    ctrl = controller.OpenLoopSignal(sig)
     env = _env("ISO3888-2-v0", **ctrl.env_kwargs)
     opts = {"freeplay_rad": 0.05, "friction_nm": 4.05}
     ok, jw = run_episode(env, ctrl, 0, opts)
     ref = simulate(sig, track="iso3888-2", signal_dt=0.01,
-                   steering=SteeringParams(freeplay_rad=0.05, friction_kinetic_nm=4.05))
+                   steering=SteeringParams(freeplay_rad=0.05, friction_nm=4.05))
     assert ok == ref.feasible
     assert jw == pytest.approx(ref.jw, rel=1e-12)
 
 
 def test_open_loop_signal_checks_the_env():
-    ctrl = C.OpenLoopSignal(TwoPulse(*default_signal("iso3888-2")))
+    ctrl = controller.OpenLoopSignal(TwoPulse(*default_signal("iso3888-2")))
     env = _env("ISO3888-2-v0", action_mode="angle")  # 20 Hz, not 100 Hz
     _, info = env.reset(seed=0)
     with pytest.raises(ValueError, match="control_hz"):
@@ -65,55 +66,57 @@ def test_open_loop_signal_checks_the_env():
     with pytest.raises(ValueError, match="action_mode"):
         ctrl.reset(env, info)
     with pytest.raises(ValueError, match="psi"):
-        C.OpenLoopSignal(lambda t: np.ones_like(t))
+        controller.OpenLoopSignal(lambda t: np.ones_like(t))
 
 
 def test_optimum_cell_on_a_paper_cell_is_the_fig12_diagonal():
-    jw = C.paper_optimum_jw("overtaking", 80.0, 0.05, 4.05)
+    jw = named.paper_optimum_jw("overtaking", 80.0, 0.05, 4.05)
     if jw is None:
         pytest.skip("results/paper/fig12_overtaking.json is not in this checkout")
-    ctx = C.CellContext("overtaking", 80.0, 0.05, 4.05)
-    ctrl = C.CONTROLLERS["optimum-cell"](ctx)
+    ctx = controller.CellContext("overtaking", 80.0, 0.05, 4.05)
+    ctrl = controllers.CONTROLLERS["optimum-cell"](ctx)
     env = _env("Overtaking-v0", **ctrl.env_kwargs)
     ok, jw_env = run_episode(env, ctrl, 0, {"freeplay_rad": 0.05, "friction_nm": 4.05})
     assert ok
     assert jw_env == pytest.approx(jw, rel=1e-8)  # the JSON stores 10 digits
-    assert C.paper_optimum_jw("iso3888-1", 60.0, 0.0, 0.0) is None
-    assert C.paper_optimum_jw("overtaking", 80.0, 0.05, 4.05, static_ratio=2.0) is None
+    assert named.paper_optimum_jw("iso3888-1", 60.0, 0.0, 0.0) is None
+    assert named.paper_optimum_jw("overtaking", 80.0, 0.05, 4.05, static_ratio=2.0) is None
 
 
 def test_policy_controller_clips_and_checks_the_shape():
-    pol = C.PolicyController(lambda obs: [3.0], name="p")
+    pol = controller.PolicyController(lambda obs: [3.0], name="p")
     assert pol.act(np.zeros(3)).tolist() == [1.0]
     assert pol.act(np.zeros(3)).dtype == np.float32
-    bad = C.PolicyController(lambda obs: np.zeros(2), name="two")
+    bad = controller.PolicyController(lambda obs: np.zeros(2), name="two")
     with pytest.raises(ValueError, match="2 actions"):
         bad.act(np.zeros(3))
     seen = []
-    hooked = C.PolicyController(lambda obs: 0.0, on_reset=lambda env, info: seen.append(info))
+    hooked = controller.PolicyController(lambda obs: 0.0,
+                                         on_reset=lambda env, info: seen.append(info))
     hooked.reset(None, {"a": 1})
     assert seen == [{"a": 1}]
 
 
 def test_registry_names_aliases_and_the_sb3_hook(tmp_path, monkeypatch):
-    assert C.resolve_controller("optimum")[0] == "optimum-nominal"
+    assert controllers.resolve_controller("optimum")[0] == "optimum-nominal"
     for name in ("optimum-nominal", "optimum-cell", "robust-worst", "robust-mean", "driver"):
-        assert C.resolve_controller(name)[0] == name
+        assert controllers.resolve_controller(name)[0] == name
     with pytest.raises(ValueError, match=r"unknown.*driver"):
-        C.resolve_controller("no-such-controller")
+        controllers.resolve_controller("no-such-controller")
     # a run directory needs agents.controller; when it cannot be imported, say so
     monkeypatch.setitem(sys.modules, "agents.controller", None)
     with pytest.raises(ValueError, match=r"agents\.controller"):
-        C.resolve_controller(str(tmp_path))
+        controllers.resolve_controller(str(tmp_path))
     f = tmp_path / "model.zip"
     f.write_text("x")
     with pytest.raises(ValueError, match="run directory"):
-        C.resolve_controller(str(f))
+        controllers.resolve_controller(str(f))
     # the agents layer may add names
-    monkeypatch.setitem(C.CONTROLLERS, "zero", lambda ctx: C.PolicyController(lambda o: 0.0))
-    assert C.resolve_controller("zero")[0] == "zero"
+    monkeypatch.setitem(controllers.CONTROLLERS, "zero",
+                        lambda ctx: controller.PolicyController(lambda o: 0.0))
+    assert controllers.resolve_controller("zero")[0] == "zero"
     with pytest.raises(ValueError, match="controller name"):
-        C.register_controller("bad name!", lambda ctx: None)
+        controllers.register_controller("bad name!", lambda ctx: None)
 
 
 def test_robust_ranking_prefers_all_feasible_then_fewer_misses():

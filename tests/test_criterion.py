@@ -5,7 +5,7 @@ import pytest
 
 import steer_env as se
 from baselines.sinusoid import TwoPulse
-from steer_env.cli.simulate import DEFAULT_SIGNALS
+from experiments.cli.simulate import DEFAULT_SIGNALS
 from steer_env.tracks import Segment, Track
 
 
@@ -98,7 +98,7 @@ CONVERGENCE_CASES = [
 @pytest.mark.parametrize("track, freeplay, friction, signal", CONVERGENCE_CASES)
 def test_substep_convergence(track, freeplay, friction, signal):
     """Halving the physics substep changes Jw by less than 0.5 %."""
-    sp = se.SteeringParams(freeplay_rad=freeplay, friction_kinetic_nm=friction)
+    sp = se.SteeringParams(freeplay_rad=freeplay, friction_nm=friction)
     runs = [se.simulate(TwoPulse(*signal), track=track, steering=sp, dt=dt, signal_dt=0.01)
             for dt in (1e-3, 5e-4)]
     assert all(r.feasible for r in runs)

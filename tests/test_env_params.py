@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 
 import steer_env  # noqa: F401  (registers the ids)
-from steer_env import kernel_layout as KY
-from steer_env.envs import EPISODE_PARAMS, EpisodeParams, UncertaintySet
+from steer_env.envs import EpisodeParams, UncertaintySet
 from steer_env.envs.config import EnvConfig
-from steer_env.envs.episode import FAST_COLUMNS, PARAM_NAMES
+from steer_env.envs.episode import DRAWN_PARAMS, FAST_COLUMNS
+from steer_env.physics import layout
+from steer_env.quantities import EPISODE_PARAMS, PARAM_NAMES
 
 ID = "steer_env/ISO3888-2-v1"
 
@@ -37,12 +38,16 @@ def test_the_table_drives_the_dataclass_options_info_and_kernel_columns():
     assert set(PARAM_NAMES) <= set(info)
     assert "friction_kinetic_nm" not in info  # one name: the reset option's
     cols = dict(FAST_COLUMNS)
-    assert cols[PARAM_NAMES.index("freeplay_rad")] == KY.P_FREEPLAY
-    assert cols[PARAM_NAMES.index("friction_nm")] == KY.P_MK
-    cfg = EnvConfig()
+    assert cols[PARAM_NAMES.index("freeplay_rad")] == layout.P_FREEPLAY
+    assert cols[PARAM_NAMES.index("friction_nm")] == layout.P_MK
+    cfg = EnvConfig(freeplay_rad=0.01, friction_range_nm=(1.0, 2.0), speed_range_kmh=(30, 50))
     for p in EPISODE_PARAMS:  # every keyword the table names exists
         for name in (p.fixed_field, p.range_field):
             assert name is None or hasattr(cfg, name)
+    # the draw plan reads each drawn parameter's keywords, in the table's order
+    plan = cfg.draw_plan
+    assert plan.fixed == tuple(getattr(cfg, p.fixed_field) for p in DRAWN_PARAMS)
+    assert plan.ranges == tuple(getattr(cfg, p.range_field) for p in DRAWN_PARAMS)
 
 
 @pytest.mark.parametrize("kwargs", [
@@ -59,8 +64,8 @@ def test_the_vectorised_draw_is_the_per_episode_draw(kwargs):
     a = [np.random.default_rng(s) for s in range(40)]
     b = [np.random.default_rng(s) for s in range(40)]
     for _ in range(3):  # later episodes of the same generators too
-        one = np.array([draw_values(r, cfg) for r in a])
-        many = draw_episodes(b, cfg)
+        one = np.array([draw_values(r, cfg.draw_plan) for r in a])
+        many = draw_episodes(b, cfg.draw_plan)
         assert many.dtype == np.float64 and np.array_equal(one, many)
     assert all(x.bit_generator.state == y.bit_generator.state for x, y in zip(a, b, strict=True))
     if "friction_static_ratio" in kwargs:
@@ -192,7 +197,7 @@ def test_a_rendered_env_pickles_and_deep_copies():
 
 def test_sb3_adapter_reaches_every_public_attribute_and_renders():
     pytest.importorskip("stable_baselines3")
-    from steer_env.envs.sb3 import make_sb3_vec_env
+    from steer_env.adapters.sb3 import make_sb3_vec_env
 
     venv = make_sb3_vec_env(ID, n_envs=2, seed=0, render_mode="rgb_array")
     single = gym.make(ID).unwrapped
@@ -219,9 +224,9 @@ def test_the_observation_table_is_derived_from_the_spec():
     assert observation_table() in inspect.cleandoc(LaneChangeEnv.__doc__)
     cfg = EnvConfig(privileged=True, observe_context=True, observation_scaling=True,
                     preview_features="bounds+gate")
-    lo, hi = cfg.observation_bounds()
-    names = cfg.observation_names()
-    assert len(names) == len(lo) == len(cfg.observation_scale()) == cfg.obs_dim
+    lo, hi = cfg.observation_bounds
+    names = cfg.observation_names
+    assert len(names) == len(lo) == len(cfg.observation_scale) == cfg.obs_dim
     assert len(set(names)) == len(names)
     k = names.index("speed_mps")
     assert (lo[k], hi[k]) == (0.0, 200.0 / 3.6)
@@ -233,7 +238,7 @@ def test_sb3_video_recorder_records_the_adapter(tmp_path):
     pytest.importorskip("moviepy", reason="VecVideoRecorder writes with moviepy (the zoo extra)")
     from stable_baselines3.common.vec_env import VecVideoRecorder
 
-    from steer_env.envs.sb3 import make_sb3_vec_env
+    from steer_env.adapters.sb3 import make_sb3_vec_env
 
     venv = make_sb3_vec_env(ID, n_envs=2, seed=0, render_mode="rgb_array")
     rec = VecVideoRecorder(venv, str(tmp_path), record_video_trigger=lambda step: step == 0,

@@ -13,7 +13,7 @@ pytest.importorskip("stable_baselines3")
 
 from stable_baselines3.common.vec_env import VecMonitor
 
-from steer_env.envs.sb3 import LaneChangeSB3VecEnv, make_sb3_vec_env
+from steer_env.adapters.sb3 import LaneChangeSB3VecEnv, make_sb3_vec_env
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 
@@ -42,7 +42,7 @@ def test_truncation_sets_timelimit_truncated():
     venv = LaneChangeSB3VecEnv(2, env_id="steer_env/Overtaking-v0")
     venv.seed(1)
     venv.reset()
-    venv.batch.kb.P[:, 29] = 0.2  # P_TMAX: reach the time limit in 4 steps
+    venv.core.kb.P[:, 29] = 0.2  # P_TMAX: reach the time limit in 4 steps
     for _ in range(4):
         _, _, done, infos = venv.step(np.zeros((2, 1), dtype=np.float32))
     assert done.all() and all(i["TimeLimit.truncated"] for i in infos)
@@ -123,7 +123,7 @@ def test_readme_training_example_runs():
 
 
 def test_set_attr_and_set_params_are_validated_at_the_call():
-    from steer_env.envs.sb3 import make_sb3_vec_env
+    from steer_env.adapters.sb3 import make_sb3_vec_env
 
     venv = make_sb3_vec_env("steer_env/Overtaking-v1", n_envs=2, seed=0)
     with pytest.raises(ValueError, match=r"freeplay_rad.*\[0.0, 0.5\]"):
@@ -136,7 +136,7 @@ def test_set_attr_and_set_params_are_validated_at_the_call():
 
 
 def test_step_before_reset_is_refused():
-    from steer_env.envs.sb3 import make_sb3_vec_env
+    from steer_env.adapters.sb3 import make_sb3_vec_env
 
     venv = make_sb3_vec_env("steer_env/Overtaking-v1", n_envs=2, seed=0)
     with pytest.raises(RuntimeError, match="reset"):
@@ -144,7 +144,7 @@ def test_step_before_reset_is_refused():
 
 
 def test_curriculum_through_env_method_and_get_attr():
-    from steer_env.envs.sb3 import make_sb3_vec_env
+    from steer_env.adapters.sb3 import make_sb3_vec_env
 
     venv = make_sb3_vec_env("steer_env/ISO3888-2-v1", n_envs=2, seed=0,
                             freeplay_rad=0.0, friction_nm=0.0)

@@ -13,15 +13,15 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import steer_env
-from steer_env import kernel_layout as KY
+from experiments.cli.simulate import DEFAULT_SIGNALS
 from steer_env.batch import pack_params
-from steer_env.cli.simulate import DEFAULT_SIGNALS
 from steer_env.envs.config import EnvConfig
 from steer_env.envs.lane_change import LaneChangeEnv
+from steer_env.physics import layout
 from steer_env.simulate import simulate
 
 IDS = sorted(steer_env.ENV_IDS)
-HAS_RENDERING = importlib.util.find_spec("steer_env.rendering") is not None
+HAS_RENDERING = importlib.util.find_spec("steer_env.render.topdown") is not None
 ZERO = {"freeplay_rad": 0.0, "friction_nm": 0.0}
 
 
@@ -76,17 +76,17 @@ def test_spaces_and_obs_layout():
     assert env.action_space == gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
     assert len(env.observation_names) == obs.shape[0]
     names = dict(zip(env.observation_names, obs.tolist(), strict=True))
-    st = env.batch.kb.S[0]
+    st = env.core.kb.S[0]
     # the start: centred in the first gate, at rest
-    assert names["y_m"] == pytest.approx(st[KY.S_Y]) and names["psi_rad"] == 0.0
+    assert names["y_m"] == pytest.approx(st[layout.S_Y]) and names["psi_rad"] == 0.0
     assert names["speed_mps"] == pytest.approx(40 / 3.6, rel=1e-6)
-    gate = env.track.bounds_at(st[KY.S_X])
-    assert names["preview_0m_right_m"] == pytest.approx(gate.y_right_m - st[KY.S_Y], abs=1e-6)
-    assert names["preview_0m_left_m"] == pytest.approx(gate.y_left_m - st[KY.S_Y], abs=1e-6)
+    gate = env.track.bounds_at(st[layout.S_X])
+    assert names["preview_0m_right_m"] == pytest.approx(gate.y_right_m - st[layout.S_Y], abs=1e-6)
+    assert names["preview_0m_left_m"] == pytest.approx(gate.y_left_m - st[layout.S_Y], abs=1e-6)
     # 15 m ahead of the CG is the gap before gate 2: the preview shows gate 2's edges
     g2 = env.track.segments[1]
-    assert not (env.track.segments[0].x_end_m >= st[KY.S_X] + 15 >= g2.x_start_m)
-    assert names["preview_15m_right_m"] == pytest.approx(g2.y_right_m - st[KY.S_Y], abs=1e-6)
+    assert not (env.track.segments[0].x_end_m >= st[layout.S_X] + 15 >= g2.x_start_m)
+    assert names["preview_15m_right_m"] == pytest.approx(g2.y_right_m - st[layout.S_Y], abs=1e-6)
     assert names["stuck"] == 1.0 and names["freeplay_rad"] == 0.0
 
 
@@ -158,7 +158,7 @@ def test_default_speed_is_feasible_and_return_equals_minus_jw(track):
     assert infos[-1]["jw_steering"] == pytest.approx(res.terms["steering"], rel=1e-9)
     assert infos[-1]["jw_precision"] == pytest.approx(res.terms["precision"], rel=1e-9)
     assert infos[-1]["jw_comfort"] == pytest.approx(res.terms["comfort"], rel=1e-9)
-    kb_terms = env.batch.kb.terms()[0]  # the batch's own definition of the three terms
+    kb_terms = env.core.kb.terms()[0]  # the batch's own definition of the three terms
     assert [infos[-1][k] for k in ("jw_steering", "jw_precision", "jw_comfort")] == \
         pytest.approx(kb_terms.tolist(), rel=1e-14)
     assert env.unwrapped.get_params()["speed_kmh"] == steer_env.tracks.DEFAULT_SPEED_KMH[track]
@@ -211,7 +211,7 @@ def test_penalty_parameters_and_lateral_acceleration_failure():
 def test_truncation_at_the_time_limit_has_no_penalty():
     env = LaneChangeEnv(track="overtaking", **ZERO)
     env.reset(seed=0)
-    env.batch.kb.P[0, KY.P_TMAX] = 0.3  # reach the time limit after 6 control steps
+    env.core.kb.P[0, layout.P_TMAX] = 0.3  # reach the time limit after 6 control steps
     flags = []
     for _ in range(10):
         _, r, term, trunc, info = env.step(np.zeros(1, dtype=np.float32))
@@ -228,7 +228,7 @@ def test_rate_mode_steering_lock():
     psis = []
     for _ in range(6):
         obs, *_ = env.step(np.ones(1, dtype=np.float32))
-        psis.append(float(env.batch.kb.S[0, KY.S_PSI]))
+        psis.append(float(env.core.kb.S[0, layout.S_PSI]))
     # 8 rad/s * 0.05 s = 0.4 rad per step: the lock stops psi at 0.3 and psi_dot drops to 0
     assert psis[0] == pytest.approx(0.3) and max(psis) == pytest.approx(0.3)
     assert obs[1] == 0.0
@@ -238,7 +238,7 @@ def test_torque_mode_moves_the_steering_wheel():
     env = LaneChangeEnv(track="overtaking", action_mode="torque", **ZERO)
     env.reset(seed=0)
     obs, *_ = env.step(np.array([0.5], dtype=np.float32))
-    assert env.batch.kb.S[0, KY.S_MD] == pytest.approx(7.5) and obs[0] > 0.0
+    assert env.core.kb.S[0, layout.S_MD] == pytest.approx(7.5) and obs[0] > 0.0
 
 
 def test_out_of_range_actions_saturate():
@@ -317,7 +317,7 @@ def test_default_randomisation_ranges_and_fixed_values():
         info = fixed.reset(seed=s)[1]
         assert (info["freeplay_rad"], info["friction_nm"]) == (0.05, 4.05)
         assert info["friction_static_nm"] == pytest.approx(6.075)
-        assert fixed.batch.kb.P[0, KY.P_MS] == pytest.approx(6.075)
+        assert fixed.core.kb.P[0, layout.P_MS] == pytest.approx(6.075)
 
 
 def test_reset_options_fix_one_episode_only():
@@ -339,8 +339,8 @@ def test_speed_randomisation_changes_the_kernel_parameters_consistently():
         info = env.reset(seed=s)[1]
         speeds.add(info["speed_kmh"])
         assert 50.0 <= info["speed_kmh"] <= 70.0
-        core = env.batch
-        assert np.array_equal(core.kb.P[0], core.packed_params(0))
+        core = env.core
+        assert np.array_equal(core.kb.P[0], core.rows.packed_params(0))
         assert core.kb.T_nominal[0] == pytest.approx(125.0 / (info["speed_kmh"] / 3.6))
     assert len(speeds) == 5
 
@@ -350,8 +350,8 @@ def test_fast_parameter_path_equals_pack_params():
                         friction_static_ratio=2.0)
     for s in range(4):
         env.reset(seed=s)
-        ep = env.batch.episode_params(0)
-        assert np.array_equal(env.batch.kb.P[0], pack_params(env.batch.spec_for(ep)))
+        ep = env.core.episode_params(0)
+        assert np.array_equal(env.core.kb.P[0], pack_params(env.core.rows.spec_for(ep)))
 
 
 def test_config_lists_every_kwarg():

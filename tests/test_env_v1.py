@@ -42,7 +42,7 @@ def signal_policy(env: gym.Env, track: str):
     """The track's stored feasible signal as angle actions of ``env`` (psi at each step end)."""
     u = env.unwrapped
     h = u.config.control_dt
-    scale = float(u.batch.scale[0])
+    scale = float(u.core.rows.scale[0])
     return lambda obs, k: float(two_pulse_samples(DEFAULT_SIGNALS[track], (k + 1) * h)[0]) / scale
 
 
@@ -132,7 +132,7 @@ def test_return_is_minus_jw_and_info_jw_matches_simulate(track):
     assert end["is_success"], end["failure"]
     # the same psi(t) through simulate (angle samples at 5 Hz, linear ramps)
     h = env.unwrapped.config.control_dt
-    psi = np.concatenate([[0.0], np.array(infos[0]["actions"]) * env.unwrapped.batch.scale[0]])
+    psi = np.concatenate([[0.0], np.array(infos[0]["actions"]) * env.unwrapped.core.rows.scale[0]])
     sim = simulate(psi, track=track, signal_dt=h)
     assert np.isfinite(sim.jw)
     assert end["jw"] == pytest.approx(sim.jw, rel=1e-9)
@@ -200,11 +200,11 @@ def test_next_gate_preview_tells_the_overtaking_transitions_apart():
     entry = track.segments[1]
     exit_ = track.segments[3]
     corridor, finish = track.segments[2], track.segments[4]
-    st = env.batch.kb.S[0]
+    st = env.core.kb.S[0]
     seen = {}
     for label, seg in (("entry", entry), ("exit", exit_)):
-        st[steer_env.kernel_layout.S_X] = 0.5 * (seg.x_start_m + seg.x_end_m) - 20.0
-        st[steer_env.kernel_layout.S_Y] = 0.0
+        st[steer_env.physics.layout.S_X] = 0.5 * (seg.x_start_m + seg.x_end_m) - 20.0
+        st[steer_env.physics.layout.S_Y] = 0.0
         obs = env.step(np.zeros(1, np.float32))[0]
         seen[label] = dict(zip(names, obs.tolist(), strict=True))
     # the bounds in force 20 m ahead are the same road edges in both transitions ...
@@ -232,8 +232,8 @@ def test_residual_zero_action_plays_the_stored_signal(track):
     psi = np.concatenate([[0.0], two_pulse_samples(DEFAULT_SIGNALS[track], k * h)[0]])
     sim = simulate(psi, track=track, signal_dt=h)
     assert inf_r[-1]["jw"] == pytest.approx(sim.jw, rel=1e-9)
-    assert res.unwrapped.batch.scale[0] == pytest.approx(
-        res.unwrapped.config.residual_gain * plain.unwrapped.batch.scale[0])
+    assert res.unwrapped.core.rows.scale[0] == pytest.approx(
+        res.unwrapped.config.residual_gain * plain.unwrapped.core.rows.scale[0])
 
 
 def test_residual_needs_angle_mode_and_valid_signal():
@@ -267,13 +267,13 @@ def test_start_offset_draws_only_when_on():
         _, ia = a.reset(seed=seed)
         _, ib = b.reset(seed=seed)
         assert ia["freeplay_rad"] == ib["freeplay_rad"]  # same draws before the offset
-        ys.append(float(b.batch.kb.S[0, steer_env.kernel_layout.S_Y]))
-        assert a.batch.kb.S[0, steer_env.kernel_layout.S_Y] == 0.0
+        ys.append(float(b.core.kb.S[0, steer_env.physics.layout.S_Y]))
+        assert a.core.kb.S[0, steer_env.physics.layout.S_Y] == 0.0
     assert len(set(ys)) == 4 and max(abs(y) for y in ys) <= 0.2
 
 
 def test_vector_and_sb3_agree_with_single_on_v1():
-    from steer_env.envs.sb3 import make_sb3_vec_env
+    from steer_env.adapters.sb3 import make_sb3_vec_env
 
     n = 3
     rng = np.random.default_rng(2)

@@ -145,7 +145,7 @@ def sb3_trajectories(venv, n_steps, actions):
 
 
 def test_sb3_adapter_matches_single_envs_bitwise():
-    from steer_env.envs.sb3 import make_sb3_vec_env
+    from steer_env.adapters.sb3 import make_sb3_vec_env
 
     n_envs, n_steps = 4, 150
     actions = action_stream(n_envs, n_steps, seed=9)
@@ -212,7 +212,7 @@ def test_every_sub_env_has_its_own_parameters_and_options():
     venv = LaneChangeVectorEnv(num_envs=n, track="overtaking")
     _, info = venv.reset(seed=0)
     assert len(set(info["freeplay_rad"].tolist())) == n
-    assert np.array_equal(venv.batch.kb.P[:, 2], info["freeplay_rad"])  # P_FREEPLAY
+    assert np.array_equal(venv.core.kb.P[:, 2], info["freeplay_rad"])  # P_FREEPLAY
     fp = np.linspace(0.0, 0.1, n)
     _, info = venv.reset(seed=0, options={"freeplay_rad": fp, "friction_nm": 4.05})
     assert np.array_equal(info["freeplay_rad"], fp)
@@ -235,9 +235,9 @@ def test_vector_parameter_rows_equal_pack_params(n):
     speeds = [None, 55.0] * (n // 2) + [None] * (n % 2)  # mixed fast and slow paths
     for seed in (0, 1):
         venv.reset(seed=seed, options={"speed_kmh": speeds})
-        core = venv.batch
+        core = venv.core
         for i in range(n):
-            assert np.array_equal(core.kb.P[i], core.packed_params(i))
+            assert np.array_equal(core.kb.P[i], core.rows.packed_params(i))
             assert core.kb.T_nominal[i] == core.spec_for(core.episode_params(i)).nominal_time_s
             assert np.array_equal(core.kb.W[i], core.spec_for(core.episode_params(i)).weights)
 
@@ -281,7 +281,7 @@ def test_random_steps_at_range_ends_stay_finite(mode):
             assert np.isfinite(obs).all() and np.isfinite(rew).all()
             assert venv.observation_space.contains(obs)
         total += acts.shape[0] * acts.shape[1]
-        assert np.isfinite(venv.batch.kb.S).sum() >= venv.batch.kb.S.size - 8 * 2  # d may be inf
+        assert np.isfinite(venv.core.kb.S).sum() >= venv.core.kb.S.size - 8 * 2  # d may be inf
     assert total * 3 >= 1e5
 
 

@@ -1,4 +1,4 @@
-"""baselines.grid and ``steer-env grid``: the runner, its resumable cache, outputs and the grid
+"""experiments.grid and ``steer-env grid``: the runner, its resumable cache, outputs and the grid
 specification's errors."""
 
 import json
@@ -14,14 +14,13 @@ from pathlib import Path
 
 import pytest
 
-from baselines import controllers as C
-from baselines import grid as G
 from baselines.driver import PreviewDriver
-from baselines.grid import local  # the local backend calls run_cell from there
-from steer_env.cli import main
+from experiments import controllers, grid
+from experiments.cli import main
+from experiments.grid import local  # the local backend calls run_cell from there
 
 ROOT = Path(__file__).resolve().parents[1]
-SPEC = G.GridSpec("iso3888-2", (0.0, 0.05), (0.0, 4.05))
+SPEC = grid.GridSpec("iso3888-2", (0.0, 0.05), (0.0, 4.05))
 CONTROLLERS = ["optimum-nominal", "driver"]
 
 
@@ -32,7 +31,7 @@ def _table(result):
 @pytest.fixture(scope="module")
 def full(tmp_path_factory):
     out = tmp_path_factory.mktemp("full")
-    return out, G.run_grid(SPEC, CONTROLLERS, out, progress=False)
+    return out, grid.run_grid(SPEC, CONTROLLERS, out, progress=False)
 
 
 def test_runner_on_a_2x2_grid_with_two_controllers(full):
@@ -63,7 +62,7 @@ def test_runner_on_a_2x2_grid_with_two_controllers(full):
 
 def test_outputs(full, tmp_path):
     _, res = full
-    paths = G.write_outputs(res, tmp_path, command="test", plots=True)
+    paths = grid.write_outputs(res, tmp_path, command="test", plots=True)
     data = json.loads(paths["json"].read_text())
     assert len(data["rows"]) == 8 and data["spec"]["freeplay_rad"] == [0.0, 0.05]
     row = data["rows"][0]
@@ -82,7 +81,7 @@ def test_outputs(full, tmp_path):
 
 def test_resume_after_an_interruption_gives_the_same_table(full, tmp_path, monkeypatch):
     calls = []
-    real = G.run_cell
+    real = grid.run_cell
 
     def counting(ctrl, spec, cell, envs):
         calls.append((ctrl.name, cell))
@@ -98,13 +97,13 @@ def test_resume_after_an_interruption_gives_the_same_table(full, tmp_path, monke
             raise Stop
 
     with pytest.raises(Stop):
-        G.run_grid(SPEC, CONTROLLERS, tmp_path, progress=False, on_unit_done=stop_after_three)
-    again = G.run_grid(SPEC, CONTROLLERS, tmp_path, progress=False)
+        grid.run_grid(SPEC, CONTROLLERS, tmp_path, progress=False, on_unit_done=stop_after_three)
+    again = grid.run_grid(SPEC, CONTROLLERS, tmp_path, progress=False)
     assert again.cached == 3 and again.computed == 5
     assert len(calls) == 8 and len(set(calls)) == 8  # no unit done twice
     assert _table(again) == _table(full[1])
     # a third run computes nothing
-    assert G.run_grid(SPEC, CONTROLLERS, tmp_path, progress=False).computed == 0
+    assert grid.run_grid(SPEC, CONTROLLERS, tmp_path, progress=False).computed == 0
 
 
 class _SlowDriver(PreviewDriver):
@@ -120,8 +119,8 @@ def test_resume_after_sigkill_mid_sweep(full, tmp_path, monkeypatch):
     script = textwrap.dedent(f"""
         import sys
         sys.path.insert(0, {str(ROOT / "tests")!r})
-        from baselines import controllers as C
-        from baselines.grid import GridSpec, run_grid
+        from experiments import controllers
+        from experiments.grid import GridSpec, run_grid
         from test_grid import _SlowDriver
         C.register_controller("slow-driver", lambda ctx: _SlowDriver())
         spec = GridSpec("iso3888-2", (0.0, 0.05), (0.0, 4.05))
@@ -144,8 +143,8 @@ def test_resume_after_sigkill_mid_sweep(full, tmp_path, monkeypatch):
     assert 1 <= len(done) < 8
     for f in done:  # every cell file is whole
         json.loads(f.read_text())
-    monkeypatch.setitem(C.CONTROLLERS, "slow-driver", lambda ctx: _SlowDriver())
-    res = G.run_grid(SPEC, ["slow-driver", "optimum-nominal"], out, progress=False)
+    monkeypatch.setitem(controllers.CONTROLLERS, "slow-driver", lambda ctx: _SlowDriver())
+    res = grid.run_grid(SPEC, ["slow-driver", "optimum-nominal"], out, progress=False)
     assert res.cached == len(done) and res.computed == 8 - len(done)
     ref = {(r["controller"], r["freeplay_rad"], r["friction_nm"]): r for r in _table(full[1])}
     for r in _table(res):
@@ -168,23 +167,23 @@ def test_resume_after_sigkill_mid_sweep(full, tmp_path, monkeypatch):
 ])
 def test_bad_axis_specs_raise(tokens, match):
     with pytest.raises(ValueError, match=match) as err:
-        G.parse_axis("--freeplay-rad", tokens, 0.0, 0.5)
+        grid.parse_axis("--freeplay-rad", tokens, 0.0, 0.5)
     assert "--freeplay-rad" in str(err.value)
 
 
 def test_axis_ranges_and_spec_limits():
-    assert G.parse_axis("--x", ["0:0.1:11"], 0.0, 0.5) == tuple(round(0.01 * k, 12)
+    assert grid.parse_axis("--x", ["0:0.1:11"], 0.0, 0.5) == tuple(round(0.01 * k, 12)
                                                              for k in range(11))
-    assert G.parse_axis("--x", ["0", "0.05:0.1:2"], 0.0, 0.5) == (0.0, 0.05, 0.1)
+    assert grid.parse_axis("--x", ["0", "0.05:0.1:2"], 0.0, 0.5) == (0.0, 0.05, 0.1)
     with pytest.raises(ValueError, match="--friction-nm"):
-        G.GridSpec("overtaking", (0.0,), (0.0, 300.0), static_ratio=(2.0,))  # 600 Nm static
+        grid.GridSpec("overtaking", (0.0,), (0.0, 300.0), static_ratio=(2.0,))  # 600 Nm static
     with pytest.raises(ValueError, match="--track"):
-        G.GridSpec("moon")
+        grid.GridSpec("moon")
     with pytest.raises(ValueError, match="--seeds"):
-        G.GridSpec("overtaking", seeds=(0, 0))
+        grid.GridSpec("overtaking", seeds=(0, 0))
     with pytest.raises(ValueError, match="--speed-kmh"):
-        G.GridSpec("overtaking", speed_kmh=(300.0,))
-    assert len(G.GridSpec("overtaking", speed_kmh=(60.0, 80.0)).cells) == 18
+        grid.GridSpec("overtaking", speed_kmh=(300.0,))
+    assert len(grid.GridSpec("overtaking", speed_kmh=(60.0, 80.0)).cells) == 18
 
 
 @pytest.mark.parametrize("argv, match", [
@@ -216,16 +215,16 @@ def test_cli_runs_and_resumes(full, tmp_path, capsys):
 
 
 def test_frontier_is_the_first_freeplay_below_95_percent():
-    spec = G.GridSpec("overtaking", (0.0, 0.1, 0.2), (0.0, 10.0))
+    spec = grid.GridSpec("overtaking", (0.0, 0.1, 0.2), (0.0, 10.0))
     success = {(0.0, 0.0): 1.0, (0.1, 0.0): 0.96, (0.2, 0.0): 0.5,
                (0.0, 10.0): 0.9, (0.1, 10.0): 1.0, (0.2, 10.0): 1.0}
     rows = [{"controller": "c", "speed_kmh": 80.0, "static_ratio": 1.0, "freeplay_rad": fp,
              "friction_nm": fr, "success_rate": s} for (fp, fr), s in success.items()]
-    res = G.GridResult(spec=spec, controllers=["c"], rows=rows, computed=0, cached=6, wall_s=0.0)
-    f = {r["friction_nm"]: r for r in G.frontier(res)}
+    res = grid.GridResult(spec=spec, controllers=["c"], rows=rows, computed=0, cached=6, wall_s=0.0)
+    f = {r["friction_nm"]: r for r in grid.frontier(res)}
     assert f[0.0]["first_failing_freeplay_rad"] == 0.2
     assert f[0.0]["max_robust_freeplay_rad"] == 0.1
     assert f[10.0]["first_failing_freeplay_rad"] == 0.0  # fails at once: later cells ignored
     assert f[10.0]["max_robust_freeplay_rad"] is None
     rows[2]["success_rate"] = 1.0
-    assert G.frontier(res)[0]["first_failing_freeplay_rad"] is None  # robust up to the edge
+    assert grid.frontier(res)[0]["first_failing_freeplay_rad"] is None  # robust up to the edge

@@ -1,17 +1,17 @@
-"""The local backend of ``baselines.grid``: torch and numba on one thread during a sweep,
+"""The local backend of ``experiments.grid``: torch and numba on one thread during a sweep,
 restored after (``_OneThread``)."""
 
 from __future__ import annotations
 
 import numba
 
-from baselines import grid as G
-from baselines.grid import local  # the local backend calls run_cell from there
+from experiments import grid
+from experiments.grid import local  # the local backend calls run_cell from there
 
 
 def test_local_sweep_runs_on_one_thread_and_restores(tmp_path, monkeypatch):
     seen = []
-    real = G.run_cell
+    real = grid.run_cell
 
     def spy(ctrl, spec, cell, envs):
         seen.append(numba.get_num_threads())
@@ -19,6 +19,6 @@ def test_local_sweep_runs_on_one_thread_and_restores(tmp_path, monkeypatch):
 
     monkeypatch.setattr(local, "run_cell", spy)
     before = numba.get_num_threads()
-    G.run_grid(G.GridSpec("iso3888-2", (0.0,), (0.0,)), ["driver"], tmp_path, progress=False)
+    grid.run_grid(grid.GridSpec("iso3888-2", (0.0,), (0.0,)), ["driver"], tmp_path, progress=False)
     assert seen == [1]
     assert numba.get_num_threads() == before

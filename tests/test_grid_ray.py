@@ -10,9 +10,9 @@ import pytest
 
 ray = pytest.importorskip("ray", reason="ray is not installed (pip install 'steer-env[dist]')")
 
-from baselines import grid as G  # noqa: E402
+from experiments import grid  # noqa: E402
 
-SPEC = G.GridSpec("iso3888-2", (0.0, 0.05), (0.0, 4.05))
+SPEC = grid.GridSpec("iso3888-2", (0.0, 0.05), (0.0, 4.05))
 # cheap: the driver, and the nominal optimum read from results/paper's Fig. 12 (no optimising)
 CONTROLLERS = ["driver", "optimum-nominal"]
 
@@ -33,38 +33,38 @@ def local_ray():
 
 
 def test_ray_backend_equals_local_and_resumes(local_ray, tmp_path):
-    ref = G.run_grid(SPEC, CONTROLLERS, tmp_path / "local", progress=False)
-    res = G.run_grid(SPEC, CONTROLLERS, tmp_path / "ray", backend="ray", progress=False)
+    ref = grid.run_grid(SPEC, CONTROLLERS, tmp_path / "local", progress=False)
+    res = grid.run_grid(SPEC, CONTROLLERS, tmp_path / "ray", backend="ray", progress=False)
     assert res.computed == 8 and res.cached == 0
     assert _table(res) == _table(ref)
     assert res.controller_meta.keys() == ref.controller_meta.keys()
     # the Ray run's cache resumes on the local backend: nothing done twice
-    again = G.run_grid(SPEC, CONTROLLERS, tmp_path / "ray", progress=False)
+    again = grid.run_grid(SPEC, CONTROLLERS, tmp_path / "ray", progress=False)
     assert again.computed == 0 and _table(again) == _table(ref)
     assert ray.is_initialized()  # a Ray the caller started is left running
 
 
 def test_ray_task_error_reaches_the_caller(local_ray, tmp_path):
-    spec = G.GridSpec("iso3888-1", (0.0,), (0.0,))
+    spec = grid.GridSpec("iso3888-1", (0.0,), (0.0,))
     with pytest.raises(ValueError, match="track"):
         # a policy trained on another track: the worker's error comes back as a ValueError
-        from baselines import controllers as C
-
+        from baselines import controller
+        from experiments import controllers
         class _Wrong:
             def __call__(self, ctx):
-                return C.PolicyController(lambda obs: [0.0], name="wrong",
-                                          env_id="steer_env/ISO3888-2-v0")
+                return controller.PolicyController(lambda obs: [0.0], name="wrong",
+                                                   env_id="steer_env/ISO3888-2-v0")
 
-        C.register_controller("wrong-track", _Wrong())
+        controllers.register_controller("wrong-track", _Wrong())
         try:
-            G.run_grid(spec, ["wrong-track"], tmp_path, backend="ray", progress=False)
+            grid.run_grid(spec, ["wrong-track"], tmp_path, backend="ray", progress=False)
         finally:
-            C.CONTROLLERS.pop("wrong-track")
+            controllers.CONTROLLERS.pop("wrong-track")
 
 
 def test_ray_is_imported_only_with_the_ray_backend(tmp_path):
-    code = ("import sys; from baselines import grid as G; "
-            "G.run_grid(G.GridSpec('iso3888-2', (0.0,), (0.0,)), ['driver'], sys.argv[1], "
+    code = ("import sys; from experiments import grid; "
+            "grid.run_grid(grid.GridSpec('iso3888-2', (0.0,), (0.0,)), ['driver'], sys.argv[1], "
             "progress=False); print('ray' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True,
                          text=True, check=True)
@@ -72,7 +72,7 @@ def test_ray_is_imported_only_with_the_ray_backend(tmp_path):
 
 
 def test_cli_backend_ray(local_ray, tmp_path, capsys):
-    from steer_env.cli import main
+    from experiments.cli import main
 
     argv = ["grid", "--track", "iso3888-2", "--controllers", "driver", "--freeplay-rad", "0",
             "0.05", "--friction-nm", "0", "--out-dir", str(tmp_path), "--no-progress",

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from baselines.optimise import OptimiseConfig
-from baselines.paper import protocol
+from experiments.paper import points, protocol
 
 TINY = OptimiseConfig(popsize=4, n_starts=1, max_generations=2, n_screen=4, patience=2,
                       min_restart_generations=1)
@@ -30,13 +30,13 @@ def _fig12(out: Path, log: Callable[[str], None]) -> Any:
 
 
 def _fig10(out: Path, log: Callable[[str], None]) -> Any:
-    pts, _ = protocol.run_fig10(out, corridors_m=(100.0,), speeds_kmh=(60.0, 80.0),
+    pts, _ = points.run_fig10(out, corridors_m=(100.0,), speeds_kmh=(60.0, 80.0),
                                 config=TINY, log=log)
     return [(p.params.tolist(), p.jw, p.a_y_max) for p in pts]
 
 
 def _speeds(out: Path, log: Callable[[str], None]) -> Any:
-    recs, _ = protocol.run_speed_check(out, speeds_kmh=(35.0, 40.0), config=TINY, log=log)
+    recs, _ = points.run_speed_check(out, speeds_kmh=(35.0, 40.0), config=TINY, log=log)
     return recs
 
 

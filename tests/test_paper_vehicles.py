@@ -4,8 +4,8 @@ import json
 
 import numpy as np
 
-from baselines.paper.protocol import grid_family, manoeuvre_spec
-from baselines.paper.vehicles import comparison_lines, write_vehicle_comparison
+from experiments.paper.protocol import grid_family, manoeuvre_spec
+from experiments.paper.vehicles import comparison_lines, write_vehicle_comparison
 from steer_env.params import VEHICLES, VehicleParams
 
 

@@ -13,7 +13,7 @@ import steer_env as se
     [
         (se.SteeringParams, "freeplay_rad", -0.01, "[0.0, 0.5]"),
         (se.SteeringParams, "freeplay_rad", math.nan, "[0.0, 0.5]"),
-        (se.SteeringParams, "friction_kinetic_nm", 1e4, "[0.0, 500.0]"),
+        (se.SteeringParams, "friction_nm", 1e4, "[0.0, 500.0]"),
         (se.SteeringParams, "gear_ratio", 0.0, "[1.0, 100.0]"),
         (se.SteeringParams, "inertia_kgm2", math.inf, "[0.01, 100.0]"),
         (se.VehicleParams, "mass_kg", 10.0, "[100.0, 50000.0]"),
@@ -29,9 +29,9 @@ def test_out_of_range_field(cls, field, value, rng):
 
 
 def test_static_friction_below_kinetic_is_rejected():
-    with pytest.raises(ValueError, match=r"friction_static_nm .*friction_kinetic_nm"):
-        se.SteeringParams(friction_kinetic_nm=5.0, friction_static_nm=4.0)
-    assert se.SteeringParams(friction_kinetic_nm=5.0).friction_static_nm == 5.0
+    with pytest.raises(ValueError, match=r"friction_static_nm .*friction_nm"):
+        se.SteeringParams(friction_nm=5.0, friction_static_nm=4.0)
+    assert se.SteeringParams(friction_nm=5.0).friction_static_nm == 5.0
 
 
 def test_bad_tyre_and_geometry():

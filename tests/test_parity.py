@@ -5,10 +5,9 @@ import pytest
 
 import steer_env as se
 from baselines.sinusoid import TwoPulse
-from steer_env import kernel as K
-from steer_env import kernel_layout as KY
+from experiments.cli.simulate import DEFAULT_SIGNALS
 from steer_env.batch import KernelBatch, RunSpec
-from steer_env.cli.simulate import DEFAULT_SIGNALS
+from steer_env.physics import kernel, layout
 from steer_env.tracks import iso3888_2
 
 FIELDS = ("t", "psi", "psi_dot", "phi", "phi_dot", "x", "y", "yaw", "v_y", "yaw_rate", "a_y",
@@ -18,7 +17,7 @@ FIELDS = ("t", "psi", "psi_dot", "phi", "phi_dot", "x", "y", "yaw", "v_y", "yaw_
 def test_batch_rows_equal_single_runs_bitwise():
     base = np.array(DEFAULT_SIGNALS["iso3888-2"])
     sigs = [TwoPulse(*(base * s)) for s in (1.0, 0.97, 1.03, 0.9)]
-    params = [se.SteeringParams(freeplay_rad=f, friction_kinetic_nm=m)
+    params = [se.SteeringParams(freeplay_rad=f, friction_nm=m)
               for f, m in ((0, 0), (0.05, 4.05), (0.1, 8.1), (0.02, 1.0))]
     speeds = [40.0, 42.0, 38.0, 40.0]
     specs = [se.make_run_spec("iso3888-2", v, steering=p)
@@ -38,15 +37,15 @@ def test_serial_and_parallel_kernels_agree_bitwise():
     track = iso3888_2()
     b = 96
     specs = [RunSpec(steering=se.SteeringParams(freeplay_rad=rng.uniform(0, 0.1),
-                                                friction_kinetic_nm=rng.uniform(0, 8.1)),
+                                                friction_nm=rng.uniform(0, 8.1)),
                      track=track, speed_kmh=rng.uniform(35, 45), stop_on_violation=bool(i % 2))
              for i in range(b)]
     t = np.arange(1, 121) * 0.05
     u = 1.5 * np.sin(np.pi * t)[None, :] * rng.uniform(0.8, 1.2, (b, 1))
     out = []
-    for run in (K.run_serial, K.run_parallel):
+    for run in (kernel.run_serial, kernel.run_parallel):
         batch = KernelBatch(specs)
-        rec = np.zeros((b, u.shape[1] + 1, KY.NREC))
+        rec = np.zeros((b, u.shape[1] + 1, layout.NREC))
         run(batch.S, batch.P, batch.SEG, batch.NSEG, u, 50, 1e-3, rec, True)
         out.append((batch.S.copy(), rec))
     np.testing.assert_array_equal(out[0][0], out[1][0])
@@ -55,7 +54,7 @@ def test_serial_and_parallel_kernels_agree_bitwise():
 
 def test_stepping_in_pieces_equals_one_call():
     """An env steps one control segment at a time: the same trajectory as one long call."""
-    spec = RunSpec(steering=se.SteeringParams(freeplay_rad=0.05, friction_kinetic_nm=4.05),
+    spec = RunSpec(steering=se.SteeringParams(freeplay_rad=0.05, friction_nm=4.05),
                    track=iso3888_2(), speed_kmh=40.0)
     u = 1.4 * np.sin(np.pi * np.arange(1, 101) * 0.05)[None, :]
     whole = KernelBatch([spec])
@@ -74,6 +73,6 @@ def test_reset_with_initial_steering_angle_equals_simulate():
     kb.reset(psi0_rad=np.full(2, samples[0]))
     kb.step(np.tile(samples[1:], (2, 1)), 50)
     ref = se.simulate(samples, track="iso3888-2", speed_kmh=40.0, signal_dt=0.05)
-    assert kb.jw_so_far()[0] == ref.jw_raw and kb.S[0, KY.S_PSI] == ref.psi[-1]
+    assert kb.jw_so_far()[0] == ref.jw_raw and kb.S[0, layout.S_PSI] == ref.psi[-1]
     with pytest.raises(ValueError, match="psi0_rad"):
         kb.reset(psi0_rad=np.zeros(3))

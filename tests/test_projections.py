@@ -95,6 +95,6 @@ def test_nan_passes_through_luz_and_tar_alike():
 
 
 def test_kernel_luz_agrees_on_nan():
-    from steer_env import kernel as K
+    from steer_env.physics import kernel
 
-    assert np.isnan(K.luz_scalar(float("nan"), 0.1))
+    assert np.isnan(kernel.luz_scalar(float("nan"), 0.1))

@@ -17,10 +17,10 @@ pytest.importorskip("pygame")
 pytest.importorskip("highway_env")
 
 import steer_env  # noqa: F401  (registers the ids)
-from steer_env.cli import main
-from steer_env.frames import RenderFrame, deepest_contact, frame_from_batch
+from experiments.cli import main
 from steer_env.params import VehicleParams
-from steer_env.rendering import CONTACT, STUCK, LaneChangeRenderer
+from steer_env.render.frames import RenderFrame, deepest_contact, frame_from_core
+from steer_env.render.topdown import CONTACT, STUCK, LaneChangeRenderer
 from steer_env.tracks import Segment, Track, iso3888_2
 
 # one gate from X = 10 to 20 m, edges at Y = -1 and +1 (a 2 m corridor)
@@ -120,19 +120,19 @@ def test_violation_highlights_the_contact():
     r.close()
 
 
-def test_frame_from_batch_carries_rate_and_episode_parameters():
+def test_frame_from_core_carries_rate_and_episode_parameters():
     import gymnasium as gym
 
     env = gym.make("steer_env/ISO3888-2-v1")
     env.reset(seed=0, options={"freeplay_rad": 0.07, "friction_nm": 6.0})
-    f = frame_from_batch(env.unwrapped.batch)
+    f = frame_from_core(env.unwrapped.core)
     assert (f.freeplay_rad, f.friction_nm) == (0.07, 6.0)
     assert f.stuck  # at rest at the start: the wheels are stuck (phi_dot == 0.0)
     env.step(np.array([1.0], dtype=np.float32))
-    f = frame_from_batch(env.unwrapped.batch)
-    from steer_env.kernel_layout import S_PHI_DOT
+    f = frame_from_core(env.unwrapped.core)
+    from steer_env.physics.layout import S_PHI_DOT
 
-    assert f.phi_dot_rad_s == env.unwrapped.batch.kb.S[0, S_PHI_DOT]
+    assert f.phi_dot_rad_s == env.unwrapped.core.kb.S[0, S_PHI_DOT]
     env.close()
 
 
@@ -169,7 +169,7 @@ def test_compare_runs_an_agent_run_directory():
     """A shipped agent (its own -v1 id and keywords, 5 Hz) beside the nominal optimum on the
     same cell: both paths start at the track's start, the agent's ends past the finish."""
     pytest.importorskip("stable_baselines3")
-    from baselines.compare import compare_runs
+    from experiments.compare import compare_runs
 
     root = Path(__file__).resolve().parents[1]
     agent = root / "results/agents/ppo_iso3888-2_residual_s0"

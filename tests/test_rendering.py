@@ -17,9 +17,9 @@ os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 pytest.importorskip("pygame")
 pytest.importorskip("highway_env")
 
-from steer_env.frames import RenderFrame, frames_from_result
 from steer_env.params import VehicleParams
-from steer_env.rendering import LaneChangeRenderer
+from steer_env.render.frames import RenderFrame, frames_from_result
+from steer_env.render.topdown import LaneChangeRenderer
 from steer_env.tracks import get_track, iso3888_2
 
 ENV_IDS = ("steer_env/ISO3888-2-v0", "steer_env/ISO3888-1-v0", "steer_env/Overtaking-v0")
@@ -153,7 +153,7 @@ def test_import_steer_env_stays_light() -> None:
         "import sys, gymnasium, steer_env\n"
         "if 'steer_env/ISO3888-2-v0' in gymnasium.registry:\n"
         "    gymnasium.make('steer_env/ISO3888-2-v0').reset(seed=0)\n"
-        "bad = [m for m in ('pygame', 'highway_env', 'imageio', 'steer_env.rendering')\n"
+        "bad = [m for m in ('pygame', 'highway_env', 'imageio', 'steer_env.render.topdown')\n"
         "       if m in sys.modules]\n"
         "assert not bad, bad\n"
     )
@@ -196,7 +196,7 @@ def test_env_render_rgb_array(env_id: str) -> None:
 def test_cli_render_writes_gif(tmp_path: Path) -> None:
     import imageio.v3 as iio
 
-    from steer_env.cli import main
+    from experiments.cli import main
 
     out = tmp_path / "episode.gif"
     assert main(["render", "--policy", "signal", "--max-steps", "6", "--fps", "10",
@@ -229,7 +229,7 @@ def test_signal_policy_finishes_the_track() -> None:
 
     import gymnasium
 
-    from steer_env.cli.render import make_policy, run_episode
+    from experiments.cli.render import make_policy, run_episode
 
     env = gymnasium.make(ENV_IDS[0], render_mode="rgb_array", action_mode="angle",
                          freeplay_rad=0.0, friction_nm=0.0)
@@ -248,7 +248,7 @@ def test_signal_policy_finishes_the_track() -> None:
 def test_cli_render_other_policies(tmp_path: Path, policy: str) -> None:
     import imageio.v3 as iio
 
-    from steer_env.cli import main
+    from experiments.cli import main
 
     out = tmp_path / "p.gif"
     assert main(["render", "--policy", policy, "--env-id", ENV_IDS[2], "--max-steps", "3",
@@ -260,7 +260,7 @@ def test_cli_render_other_policies(tmp_path: Path, policy: str) -> None:
 def test_cli_render_refuses_a_frame_rate_out_of_range(tmp_path: Path, fps: str,
                                                       capsys: pytest.CaptureFixture[str]
                                                       ) -> None:
-    from steer_env.cli import main
+    from experiments.cli import main
 
     with pytest.raises(SystemExit) as exc:
         main(["render", "--fps", fps, "--out", str(tmp_path / "x.gif")])
@@ -273,7 +273,7 @@ def test_cli_render_rejects_bad_output(tmp_path: Path, capsys: pytest.CaptureFix
                                        ) -> None:
     import importlib.util
 
-    from steer_env.cli import main
+    from experiments.cli import main
 
     with pytest.raises(SystemExit) as exc:
         main(["render", "--out", str(tmp_path / "x.avi")])

@@ -14,10 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from baselines import headline as H
-from baselines import reproduce as R
-from baselines import results_readme as W
-from steer_env.cli import build_parser, main
+from experiments import headline, reproduce, results_readme
+from experiments.cli import build_parser, main
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "results" / "paper"
@@ -33,10 +31,12 @@ def job(tmp_path_factory):
     out = tmp_path_factory.mktemp("results")
     shutil.copytree(PAPER, out / "paper")  # the committed cache: the paper stage is a replay
     logs: list[str] = []
-    res = R.run_reproduce(out, tracks=["overtaking"], controllers=["optimum-nominal", "driver"],
-                          agents=[AGENT] if HAVE_RL else [], agents_dir=ROOT / "results" /
-                          "agents", freeplay_rad=FP, friction_nm=FR, progress=False,
-                          command="test reproduce", log=logs.append)
+    res = reproduce.run_reproduce(out, tracks=["overtaking"],
+                                  controllers=["optimum-nominal", "driver"],
+                                  agents=[AGENT] if HAVE_RL else [],
+                                  agents_dir=ROOT / "results" / "agents", freeplay_rad=FP,
+                                  friction_nm=FR, progress=False, command="test reproduce",
+                                  log=logs.append)
     return out, res, logs
 
 
@@ -108,12 +108,12 @@ def test_generated_sentences_match_the_numbers(job):
 def test_rerun_is_cached(job, tmp_path):
     out, res, _ = job
     logs: list[str] = []
-    again = R.run_reproduce(out, tracks=["overtaking"], controllers=["optimum-nominal",
-                                                                     "driver"],
-                            agents=[AGENT] if HAVE_RL else [],
-                            agents_dir=ROOT / "results" / "agents", freeplay_rad=FP,
-                            friction_nm=FR, progress=False, command="test reproduce",
-                            log=logs.append)
+    again = reproduce.run_reproduce(out, tracks=["overtaking"], controllers=["optimum-nominal",
+                                                                             "driver"],
+                                    agents=[AGENT] if HAVE_RL else [],
+                                    agents_dir=ROOT / "results" / "agents", freeplay_rad=FP,
+                                    friction_nm=FR, progress=False, command="test reproduce",
+                                    log=logs.append)
     assert f"  overtaking: 0 units computed, {4 * (2 + HAVE_RL)} from the cache" in logs
     strip = re.compile(r"(commit `[^`]*`, [^)]*\)|Stage wall times.*)")
     assert strip.sub("", again.readme.read_text()) == strip.sub("", res.readme.read_text())
@@ -151,17 +151,17 @@ NO_FP = {(0.0, fr) for fr in FR}
      "the nominal open-loop optimum finishes every cell"),
 ])
 def test_templates_follow_the_numbers(finish, verdict, words):
-    t = H.summarise_track(_synthetic(finish))
-    f = H.finding([t])
+    t = headline.summarise_track(_synthetic(finish))
+    f = headline.finding([t])
     assert f.verdict == verdict
-    text = " ".join(W.finding_sentences(f))
+    text = " ".join(results_readme.finding_sentences(f))
     assert words in text
     if verdict != "untested":
         assert "2.00x" in text  # jw 2 against a per-cell optimum of 1
     drv = t.get("driver")
     assert drv.finished == len(finish["driver"]) and drv.jw_ratio == pytest.approx(2.0)
     assert drv.mean_regret == pytest.approx(1.0)
-    table = W.comparison_table([t])
+    table = results_readme.comparison_table([t])
     assert f"| overtaking | driver | closed-loop (driver) | {drv.finished} of 4 |" in table
 
 
@@ -170,17 +170,17 @@ def test_reference_prefers_the_per_cell_controller():
     for r in rows:
         if r["controller"] == "optimum-cell":
             r["jw"] = 2.0
-    t = H.summarise_track(rows)
+    t = headline.summarise_track(rows)
     assert "optimum-cell" in t.reference and t.get("driver").jw_ratio == pytest.approx(2.0)
 
 
 def test_agents_need_a_run_and_the_rl_extra(tmp_path, monkeypatch):
-    found, notes = R.find_agents(["nobody"], tmp_path)
+    found, notes = reproduce.find_agents(["nobody"], tmp_path)
     assert found == [] and "nobody: no trained run" in notes[0]
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec",
                         lambda name, *a: None if name == "stable_baselines3" else real(name, *a))
-    found, notes = R.find_agents([AGENT], ROOT / "results" / "agents")
+    found, notes = reproduce.find_agents([AGENT], ROOT / "results" / "agents")
     assert found == [] and len(notes) == 1
     assert "the rl extra is not installed (pip install 'steer-env[rl]')" in notes[0]
 

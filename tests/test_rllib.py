@@ -1,5 +1,5 @@
 """Ray RLlib against the real package: one PPO iteration on a remote env runner, and the
-creator's single / native-vector envs (``steer_env.rllib``)."""
+creator's single / native-vector envs (``steer_env.adapters.rllib``)."""
 
 from __future__ import annotations
 
@@ -17,11 +17,12 @@ import ray
 from ray.rllib.algorithms.ppo import PPOConfig
 
 import steer_env
-from steer_env.rllib import make_rllib_env, register_rllib_envs
+from steer_env.adapters.rllib import make_rllib_env, register_rllib_envs
 
 
 def test_import_steer_env_does_not_import_ray():
-    code = "import sys, steer_env; print('ray' in sys.modules, 'steer_env.rllib' in sys.modules)"
+    code = ("import sys, steer_env; "
+            "print('ray' in sys.modules, 'steer_env.adapters.rllib' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False False"
 

@@ -16,7 +16,7 @@ def ramp_hold(target: float, ramp_s: float, hold_s: float) -> np.ndarray:
 
 @pytest.mark.parametrize("freeplay, friction", [(0.0, 4.05), (0.05, 8.1), (0.1, 8.1)])
 def test_stuck_wheel_stays_exactly_stuck_inside_effective_dead_zone(freeplay, friction):
-    sp = se.SteeringParams(freeplay_rad=freeplay, friction_kinetic_nm=friction)
+    sp = se.SteeringParams(freeplay_rad=freeplay, friction_nm=friction)
     edge = sp.effective_dead_zone_rad  # freeplay + M_T0S / (p K)
     phi, w = simulate_steering_full(ramp_hold(0.999 * edge, 2.0, 2.0), 0.0, DT, sp)
     assert np.all(phi == 0.0) and np.all(w == 0.0)
@@ -25,7 +25,7 @@ def test_stuck_wheel_stays_exactly_stuck_inside_effective_dead_zone(freeplay, fr
 
 
 def test_stuck_under_aligning_moment_until_static_friction():
-    sp = se.SteeringParams(friction_kinetic_nm=3.0, friction_static_nm=6.0)
+    sp = se.SteeringParams(friction_nm=3.0, friction_static_nm=6.0)
     psi = np.zeros(3000)
     phi, w = simulate_steering_full(psi, np.full_like(psi, 5.99), DT, sp)
     assert np.all(phi == 0.0) and np.all(w == 0.0)
@@ -43,7 +43,7 @@ def test_stuck_under_aligning_moment_until_static_friction():
 def test_hysteresis_width_matches_effective_dead_zone():
     """Slow triangle psi, M_phi = 0: on each quasi-static slip branch the gear gap psi - p*phi
     equals +/-(e0 + (M_T0K + mu_phi*phi')/(p K)) (eq. 12 plus the viscous term)."""
-    sp = se.SteeringParams(freeplay_rad=0.05, friction_kinetic_nm=8.1)
+    sp = se.SteeringParams(freeplay_rad=0.05, friction_nm=8.1)
     rate = 0.02  # rad/s at the steering wheel
     amp = 0.5
     quarter = int(amp / rate / DT)
@@ -51,7 +51,7 @@ def test_hysteresis_width_matches_effective_dead_zone():
     psi = np.concatenate([np.linspace(0, -amp, quarter + 1), up[1:], up[::-1][1:], up[1:]])
     phi = se.simulate_steering(psi, 0.0, DT, sp)
     p, k = sp.gear_ratio, sp.stiffness_nm_per_rad
-    half = sp.freeplay_rad + (sp.friction_kinetic_nm + sp.damping_nms_per_rad * rate / p) / (p * k)
+    half = sp.freeplay_rad + (sp.friction_nm + sp.damping_nms_per_rad * rate / p) / (p * k)
     gap = psi - p * phi
     # mid-branch samples (well away from the reversals)
     n_up = slice(quarter + quarter // 2, quarter + 3 * quarter // 2)
@@ -72,7 +72,7 @@ def _energy(psi: float, phi: np.ndarray, w: np.ndarray, sp: se.SteeringParams) -
 @pytest.mark.parametrize("damping, friction", [(0.0, 0.0), (0.0, 2.0), (30.0, 1.0)])
 def test_no_energy_gain_in_free_oscillation(damping, friction):
     """Steering wheel steps to 0.3 rad and holds: the wheels oscillate freely about the gear."""
-    sp = se.SteeringParams(freeplay_rad=0.05, friction_kinetic_nm=friction,
+    sp = se.SteeringParams(freeplay_rad=0.05, friction_nm=friction,
                            damping_nms_per_rad=damping)
     psi0 = 0.3
     psi = np.full(20000, psi0)
@@ -94,7 +94,7 @@ def test_no_energy_gain_in_free_oscillation(damping, friction):
 @pytest.mark.parametrize("freeplay", [0.0, 0.05])
 def test_no_chatter_at_velocity_reversals(freeplay):
     """Slow sine psi with friction: exactly one stick phase per reversal of psi."""
-    sp = se.SteeringParams(freeplay_rad=freeplay, friction_kinetic_nm=8.1)
+    sp = se.SteeringParams(freeplay_rad=freeplay, friction_nm=8.1)
     t = np.arange(0, 6.0, DT)
     psi = 0.3 * np.sin(2 * np.pi * 0.5 * t)  # 6 reversals
     _, w = simulate_steering_full(psi, 0.0, DT, sp)
@@ -106,7 +106,7 @@ def test_no_chatter_at_velocity_reversals(freeplay):
 
 
 def test_stribeck_breakaway_needs_static_level():
-    sp = se.SteeringParams(friction_kinetic_nm=2.0, friction_static_nm=6.0,
+    sp = se.SteeringParams(friction_nm=2.0, friction_static_nm=6.0,
                            stribeck_velocity_rad_s=0.01)
     psi = np.zeros(2000)
     phi, _ = simulate_steering_full(psi, np.full_like(psi, 5.9), DT, sp)

@@ -25,7 +25,7 @@ TINY = ["--hyperparams", "n_envs=2", "n_steps=64", "batch_size=64", "n_epochs=1"
 
 
 def _train(run: Path, steps: int, *extra: str) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "steer_env.cli", "train", "--run-dir", str(run), "--timesteps",
+    cmd = [sys.executable, "-m", "experiments.cli", "train", "--run-dir", str(run), "--timesteps",
            str(steps), "--no-progress", "--eval-every", "0", "--eval-episodes", "1",
            "--checkpoint-every", "128", *extra]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
@@ -166,7 +166,7 @@ def _cli_on_tmpfs(mount: Path, options: str, *args: str) -> subprocess.Completed
     mount.mkdir(exist_ok=True)
     script = 'mount -t tmpfs -o "$1" tmpfs "$2" && shift 2 && exec "$@"'
     return subprocess.run(["unshare", "-m", "sh", "-c", script, "sh", options, str(mount),
-                           sys.executable, "-m", "steer_env.cli", *args],
+                           sys.executable, "-m", "experiments.cli", *args],
                           capture_output=True, text=True, timeout=300)
 
 
@@ -241,7 +241,7 @@ def test_full_disk_is_a_message(tmp_path, trained_run, case):
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "steer_env.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "experiments.cli", *args], capture_output=True,
                           text=True, timeout=300)
 
 

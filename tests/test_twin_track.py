@@ -7,11 +7,9 @@ import numpy as np
 import pytest
 
 import steer_env as se
-from steer_env import kernel as K
-from steer_env import kernel_layout as KY
-from steer_env import kernel_vehicle as KV
 from steer_env.batch import KernelBatch, RunSpec, check_stability
 from steer_env.params import GRAVITY_MPS2, VEHICLES
+from steer_env.physics import kernel, layout, vehicle
 from steer_env.tracks import iso3888_2
 
 TWIN = VEHICLES["twin_track"]
@@ -35,7 +33,7 @@ def test_linear_limit_matches_the_single_track_yaw_rate_gain(speed_kmh, tyre):
     within 2 % (both models share their axle cornering stiffnesses)."""
     veh = TWIN.replace(tyre=tyre, trail_m=0.0)
     last = steady(veh, 0.02, speed_kmh)
-    gain = last[KY.R_R] / last[KY.R_PHI]
+    gain = last[layout.R_R] / last[layout.R_PHI]
     assert gain == pytest.approx(veh.yaw_rate_gain(speed_kmh / 3.6), rel=0.02)
     # tighter in fact: load transfer and Ackermann enter at second order in the steer
     assert gain == pytest.approx(veh.yaw_rate_gain(speed_kmh / 3.6), rel=2e-3)
@@ -47,10 +45,11 @@ def test_steady_roll_angle_is_the_analytic_roll_gradient():
     v = TWIN
     ms, h = v.sprung_mass_kg, v.roll_arm_m
     k = v.roll_stiffness_front_nm_per_rad + v.roll_stiffness_rear_nm_per_rad
-    expected = ms * h * last[KY.R_AY] / (k - ms * GRAVITY_MPS2 * h)
-    assert last[KY.R_AY] > 2.0  # a real corner, not the linear limit
-    assert last[KY.R_ROLL] == pytest.approx(expected, rel=0.02)
-    assert last[KY.R_ROLL] == pytest.approx(v.roll_gradient_rad_per_mps2 * last[KY.R_AY], rel=1e-9)
+    expected = ms * h * last[layout.R_AY] / (k - ms * GRAVITY_MPS2 * h)
+    assert last[layout.R_AY] > 2.0  # a real corner, not the linear limit
+    assert last[layout.R_ROLL] == pytest.approx(expected, rel=0.02)
+    assert last[layout.R_ROLL] == pytest.approx(v.roll_gradient_rad_per_mps2 * last[layout.R_AY],
+                                                rel=1e-9)
     assert np.degrees(v.roll_gradient_rad_per_mps2 * GRAVITY_MPS2) == pytest.approx(4.1, abs=0.05)
 
 
@@ -59,11 +58,11 @@ def test_steady_load_transfer_balances_the_overturning_moment():
     overturning moment m h a_y plus that of its sprung CG shifted by roll, m_s g h' roll."""
     last = steady(TWIN, 0.6, 60.0)
     v = TWIN
-    dfz_f = 0.5 * (last[KY.R_FZ_FR] - last[KY.R_FZ_FL])
-    dfz_r = 0.5 * (last[KY.R_FZ_RR] - last[KY.R_FZ_RL])
+    dfz_f = 0.5 * (last[layout.R_FZ_FR] - last[layout.R_FZ_FL])
+    dfz_r = 0.5 * (last[layout.R_FZ_RR] - last[layout.R_FZ_RL])
     moment = dfz_f * v.track_front_m + dfz_r * v.track_rear_m
-    expected = (v.mass_kg * v.cg_height_m * last[KY.R_AY]
-                + v.roll_gravity_stiffness_nm_per_rad * last[KY.R_ROLL])
+    expected = (v.mass_kg * v.cg_height_m * last[layout.R_AY]
+                + v.roll_gravity_stiffness_nm_per_rad * last[layout.R_ROLL])
     assert dfz_f > 0.0 and dfz_r > 0.0  # a left turn loads the right wheels
     assert moment == pytest.approx(expected, rel=1e-6)
 
@@ -80,20 +79,20 @@ def test_axle_wheel_loads_sum_to_the_static_axle_load_at_every_substep(vehicle):
     br = se.simulate_batch(psi[None, :], [se.make_run_spec("iso3888-2", 40.0, vehicle=vehicle)],
                            signal_dt=dt)
     rec = br.rec[0]
-    front = rec[:, KY.R_FZ_FL] + rec[:, KY.R_FZ_FR]
-    rear = rec[:, KY.R_FZ_RL] + rec[:, KY.R_FZ_RR]
+    front = rec[:, layout.R_FZ_FL] + rec[:, layout.R_FZ_FR]
+    rear = rec[:, layout.R_FZ_RL] + rec[:, layout.R_FZ_RR]
     np.testing.assert_allclose(front, vehicle.load_front_n, rtol=1e-12)
     np.testing.assert_allclose(rear, vehicle.load_rear_n, rtol=1e-12)
-    loads = rec[:, KY.R_FZ_FL:KY.R_FZ_RR + 1]
+    loads = rec[:, layout.R_FZ_FL:layout.R_FZ_RR + 1]
     assert loads.min() >= 0.0
-    assert np.ptp(rec[:, KY.R_FZ_FL]) > 1000.0  # the loads do move
+    assert np.ptp(rec[:, layout.R_FZ_FL]) > 1000.0  # the loads do move
     if vehicle.cg_height_m > 0.6:
         assert np.count_nonzero(loads == 0.0) > 0  # a wheel lifted
 
 
 def _specs():
     track = iso3888_2()
-    return [RunSpec(steering=se.SteeringParams(freeplay_rad=fp, friction_kinetic_nm=fr),
+    return [RunSpec(steering=se.SteeringParams(freeplay_rad=fp, friction_nm=fr),
                     vehicle=veh, track=track, speed_kmh=speed)
             for fp, fr, veh, speed in ((0.05, 4.05, TWIN, 40.0),
                                        (0.0, 0.0, VEHICLES["single_track"], 40.0),
@@ -106,17 +105,17 @@ def test_twin_track_row_alone_equals_it_inside_a_batch_bitwise():
     t = np.arange(1, 121) * 0.05
     u = 1.5 * np.sin(np.pi * t)[None, :] * np.linspace(0.9, 1.1, len(specs))[:, None]
     batch = KernelBatch(specs)
-    rec = np.zeros((len(specs), u.shape[1] + 1, KY.NREC))
+    rec = np.zeros((len(specs), u.shape[1] + 1, layout.NREC))
     batch.step(u, 50, rec)
     for i in (0, 2, 7):
         one = KernelBatch([specs[i]])
-        rec1 = np.zeros((1, u.shape[1] + 1, KY.NREC))
+        rec1 = np.zeros((1, u.shape[1] + 1, layout.NREC))
         one.step(u[i:i + 1], 50, rec1)
         np.testing.assert_array_equal(one.S[0], batch.S[i])
         np.testing.assert_array_equal(rec1[0], rec[i])
     # the single-track row carries no roll or wheel loads
-    assert not np.any(rec[1, :, KY.R_ROLL:])
-    assert np.any(rec[0, :, KY.R_ROLL] != 0.0)
+    assert not np.any(rec[1, :, layout.R_ROLL:])
+    assert np.any(rec[0, :, layout.R_ROLL] != 0.0)
 
 
 def test_serial_and_parallel_agree_bitwise_with_twin_track_rows():
@@ -124,7 +123,7 @@ def test_serial_and_parallel_agree_bitwise_with_twin_track_rows():
     t = np.arange(1, 81) * 0.05
     u = np.tile(1.4 * np.sin(np.pi * t), (len(specs), 1))
     out = []
-    for run in (K.run_serial, K.run_parallel):
+    for run in (kernel.run_serial, kernel.run_parallel):
         batch = KernelBatch(specs)
         run(batch.S, batch.P, batch.SEG, batch.NSEG, u, 50, 1e-3, np.zeros((1, 1, 1)), False)
         out.append(batch.S.copy())
@@ -142,7 +141,7 @@ def test_halving_dt_converges_at_second_order():
                                                         duration_s=2.0)],
                                dt=dt, signal_dt=0.01)
         rec[dt] = br.rec[0]
-    for col in (KY.R_FZ_FL, KY.R_ROLL, KY.R_Y):
+    for col in (layout.R_FZ_FL, layout.R_ROLL, layout.R_Y):
         e2, e1 = (np.max(np.abs(rec[dt][:, col] - rec[2.5e-4][:, col])) for dt in (2e-3, 1e-3))
         assert 3.4 < e2 / e1 < 6.0, (col, e2, e1)
 
@@ -162,17 +161,17 @@ def test_no_nan_at_the_ends_of_the_parameter_ranges(name):
             veh = TWIN.replace(**{name: value})
             spec = RunSpec(vehicle=veh, track=iso3888_2(), speed_kmh=40.0,
                            steering=se.SteeringParams(freeplay_rad=0.05,
-                                                      friction_kinetic_nm=4.05))
+                                                      friction_nm=4.05))
             check_stability(spec, 1e-3)
         except ValueError as err:
             assert "out of range" in str(err) or "too large" in str(err)
             continue
         kb = KernelBatch([spec])
         t = np.arange(1, 141) * 0.05
-        rec = np.zeros((1, t.size + 1, KY.NREC))
+        rec = np.zeros((1, t.size + 1, layout.NREC))
         kb.step((2.0 * np.sin(np.pi * t / 1.2) * (t < 2.4))[None, :], 50, rec)
         assert kb.failures()[0] != "diverged"
-        cols = [c for c in range(KY.NREC) if c != KY.R_D]
+        cols = [c for c in range(layout.NREC) if c != layout.R_D]
         assert np.all(np.isfinite(rec[0][:, cols])), name
         ran += 1
     # a 100 kg car has no sprung mass left, a 50 t one falls over on these roll springs
@@ -202,7 +201,7 @@ def test_presets_by_name():
 
 
 def test_kernel_gravity_matches_params():
-    assert KY.GRAVITY_MPS2 == GRAVITY_MPS2
+    assert layout.GRAVITY_MPS2 == GRAVITY_MPS2
 
 
 def test_sim_result_carries_roll_and_wheel_loads_for_the_twin_track_only():
@@ -220,7 +219,7 @@ def test_ackermann_wheel_angles(phi):
     """Both front wheels turn about one point on the rear axle's line: cot(delta_right) -
     cot(delta_left) = t_f / L; the virtual centre wheel's angle phi sits between them."""
     k = 0.5 * TWIN.track_front_m / TWIN.wheelbase_m
-    dl, cl, sl, dr, cr, sr = KV.ackermann(phi, k)
+    dl, cl, sl, dr, cr, sr = vehicle.ackermann(phi, k)
     assert 1.0 / np.tan(dr) - 1.0 / np.tan(dl) == pytest.approx(2.0 * k, rel=1e-9)
     assert abs(dl) > abs(phi) > abs(dr) if phi > 0 else abs(dr) > abs(phi) > abs(dl)
     np.testing.assert_allclose([cl, sl, cr, sr], [np.cos(dl), np.sin(dl), np.cos(dr), np.sin(dr)],

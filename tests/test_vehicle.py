@@ -62,7 +62,7 @@ def test_static_friction_leaves_a_residual_angle():
     after the steering wheel returns to zero; a self-centring torque removes it."""
     sig = lambda t: 1.0 * np.sin(np.pi * np.clip(np.asarray(t), 0, 1.0))  # noqa: E731
     stuck = se.simulate(sig, track=None, speed_kmh=40.0, duration_s=4.0,
-                        steering=se.SteeringParams(freeplay_rad=0.05, friction_kinetic_nm=8.1),
+                        steering=se.SteeringParams(freeplay_rad=0.05, friction_nm=8.1),
                         vehicle=se.VehicleParams(trail_m=0.0))
     assert stuck.phi_dot[-1] == 0.0 and stuck.phi[-1] != 0.0
     assert abs(stuck.phi[-1]) <= (0.05 + 8.1 / (18 * 115)) / 18 + 1e-12
@@ -77,7 +77,7 @@ def test_static_friction_leaves_a_residual_angle():
 def test_no_chatter_with_the_aligning_moment(freeplay, friction, trail):
     """Full model, sine steer: one stick phase at the start and one per reversal of psi,
     none of them a single substep long."""
-    sp = se.SteeringParams(freeplay_rad=freeplay, friction_kinetic_nm=friction)
+    sp = se.SteeringParams(freeplay_rad=freeplay, friction_nm=friction)
     r = se.simulate(lambda t: np.sin(np.pi * np.asarray(t)), track=None, speed_kmh=60.0,
                     steering=sp, vehicle=se.VehicleParams(trail_m=trail), duration_s=6.0)
     stuck = (r.phi_dot == 0.0).astype(int)
@@ -89,15 +89,15 @@ def test_no_chatter_with_the_aligning_moment(freeplay, friction, trail):
 
 def test_torque_mode_steering_lock_is_an_end_stop():
     """A large driver torque drives the steering wheel onto the lock, which holds it there."""
-    from steer_env import kernel_layout as KY
     from steer_env.batch import KernelBatch, RunSpec
+    from steer_env.physics import layout
 
     spec = RunSpec(track=None, speed_kmh=40.0, duration_s=2.0, excitation="torque",
                    psi_max_rad=1.0)
     kb = KernelBatch([spec])
-    rec = np.zeros((1, 41, KY.NREC))
+    rec = np.zeros((1, 41, layout.NREC))
     kb.step(np.full((1, 40), 15.0), 50, rec)
-    psi = rec[0, :, KY.R_PSI]
+    psi = rec[0, :, layout.R_PSI]
     assert psi.max() == 1.0 and np.all(psi <= 1.0)
     assert np.count_nonzero(psi == 1.0) > 10  # held at the stop, not bouncing
     with pytest.raises(ValueError, match="psi_max_rad"):
@@ -106,18 +106,18 @@ def test_torque_mode_steering_lock_is_an_end_stop():
 
 def test_recorded_a_y_belongs_to_the_recorded_state():
     """a_y (criterion and record) is the lateral acceleration of the state it is stored with."""
-    from steer_env import kernel_layout as KY
-    from steer_env import kernel_vehicle as KV
     from steer_env.batch import RunSpec, pack_params
+    from steer_env.physics import layout, vehicle
 
     r = se.simulate(lambda t: 1.5 * np.sin(np.pi * np.asarray(t)), track=None, speed_kmh=50.0,
                     duration_s=3.0)
     pr = pack_params(RunSpec(track=None, speed_kmh=50.0, duration_s=3.0))
-    v = pr[KY.P_V]
-    ay = np.array([KV.vehicle_forces(ph, vy, yr, v, 1 / v, pr[KY.P_LF], pr[KY.P_LR], pr[KY.P_CF],
-                                    pr[KY.P_CR], pr[KY.P_BF], pr[KY.P_BR], pr[KY.P_CSHAPE],
-                                    pr[KY.P_CURVATURE], pr[KY.P_DF], pr[KY.P_DR], False,
-                                    1 / pr[KY.P_MASS], 1 / pr[KY.P_IZ], pr[KY.P_TRAIL])[0]
+    v = pr[layout.P_V]
+    car = [pr[getattr(layout, f"P_{k}")] for k in ("LF", "LR", "CF", "CR", "BF", "BR", "CSHAPE",
+                                                    "CURVATURE", "DF", "DR")]
+    ay = np.array([vehicle.vehicle_forces(ph, vy, yr, v, 1 / v, *car, False,
+                                          1 / pr[layout.P_MASS], 1 / pr[layout.P_IZ],
+                                          pr[layout.P_TRAIL])[0]
                    for ph, vy, yr in zip(r.phi, r.v_y, r.yaw_rate, strict=True)])
     np.testing.assert_allclose(r.a_y, ay, rtol=0, atol=1e-12)
     assert r.a_y_max == pytest.approx(np.max(np.abs(r.a_y)), rel=1e-15)
@@ -126,14 +126,13 @@ def test_recorded_a_y_belongs_to_the_recorded_state():
 def test_a_blow_up_ends_the_run_as_diverged():
     """Called past the stability limit (which KernelBatch refuses), the kernel stops the run
     with failure 'diverged' instead of integrating on to inf or NaN."""
-    from steer_env import kernel as K
-    from steer_env import kernel_layout as KY
     from steer_env.batch import KernelBatch, RunSpec
+    from steer_env.physics import kernel, layout
 
     kb = KernelBatch([RunSpec(track=None, speed_kmh=40.0, duration_s=2.0,
                               steering=se.SteeringParams(inertia_kgm2=0.05,
                                                          damping_nms_per_rad=0.0))], dt=1e-3)
-    rec = np.zeros((1, 2, KY.NREC))
-    K.run_serial(kb.S, kb.P, kb.SEG, kb.NSEG, np.full((1, 1), 1.0), 2000, 5e-2, rec, False)
+    rec = np.zeros((1, 2, layout.NREC))
+    kernel.run_serial(kb.S, kb.P, kb.SEG, kb.NSEG, np.full((1, 1), 1.0), 2000, 5e-2, rec, False)
     assert kb.failures() == ["diverged"] and kb.done[0]
-    assert np.all(np.isfinite(kb.S[0, [KY.S_PHI, KY.S_AY, KY.S_X, KY.S_Y]]))
+    assert np.all(np.isfinite(kb.S[0, [layout.S_PHI, layout.S_AY, layout.S_X, layout.S_Y]]))

@@ -17,7 +17,8 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from steer_env.envs.episode import PARAM_LIMITS, PARAM_NAMES
+from steer_env.envs.curriculum import GATE_WIDEN_LIMITS_M
+from steer_env.envs.episode import DrawPlan
 from steer_env.envs.observation import (
     CONTEXT_SPEC,
     N_CONTEXT,
@@ -30,24 +31,26 @@ from steer_env.envs.observation import (
 )
 from steer_env.params import (
     DT_RANGE_S,
-    SPEED_RANGE_KMH,
     SteeringParams,
     VehicleParams,
     check_range,
     ranged_field,
     validate_ranges,
 )
-from steer_env.signals import DEFAULT_SIGNALS
-from steer_env.tracks import DEFAULT_SPEED_KMH, Track, get_track, overtaking
+from steer_env.quantities import (
+    FREEPLAY,
+    FRICTION,
+    PARAM_NAMES,
+    SPEED,
+    STATIC_RATIO_LIMITS,
+)
+from steer_env.signals import DEFAULT_SIGNALS, TWO_PULSE_LIMITS
+from steer_env.tracks import DEFAULT_SPEED_KMH, Track, get_track, overtaking, track_key
 
 OWNER = "LaneChangeEnv"
 ACTION_MODES = ("rate", "angle", "torque")
-MODE_RATE, MODE_ANGLE, MODE_TORQUE = 0, 1, 2
-TRACK_NAMES = ("iso3888-2", "iso3888-1", "overtaking")
-# Hard limits of SteeringParams (freeplay, friction) that the env's ranges must respect.
-FREEPLAY_LIMITS_RAD = PARAM_LIMITS["freeplay_rad"]
-FRICTION_LIMITS_NM = PARAM_LIMITS["friction_nm"]
-OPTION_KEYS = PARAM_NAMES
+# the action modes' codes in the compiled step (``steer_env.envs.step``)
+MODE_RATE, MODE_ANGLE, MODE_TORQUE = (ACTION_MODES.index(m) for m in ACTION_MODES)
 DEFAULT_PREVIEW_M = (0.0, 5.0, 10.0, 15.0, 20.0, 30.0, 45.0, 60.0)
 REWARD_MODES = ("paper", "bounded")
 ACTION_SCALINGS = ("fixed", "speed")
@@ -163,7 +166,7 @@ class EnvConfig:
             ``penalty_base + penalty_progress * (1 - progress)``. ``"bounded"`` (v1): kappa is
             capped at ``1 / d_floor_m`` and a_ymax at ``a_y_limit_mps2`` in the reward, and the
             penalty is ``success_bound + penalty_base + penalty_progress * (1 - progress)``
-            (``LaneChangeBatch.success_bound``), so every reward is bounded and every
+            (``LaneChangeCore.success_bound``), so every reward is bounded and every
             successful episode returns more than every violating one.
         d_floor_m: bounded mode: the boundary distance below which kappa = 1/d is capped [m].
         action_scaling: ``"fixed"`` (v0): action 1 = ``psi_max_rad`` (angle) /
@@ -204,13 +207,13 @@ class EnvConfig:
     observe_context: bool = _flag(False)
     control_hz: float = ranged_field(20.0, 0.5, 1000.0, "control frequency [Hz]")
     dt: float = ranged_field(1e-3, *DT_RANGE_S, "physics substep [s]")
-    speed_kmh: float | None = ranged_field(None, *SPEED_RANGE_KMH, "fixed speed [km/h]")
-    speed_range_kmh: tuple[float, float] | None = _pair(None, SPEED_RANGE_KMH)
-    freeplay_rad: float | None = ranged_field(None, *FREEPLAY_LIMITS_RAD, "fixed freeplay [rad]")
-    freeplay_range_rad: tuple[float, float] = _pair((0.0, 0.10), FREEPLAY_LIMITS_RAD)
-    friction_nm: float | None = ranged_field(None, *FRICTION_LIMITS_NM, "fixed M_T0K [Nm]")
-    friction_range_nm: tuple[float, float] = _pair((0.0, 8.10), FRICTION_LIMITS_NM)
-    friction_static_ratio: float = ranged_field(1.0, 1.0, 10.0, "M_T0S / M_T0K")
+    speed_kmh: float | None = ranged_field(None, *SPEED.limits, "fixed speed [km/h]")
+    speed_range_kmh: tuple[float, float] | None = _pair(None, SPEED.limits)
+    freeplay_rad: float | None = ranged_field(None, *FREEPLAY.limits, "fixed freeplay [rad]")
+    freeplay_range_rad: tuple[float, float] = _pair(FREEPLAY.default_range, FREEPLAY.limits)
+    friction_nm: float | None = ranged_field(None, *FRICTION.limits, "fixed M_T0K [Nm]")
+    friction_range_nm: tuple[float, float] = _pair(FRICTION.default_range, FRICTION.limits)
+    friction_static_ratio: float = ranged_field(1.0, *STATIC_RATIO_LIMITS, "M_T0S / M_T0K")
     psi_max_rad: float = ranged_field(4.0, 0.1, 4 * math.pi, "steering lock [rad]")
     psi_dot_max_rad_s: float = ranged_field(8.0, 0.1, 100.0, "rate-mode scale [rad/s]")
     torque_max_nm: float = ranged_field(15.0, 0.1, 200.0, "torque-mode scale [Nm]")
@@ -228,7 +231,7 @@ class EnvConfig:
     preview_features: str = _choice("bounds", PREVIEW_FEATURES)
     residual_signal: str | tuple[float, ...] | None = None
     residual_gain: float = ranged_field(0.3, 0.0, 10.0, "residual share of the angle scale")
-    gate_widen_m: float = ranged_field(0.0, 0.0, 5.0, "curriculum gate widening [m]")
+    gate_widen_m: float = ranged_field(0.0, *GATE_WIDEN_LIMITS_M, "curriculum gate widening [m]")
     terminate_on_violation: bool = _flag(True)
     start_offset_range_m: float = ranged_field(0.0, 0.0, 1.0, "start offset range [m]")
     steering: SteeringParams = field(default_factory=SteeringParams)
@@ -236,9 +239,7 @@ class EnvConfig:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        key = str(self.track).lower().replace("_", "-")
-        if key not in TRACK_NAMES:
-            raise ValueError(f"{OWNER}.track = {self.track!r} is unknown: allowed {TRACK_NAMES}")
+        key = track_key(self.track, owner=f"{OWNER}.track")
         set_(self, "track", key)
         _validate_declared(self)
         # what a field's own range cannot say: checks across fields
@@ -252,7 +253,7 @@ class EnvConfig:
         if self.speed_kmh is not None and self.speed_range_kmh is not None:
             raise ValueError(f"{OWNER}: give speed_kmh (fixed) or speed_range_kmh (random), "
                              "not both")
-        fr_hi = FRICTION_LIMITS_NM[1] / self.friction_static_ratio
+        fr_hi = FRICTION.limits[1] / self.friction_static_ratio
         if self.friction_nm is not None:
             check_range(OWNER, "friction_nm", self.friction_nm, 0.0, fr_hi)
         _check_pair("friction_range_nm", self.friction_range_nm, 0.0, fr_hi)
@@ -299,9 +300,7 @@ class EnvConfig:
         if len(vals) != 6:
             raise ValueError(f"{OWNER}.residual_signal needs six numbers (t1, A1, f1, t2, A2, "
                              f"f2), got {len(vals)}")
-        for name, v, lo, hi in zip(("t1", "A1", "f1", "t2", "A2", "f2"), vals,
-                                   (0, -10, 0.01, 0, -10, 0.01), (600, 10, 20, 600, 10, 20),
-                                   strict=True):
+        for (name, lo, hi), v in zip(TWO_PULSE_LIMITS, vals, strict=True):
             check_range(OWNER, f"residual_signal.{name}", v, lo, hi)
         return vals
 
@@ -337,6 +336,16 @@ class EnvConfig:
     def base_speed_kmh(self) -> float:
         """The speed of episodes without speed randomisation [km/h]."""
         return DEFAULT_SPEED_KMH[self.track] if self.speed_kmh is None else self.speed_kmh
+
+    @property
+    def draw_plan(self) -> DrawPlan:
+        """How each episode's parameters are set (``DRAWN_PARAMS`` order: freeplay, kinetic
+        friction, speed): fixed by a keyword, else drawn from its range, else the base speed."""
+        return DrawPlan(fixed=(self.freeplay_rad, self.friction_nm, self.speed_kmh),
+                        ranges=(self.freeplay_range_rad, self.friction_range_nm,
+                                self.speed_range_kmh),
+                        defaults=(None, None, self.base_speed_kmh),
+                        static_ratio=self.friction_static_ratio)
 
     def psi_ay_limit_rad(self, speed_kmh: float) -> float:
         """Steering-wheel angle [rad] at which the linear single-track model reaches
@@ -401,10 +410,12 @@ class EnvConfig:
             out += [(e.name, e) for e in CONTEXT_SPEC]
         return out
 
+    @property
     def observation_names(self) -> list[str]:
         """Name of every observation entry, in order."""
         return [name for name, _ in self._entries()]
 
+    @property
     def observation_bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(low, high) in SI units; observations are clipped into them (then scaled). The
         configuration sets two: ``psi`` (±psi_max_rad) and ``psi_dot`` (±psi_dot_max_rad_s in
@@ -423,6 +434,7 @@ class EnvConfig:
         lo, hi = zip(*bounds, strict=True)
         return np.array(lo, dtype=np.float64), np.array(hi, dtype=np.float64)
 
+    @property
     def observation_scale(self) -> NDArray[np.float64]:
         """(obs_dim,) SI units per unit of observation: ``obs * scale`` is in SI units (all
         ones without ``observation_scaling``)."""
@@ -430,12 +442,15 @@ class EnvConfig:
             return np.ones(self.obs_dim)
         return np.array([e.scale for _, e in self._entries()], dtype=np.float64)
 
+    @property
     def observation_space(self) -> spaces.Box:
-        lo, hi = self.observation_bounds()
-        inv = 1.0 / self.observation_scale()
+        """The observation space (the scaled bounds, float32)."""
+        lo, hi = self.observation_bounds
+        inv = 1.0 / self.observation_scale
         return spaces.Box((lo * inv).astype(np.float32), (hi * inv).astype(np.float32),
                           dtype=np.float32)
 
-    @staticmethod
-    def action_space() -> spaces.Box:
+    @property
+    def action_space(self) -> spaces.Box:
+        """The action space: one entry in [-1, 1] (scaled by ``action_scale``)."""
         return spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)

@@ -1,10 +1,11 @@
-"""The randomised episode parameters, described once: ``EPISODE_PARAMS`` drives
-``EpisodeParams``, the reset-option and ``set_params`` keys, the info keys, the context
-observation, the kernel columns the fast path fills, and the evaluation grids of
-``UncertaintySet``.
+"""The randomised episode parameters of the envs (``steer_env.quantities.EPISODE_PARAMS``
+describes each): one episode's values (``EpisodeParams``), the checks of reset options and
+``set_params``, the per-episode draw from a ``DrawPlan`` (what the constructor fixed, what it
+draws from which range), and the evaluation boxes of ``UncertaintySet``.
 
-Adding a randomised parameter touches one line of the table, a field of ``EpisodeParams`` (a
-test checks the two agree), and the kernel if it needs a new column.
+Adding a randomised parameter touches one row of the quantities' table, a field of
+``EpisodeParams`` and of ``DrawPlan``'s builder (tests check that they agree), and the kernel
+if it needs a new column.
 """
 
 from __future__ import annotations
@@ -12,60 +13,29 @@ from __future__ import annotations
 import itertools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from steer_env import kernel_layout as KY
-from steer_env.params import SPEED_RANGE_KMH, check_range
-
-if TYPE_CHECKING:  # config imports this module
-    from steer_env.envs.config import EnvConfig
-
-
-@dataclass(frozen=True)
-class EpisodeParamSpec:
-    """One randomised episode parameter.
-
-    ``name`` is at once the ``EpisodeParams`` field, the reset-option / ``set_params`` key,
-    the info key and the context-observation name. ``limits``: the hard limits of any value.
-    ``fixed_field`` / ``range_field``: the ``EnvConfig`` keywords that fix it or give its
-    uniform draw (None: derived from the others). ``kernel_column``: the ``steer_env.kernel``
-    parameter column the value fills directly (None: a change re-packs the row, the slow
-    path). ``obs_scale``: SI units per unit of the scaled context observation. ``label`` and
-    ``unit``: what it is, for tables and docs.
-    """
-
-    name: str
-    limits: tuple[float, float]
-    fixed_field: str | None
-    range_field: str | None
-    kernel_column: int | None
-    obs_scale: float
-    label: str
-    unit: str
-
-
-EPISODE_PARAMS: tuple[EpisodeParamSpec, ...] = (
-    EpisodeParamSpec("freeplay_rad", (0.0, 0.5), "freeplay_rad", "freeplay_range_rad",
-                     KY.P_FREEPLAY, 0.1, "freeplay e0 of the steering gear", "steering-wheel rad"),
-    EpisodeParamSpec("friction_nm", (0.0, 500.0), "friction_nm", "friction_range_nm", KY.P_MK,
-                     10.0, "kinetic king-pin friction M_T0K", "Nm"),
-    # derived: friction_static_ratio x M_T0K unless set
-    EpisodeParamSpec("friction_static_nm", (0.0, 500.0), None, None, KY.P_MS, 10.0,
-                     "static king-pin friction M_T0S", "Nm"),
-    # the track's default unless fixed or drawn
-    EpisodeParamSpec("speed_kmh", SPEED_RANGE_KMH, "speed_kmh", "speed_range_kmh", None, 90.0,
-                     "forward speed", "km/h"),
+from steer_env.params import check_range
+from steer_env.quantities import (
+    BY_NAME,
+    EPISODE_PARAMS,
+    FREEPLAY,
+    FRICTION,
+    FRICTION_STATIC,
+    PARAM_NAMES,
+    SPEED,
+    Quantity,
+    static_friction_nm,
 )
-PARAM_NAMES: tuple[str, ...] = tuple(p.name for p in EPISODE_PARAMS)
-PARAM_LIMITS: dict[str, tuple[float, float]] = {p.name: p.limits for p in EPISODE_PARAMS}
+
 # the parameters drawn from a range, in the order their uniforms are taken from the stream
-DRAWN_PARAMS: tuple[EpisodeParamSpec, ...] = tuple(p for p in EPISODE_PARAMS if p.range_field)
+DRAWN_PARAMS: tuple[Quantity, ...] = tuple(p for p in EPISODE_PARAMS if p.range_field)
+# (index in PARAM_NAMES, kernel column) of the parameters that fill a kernel column directly
 FAST_COLUMNS: tuple[tuple[int, int], ...] = tuple(
     (j, p.kernel_column) for j, p in enumerate(EPISODE_PARAMS) if p.kernel_column is not None)
-FRICTION_MAX_NM = PARAM_LIMITS["friction_nm"][1]
 
 
 @dataclass(frozen=True)
@@ -83,6 +53,18 @@ class EpisodeParams:
 
     def as_tuple(self) -> tuple[float, ...]:
         return tuple(getattr(self, name) for name in PARAM_NAMES)
+
+
+@dataclass(frozen=True)
+class DrawPlan:
+    """How an env sets each drawn parameter (``DRAWN_PARAMS`` order): ``fixed`` a value (or
+    None), else drawn uniformly from ``ranges`` (or None), else its ``defaults`` value; the static
+    friction is ``static_ratio`` times the kinetic one. ``EnvConfig.draw_plan`` builds it."""
+
+    fixed: tuple[float | None, ...]
+    ranges: tuple[tuple[float, float] | None, ...]
+    defaults: tuple[float | None, ...]
+    static_ratio: float
 
 
 def check_options(options: Mapping[str, Any] | None, extra: Sequence[str] = ()) -> dict[str, Any]:
@@ -103,7 +85,7 @@ def check_option_value(key: str, value: Any, owner: str = "reset options") -> fl
     not numbers here."""
     if value is None:
         return None
-    lo, hi = PARAM_LIMITS[key]
+    lo, hi = BY_NAME[key].limits
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
         raise ValueError(f"{owner}.{key} must be a number in [{lo}, {hi}], got {value!r}")
     return check_range(owner, key, value, lo, hi)
@@ -117,43 +99,34 @@ def check_params(params: Mapping[str, Any], owner: str) -> dict[str, float | Non
     return {k: check_option_value(k, v, owner=owner) for k, v in params.items()}
 
 
-def _values(u: Sequence[Any], cfg: EnvConfig) -> dict[str, Any]:
+def _values(u: Sequence[Any], plan: DrawPlan) -> dict[str, Any]:
     """{name: value} of every episode parameter from the drawn parameters' uniforms ``u`` (in
-    ``DRAWN_PARAMS`` order; floats, or arrays of one uniform per episode): each fixed by
-    ``cfg``, drawn from its range or at its default (the base speed), and the static friction
-    ``friction_static_ratio`` x the kinetic, capped at its limit. Floats in, floats out: the
-    per-episode draw runs this on floats (numpy's per-call cost would triple it)."""
+    ``DRAWN_PARAMS`` order; floats, or arrays of one uniform per episode): each fixed, drawn
+    from its range or at its default, and the static friction from the kinetic one. Floats in,
+    floats out: the per-episode draw runs this on floats (numpy's per-call cost would triple
+    it)."""
     values: dict[str, Any] = {}
-    for p, uj in zip(DRAWN_PARAMS, u, strict=True):
-        fixed = getattr(cfg, p.fixed_field)
-        rng_pair = getattr(cfg, p.range_field)
+    for p, uj, fixed, pair, default in zip(DRAWN_PARAMS, u, plan.fixed, plan.ranges,
+                                           plan.defaults, strict=True):
         if fixed is not None:
             values[p.name] = fixed
-        elif rng_pair is not None:
-            lo, hi = rng_pair
+        elif pair is not None:
+            lo, hi = pair
             values[p.name] = lo + (hi - lo) * uj
         else:
-            values[p.name] = cfg.base_speed_kmh  # the one drawn parameter with a default
-    values["friction_static_nm"] = static_friction(values["friction_nm"], cfg)
+            values[p.name] = default
+    values[FRICTION_STATIC.name] = static_friction_nm(values[FRICTION.name], plan.static_ratio)
     return values
 
 
-def static_friction(kinetic_nm: Any, cfg: EnvConfig) -> Any:
-    """The derived static friction M_T0S [Nm] of a kinetic one (a float or an array)."""
-    static = kinetic_nm * cfg.friction_static_ratio
-    if isinstance(static, np.ndarray):
-        return np.minimum(static, FRICTION_MAX_NM)
-    return min(static, FRICTION_MAX_NM)
-
-
-def draw_episodes(rngs: Sequence[np.random.Generator], cfg: EnvConfig) -> NDArray[np.float64]:
-    """``draw_values(rngs[i], cfg)`` for every i, as rows of values (n,
-    ``len(PARAM_NAMES)``): the same numbers, the same draws from each generator; cheaper
-    from about five episodes on."""
+def draw_episodes(rngs: Sequence[np.random.Generator], plan: DrawPlan) -> NDArray[np.float64]:
+    """``draw_values(rngs[i], plan)`` for every i, as rows of values (n, ``len(PARAM_NAMES)``):
+    the same numbers, the same draws from each generator; cheaper from about five episodes
+    on."""
     u = np.empty((len(rngs), len(DRAWN_PARAMS)))
     for k, rng in enumerate(rngs):
         rng.random(out=u[k])
-    values = _values(list(u.T), cfg)
+    values = _values(list(u.T), plan)
     vals = np.empty((len(rngs), len(PARAM_NAMES)))
     for j, name in enumerate(PARAM_NAMES):
         vals[:, j] = values[name]
@@ -161,26 +134,27 @@ def draw_episodes(rngs: Sequence[np.random.Generator], cfg: EnvConfig) -> NDArra
 
 
 def draw_values(
-    rng: np.random.Generator, cfg: EnvConfig, options: Mapping[str, Any] | None = None
+    rng: np.random.Generator, plan: DrawPlan, options: Mapping[str, Any] | None = None
 ) -> list[float]:
-    """One episode's parameters for the ``EnvConfig`` ``cfg``, in ``PARAM_NAMES`` order: a
-    uniform per drawn parameter from ``rng`` (always all of them, in ``DRAWN_PARAMS`` order, so
-    the stream does not depend on which values are fixed), then the constructor's fixed
-    values, then ``options`` (key-checked already; None values mean "as drawn")."""
-    values = _values(rng.random(len(DRAWN_PARAMS)).tolist(), cfg)
+    """One episode's parameters under ``plan``, in ``PARAM_NAMES`` order: a uniform per drawn
+    parameter from ``rng`` (always all of them, in ``DRAWN_PARAMS`` order, so the stream does
+    not depend on which values are fixed), then the constructor's fixed values, then
+    ``options`` (key-checked already; None values mean "as drawn")."""
+    values = _values(rng.random(len(DRAWN_PARAMS)).tolist(), plan)
     opts = {k: v for k, v in (options or {}).items() if v is not None}
     for p in DRAWN_PARAMS:
         if p.name in opts:
             values[p.name] = check_option_value(p.name, opts[p.name])
-    if "friction_static_nm" in opts:
-        static = check_option_value("friction_static_nm", opts["friction_static_nm"])
-        if static < values["friction_nm"]:
+    kinetic = values[FRICTION.name]
+    if FRICTION_STATIC.name in opts:
+        static = check_option_value(FRICTION_STATIC.name, opts[FRICTION_STATIC.name])
+        if static < kinetic:
             raise ValueError(f"reset options.friction_static_nm = {static!r} is below the "
-                             f"episode's kinetic friction friction_nm = {values['friction_nm']!r}"
+                             f"episode's kinetic friction friction_nm = {kinetic!r}"
                              " Nm: static friction must be >= kinetic")
-        values["friction_static_nm"] = static
-    elif "friction_nm" in opts:
-        values["friction_static_nm"] = static_friction(values["friction_nm"], cfg)
+        values[FRICTION_STATIC.name] = static
+    elif FRICTION.name in opts:
+        values[FRICTION_STATIC.name] = static_friction_nm(kinetic, plan.static_ratio)
     return [float(values[k]) for k in PARAM_NAMES]
 
 
@@ -193,33 +167,30 @@ class UncertaintySet:
     included) or on its ``vertices()``, given as reset options. ``inner(f)`` is the box shrunk
     about its centre to a fraction f, for a train-inside / test-outside split: train on
     ``s.inner(0.5).env_kwargs()``, test on ``s.grid(3)``, whose outer points are
-    extrapolation. ``speed_kmh`` None keeps the track's speed.
+    extrapolation. ``speed_kmh`` None keeps the track's speed. The default box is the envs'
+    default training ranges.
     """
 
-    freeplay_rad: tuple[float, float] = (0.0, 0.1)
-    friction_nm: tuple[float, float] = (0.0, 8.1)
+    freeplay_rad: tuple[float, float] = FREEPLAY.default_range  # type: ignore[assignment]
+    friction_nm: tuple[float, float] = FRICTION.default_range  # type: ignore[assignment]
     speed_kmh: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
-        for name in ("freeplay_rad", "friction_nm", "speed_kmh"):
-            pair = getattr(self, name)
-            if pair is None:
-                continue
-            lo, hi = (check_range("UncertaintySet", f"{name}[{i}]", v, *PARAM_LIMITS[name])
+        for name, pair in self._axes().items():
+            lo, hi = (check_range("UncertaintySet", f"{name}[{i}]", v, *BY_NAME[name].limits)
                       for i, v in enumerate(pair))
             if hi < lo:
                 raise ValueError(f"UncertaintySet.{name} = {pair!r}: low must not exceed high")
             object.__setattr__(self, name, (lo, hi))
 
     def _axes(self) -> dict[str, tuple[float, float]]:
-        return {k: v for k, v in (("freeplay_rad", self.freeplay_rad),
-                                  ("friction_nm", self.friction_nm),
-                                  ("speed_kmh", self.speed_kmh)) if v is not None}
+        return {k: v for k, v in ((FREEPLAY.name, self.freeplay_rad),
+                                  (FRICTION.name, self.friction_nm),
+                                  (SPEED.name, self.speed_kmh)) if v is not None}
 
     def env_kwargs(self) -> dict[str, tuple[float, float]]:
         """The constructor keywords that draw every episode uniformly from the box."""
-        by_name = {p.name: p for p in EPISODE_PARAMS}
-        return {by_name[k].range_field: v for k, v in self._axes().items()}
+        return {BY_NAME[k].range_field: v for k, v in self._axes().items()}
 
     def grid(self, n: int = 3) -> list[dict[str, float]]:
         """Reset options of the n^d grid over the box (ends included), in row-major order."""
@@ -250,3 +221,8 @@ class UncertaintySet:
     def contains(self, params: Mapping[str, float]) -> bool:
         """Whether an episode's parameters (e.g. ``info``) lie inside the box."""
         return all(lo <= params[k] <= hi for k, (lo, hi) in self._axes().items())
+
+
+__all__ = ["DRAWN_PARAMS", "FAST_COLUMNS", "DrawPlan", "EpisodeParams", "UncertaintySet",
+           "check_option_value", "check_options", "check_params", "draw_episodes",
+           "draw_values"]

@@ -10,14 +10,14 @@ from gymnasium import logger
 from numpy.typing import NDArray
 
 from steer_env.envs.config import EnvConfig
-from steer_env.envs.core import BatchAccessors, LaneChangeBatch
+from steer_env.envs.core import CoreAccessors, LaneChangeCore
 from steer_env.envs.episode import check_options
 from steer_env.envs.step import O_REWARD, O_TERMINATED, O_TRUNCATED
 
 RENDER_MODES = ("rgb_array", "human")
 
 
-class LaneChangeEnv(BatchAccessors, gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+class LaneChangeEnv(CoreAccessors, gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     """Drive a car through a double lane change with a steering system that has freeplay
     (gear backlash) and dry king-pin friction with stick-slip (Więckowski & Żardecki).
 
@@ -219,12 +219,12 @@ class LaneChangeEnv(BatchAccessors, gym.Env[NDArray[np.float32], NDArray[np.floa
                              f"{RENDER_MODES}")
         self.render_mode = render_mode
         self.metadata = {**type(self).metadata, "render_fps": round(self.config.control_hz)}
-        self._core = LaneChangeBatch(self.config, 1)
-        self.track = self._core.track
-        self.observation_space = self.config.observation_space()
-        self.action_space = self.config.action_space()
-        self.observation_names = self.config.observation_names()
-        self.observation_scale = self._core.observation_scale
+        self.core = LaneChangeCore(self.config, 1)
+        self.track = self.core.track
+        self.observation_space = self.config.observation_space
+        self.action_space = self.config.action_space
+        self.observation_names = self.config.observation_names
+        self.observation_scale = self.core.observation_scale
         self._all = np.ones(1, dtype=np.bool_)
         self._ended = True
         self._needs_reset = True
@@ -238,8 +238,8 @@ class LaneChangeEnv(BatchAccessors, gym.Env[NDArray[np.float32], NDArray[np.floa
         ``friction_static_nm``, ``speed_kmh`` for it. Returns (observation, info)."""
         super().reset(seed=seed)
         opts = check_options(options)
-        core = self._core
-        core.rngs[0] = self.np_random
+        core = self.core
+        core.rows.rngs[0] = self.np_random
         core.reset_rows(self._all, [opts])
         self._ended = False
         self._needs_reset = False
@@ -254,7 +254,7 @@ class LaneChangeEnv(BatchAccessors, gym.Env[NDArray[np.float32], NDArray[np.floa
         truncated, info)."""
         if self._needs_reset:
             raise RuntimeError("call reset() before step()")
-        core = self._core
+        core = self.core
         if self._ended:
             logger.warn("step() called after the episode ended (terminated or truncated); the "
                         "car stays frozen and rewards are 0 until reset()")
@@ -275,13 +275,13 @@ class LaneChangeEnv(BatchAccessors, gym.Env[NDArray[np.float32], NDArray[np.floa
             logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or "
                         "'human' to the constructor (gymnasium.make(..., render_mode=...))")
             return None
-        from steer_env.frames import frame_from_batch
-        from steer_env.rendering import LaneChangeRenderer
+        from steer_env.render.frames import frame_from_core
+        from steer_env.render.topdown import LaneChangeRenderer
 
         if self._renderer is None:
             self._renderer = LaneChangeRenderer(self.track, self.config.vehicle, self.render_mode,
                                                 fps=self.metadata["render_fps"])
-        return self._renderer.render(frame_from_batch(self._core, 0))
+        return self._renderer.render(frame_from_core(self.core, 0))
 
     def close(self) -> None:
         if self._renderer is not None:
@@ -295,13 +295,13 @@ class LaneChangeEnv(BatchAccessors, gym.Env[NDArray[np.float32], NDArray[np.floa
         reset options that replay it)."""
         if self._needs_reset:
             raise RuntimeError("call reset() before get_params()")
-        return self._core.get_params(0)
+        return self.core.get_params(0)
 
     def set_params(self, **params: float | None) -> None:
         """Pin episode parameters (``freeplay_rad``, ``friction_nm``, ``friction_static_nm``,
         ``speed_kmh``; None unpins) for every episode from the next reset on. Checked here:
         an unknown name or a value out of its limits is a ValueError."""
-        self._core.set_params({0: params}, owner="LaneChangeEnv.set_params")
+        self.core.set_params({0: params}, owner="LaneChangeEnv.set_params")
 
     def __getstate__(self) -> dict[str, Any]:
         """Pickle / deepcopy without the renderer's pygame objects (rebuilt on the next
@@ -309,8 +309,3 @@ class LaneChangeEnv(BatchAccessors, gym.Env[NDArray[np.float32], NDArray[np.floa
         state = self.__dict__.copy()
         state["_renderer"] = None
         return state
-
-    @property
-    def batch(self) -> LaneChangeBatch:
-        """The underlying batch of one (kernel state ``batch.kb.S`` etc.)."""
-        return self._core

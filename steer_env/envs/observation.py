@@ -9,8 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from steer_env.envs.episode import EPISODE_PARAMS, PARAM_LIMITS
-from steer_env.params import SPEED_RANGE_KMH
+from steer_env.quantities import EPISODE_PARAMS, FREEPLAY, FRICTION, FRICTION_STATIC, SPEED
 
 
 @dataclass(frozen=True)
@@ -35,7 +34,7 @@ SENSOR_SPEC: tuple[ObsEntry, ...] = (
     ObsEntry("heading_rad", (-0.5 * math.pi, 0.5 * math.pi), 0.25,
              "heading (yaw to the track's X axis)", "rad"),
     ObsEntry("y_m", (-20.0, 20.0), 3.5, "lateral position Y of the CG (track frame)", "m"),
-    ObsEntry("speed_mps", (0.0, SPEED_RANGE_KMH[1] / 3.6), 25.0, "forward speed V", "m/s"),
+    ObsEntry("speed_mps", (0.0, SPEED.limits[1] / 3.6), 25.0, "forward speed V", "m/s"),
     ObsEntry("progress", (0.0, 1.0), 1.0, "progress along the track (furthest, 0..1)", "-"),
 )
 # per preview distance s: the bounds in force at X + s, then (preview_features "bounds+gate")
@@ -55,12 +54,8 @@ PRIVILEGED_SPEC: tuple[ObsEntry, ...] = (
     ObsEntry("v_y_mps", (-20.0, 20.0), 1.0, "privileged: lateral velocity v_y", "m/s"),
     ObsEntry("m_phi_nm", (-500.0, 500.0), 50.0, "privileged: aligning moment M_phi", "Nm"),
     ObsEntry("d_m", (-5.0, 10.0), 5.0, "privileged: boundary distance d (inf clipped)", "m"),
-    ObsEntry("freeplay_rad", PARAM_LIMITS["freeplay_rad"], 0.1, "privileged: freeplay e0",
-             "rad"),
-    ObsEntry("friction_nm", PARAM_LIMITS["friction_nm"], 10.0, "privileged: friction M_T0K",
-             "Nm"),
-    ObsEntry("friction_static_nm", PARAM_LIMITS["friction_static_nm"], 10.0,
-             "privileged: friction M_T0S", "Nm"),
+    *(ObsEntry(p.name, p.limits, p.obs_scale, f"privileged: {p.label}", p.unit)
+      for p in (FREEPLAY, FRICTION, FRICTION_STATIC)),
     ObsEntry("stuck", (0.0, 1.0), 1.0, "privileged: stuck flag (phi_dot == 0 exactly)", "-"),
 )
 CONTEXT_SPEC: tuple[ObsEntry, ...] = tuple(

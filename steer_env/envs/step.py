@@ -17,16 +17,13 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from steer_env import kernel as K
-from steer_env import kernel_lanes as KL
-from steer_env import kernel_layout as KY
-from steer_env.envs.config import INFO_FLOAT_KEYS
+from steer_env.envs.config import INFO_FLOAT_KEYS, MODE_ANGLE, MODE_RATE
 from steer_env.envs.observation import N_PRIVILEGED, N_SENSOR
+from steer_env.physics import kernel, lanes, layout
 
-MODE_RATE, MODE_ANGLE, MODE_TORQUE = 0, 1, 2
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
-# a fingerprint of the sources compiled in here (``steer_env.jit_sources``; a test checks)
-COMPILED_AGAINST = "05ff75cd15c2"
+# a fingerprint of the sources compiled in here (``steer_env.physics.jit_sources``; a test checks)
+COMPILED_AGAINST = "86aaca0fa625"
 
 # Scalar settings, packed into one float64 array ``C`` (fewer arguments make the per-step
 # dispatch cheaper).
@@ -60,14 +57,14 @@ def actions_to_inputs(S, a, C, SCALE, BASE, ACTIVE, U):
         x = a[b]
         if not math.isfinite(x):
             return b
-        ACTIVE[b] = S[b, KY.S_DONE] == 0.0
+        ACTIVE[b] = S[b, layout.S_DONE] == 0.0
         x = min(max(x, -1.0), 1.0)
         if mode == MODE_RATE:
-            u = S[b, KY.S_PSI] + x * SCALE[b] * h
+            u = S[b, layout.S_PSI] + x * SCALE[b] * h
             U[b, 0] = min(max(u, -psi_max), psi_max)
         elif mode == MODE_ANGLE:
             if residual:
-                k = min(int(S[b, KY.S_T] / h + 0.5), last)
+                k = min(int(S[b, layout.S_T] / h + 0.5), last)
                 u = BASE[k] + x * SCALE[b]
                 U[b, 0] = min(max(u, -psi_max), psi_max)
             else:
@@ -92,12 +89,12 @@ def observe_row(st, pr, seg, nseg, preview, nfeat, privileged, bounds, inv_scale
     ``bounds`` (2, obs_dim) = (low, high) in SI units, then times ``inv_scale`` (obs_dim,)."""
     lo = bounds[0]
     hi = bounds[1]
-    y = st[KY.S_Y]
-    sensors = (st[KY.S_PSI], st[KY.S_PSI_DOT], st[KY.S_R], st[KY.S_AY], st[KY.S_YAW], y, pr[KY.P_V],
-               st[KY.S_PROGRESS])
+    y = st[layout.S_Y]
+    sensors = (st[layout.S_PSI], st[layout.S_PSI_DOT], st[layout.S_R], st[layout.S_AY],
+               st[layout.S_YAW], y, pr[layout.P_V], st[layout.S_PROGRESS])
     for i in range(N_SENSOR):
         out[i] = _clip(sensors[i], lo[i], hi[i]) * inv_scale[i]
-    x = st[KY.S_X]
+    x = st[layout.S_X]
     n = preview.shape[0]
     last_gate = nseg - 1  # tracks end with a gate
     for j in range(n):
@@ -120,9 +117,9 @@ def observe_row(st, pr, seg, nseg, preview, nfeat, privileged, bounds, inv_scale
             out[o + 3] = _clip(seg[g, 3] - y, lo[o + 3], hi[o + 3]) * inv_scale[o + 3]
     if privileged:
         o = N_SENSOR + nfeat * n
-        vals = (st[KY.S_PHI], st[KY.S_PHI_DOT], st[KY.S_VY], st[KY.S_MPHI], st[KY.S_D],
-                pr[KY.P_FREEPLAY], pr[KY.P_MK], pr[KY.P_MS],
-                1.0 if st[KY.S_PHI_DOT] == 0.0 else 0.0)
+        vals = (st[layout.S_PHI], st[layout.S_PHI_DOT], st[layout.S_VY], st[layout.S_MPHI],
+                st[layout.S_D], pr[layout.P_FREEPLAY], pr[layout.P_MK], pr[layout.P_MS],
+                1.0 if st[layout.S_PHI_DOT] == 0.0 else 0.0)
         for i in range(N_PRIVILEGED):
             out[o + i] = _clip(vals[i], lo[o + i], hi[o + i]) * inv_scale[o + i]
 
@@ -132,20 +129,20 @@ def _info_row(st, w, tn, out):
     """The state part of the info (INFO_STATE_KEYS, the paper's exact Jw terms) and the
     failure code into ``out``. ``jw``: the criterion so far while the episode runs, then Jw:
     exact when the episode ended in success, inf otherwise (the paper's convention)."""
-    t0 = w[0] / tn * st[KY.S_INT_PSIDOT2]
-    t1 = w[1] * st[KY.S_KMAX2]
-    t2 = w[2] * st[KY.S_AYMAX] * st[KY.S_AYMAX]
+    t0 = w[0] / tn * st[layout.S_INT_PSIDOT2]
+    t1 = w[1] * st[layout.S_KMAX2]
+    t2 = w[2] * st[layout.S_AYMAX] * st[layout.S_AYMAX]
     total = t0 + t1 + t2
     out[O_INFO] = total
     out[O_INFO + 1] = t0
     out[O_INFO + 2] = t1
     out[O_INFO + 3] = t2
-    out[O_INFO + 4] = st[KY.S_D]
-    out[O_INFO + 5] = st[KY.S_AY]
-    out[O_INFO + 6] = st[KY.S_PROGRESS]
-    out[O_INFO + 7] = st[KY.S_T]
-    code = st[KY.S_FAIL]
-    if st[KY.S_DONE] == 0.0 or code == KY.FAIL_NONE:
+    out[O_INFO + 4] = st[layout.S_D]
+    out[O_INFO + 5] = st[layout.S_AY]
+    out[O_INFO + 6] = st[layout.S_PROGRESS]
+    out[O_INFO + 7] = st[layout.S_T]
+    code = st[layout.S_FAIL]
+    if st[layout.S_DONE] == 0.0 or code == layout.FAIL_NONE:
         out[O_INFO + 8] = total
     else:
         out[O_INFO + 8] = np.inf
@@ -156,8 +153,8 @@ def _info_row(st, w, tn, out):
 def _rewarded_terms(st, w, tn, C):
     """The three terms of the criterion the reward pays: exact, or with kappa^2 capped at
     ``C_KCAP2`` and a_ymax at ``C_AYCAP`` (both inf in the paper mode: min(x, inf) == x)."""
-    ay = min(st[KY.S_AYMAX], C[C_AYCAP])
-    return (w[0] / tn * st[KY.S_INT_PSIDOT2], w[1] * min(st[KY.S_KMAX2], C[C_KCAP2]),
+    ay = min(st[layout.S_AYMAX], C[C_AYCAP])
+    return (w[0] / tn * st[layout.S_INT_PSIDOT2], w[1] * min(st[layout.S_KMAX2], C[C_KCAP2]),
             w[2] * ay * ay)
 
 
@@ -171,7 +168,7 @@ def observe_reset(S, P, SEG, NSEG, W, TN, rows, preview, C, bounds, inv_scale, T
     for b in range(S.shape[0]):
         if rows[b]:
             TERMS[b, :] = 0.0
-            PEN[b] = S[b, KY.S_PEN_D] + S[b, KY.S_PEN_AY]
+            PEN[b] = S[b, layout.S_PEN_D] + S[b, layout.S_PEN_AY]
             OUT[b, :] = 0.0
             _info_row(S[b], W[b], TN[b], OUT[b])
             observe_row(S[b], P[b], SEG[b], NSEG[b], preview, nfeat, privileged, bounds,
@@ -189,23 +186,23 @@ def post_row(b, S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, PEN, preview, C, bounds, 
     st = S[b]
     j_prev = TERMS[b, 0] + TERMS[b, 1] + TERMS[b, 2]
     t0, t1, t2 = _rewarded_terms(st, W[b], TN[b], C)
-    done = st[KY.S_DONE] != 0.0
-    code = int(st[KY.S_FAIL])
+    done = st[layout.S_DONE] != 0.0
+    code = int(st[layout.S_FAIL])
     r = 0.0
     if ACTIVE[b]:
-        if done and code != KY.FAIL_NONE and code != KY.FAIL_TIME_LIMIT:
-            pen = pen_base + pen_extra * (1.0 - st[KY.S_PROGRESS])
+        if done and code != layout.FAIL_NONE and code != layout.FAIL_TIME_LIMIT:
+            pen = pen_base + pen_extra * (1.0 - st[layout.S_PROGRESS])
             r = -((t0 - TERMS[b, 0]) + (t2 - TERMS[b, 2])) - pen
         else:
             r = -((t0 + t1 + t2) - j_prev)
     OUT[b, O_REWARD] = r
-    OUT[b, O_TERMINATED] = 1.0 if done and code != KY.FAIL_TIME_LIMIT else 0.0
-    OUT[b, O_TRUNCATED] = 1.0 if done and code == KY.FAIL_TIME_LIMIT else 0.0
+    OUT[b, O_TERMINATED] = 1.0 if done and code != layout.FAIL_TIME_LIMIT else 0.0
+    OUT[b, O_TRUNCATED] = 1.0 if done and code == layout.FAIL_TIME_LIMIT else 0.0
     TERMS[b, 0] = t0
     TERMS[b, 1] = t1
     TERMS[b, 2] = t2
     _info_row(st, W[b], TN[b], OUT[b])
-    pen = st[KY.S_PEN_D] + st[KY.S_PEN_AY]
+    pen = st[layout.S_PEN_D] + st[layout.S_PEN_AY]
     OUT[b, O_INFO + 9] = pen - PEN[b] if ACTIVE[b] else 0.0
     PEN[b] = pen
     observe_row(st, P[b], SEG[b], NSEG[b], preview, nfeat, privileged, bounds, inv_scale, OBS[b])
@@ -245,12 +242,12 @@ def post_step_parallel(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, PEN, preview, C, b
 @njit(**_JIT)
 def env_step_serial(S, P, SEG, NSEG, a, C, SCALE, BASE, ACTIVE, U, n_sub, dt, REC, W, TN, TERMS,
                     PEN, preview, bounds, inv_scale, OBS, OUT):
-    """``actions_to_inputs``, ``kernel_lanes.run_lanes_serial`` and ``post_step`` in one call;
+    """``actions_to_inputs``, ``lanes.run_lanes_serial`` and ``post_step`` in one call;
     returns the index of the first non-finite action (nothing is stepped then), or -1."""
     bad = actions_to_inputs(S, a, C, SCALE, BASE, ACTIVE, U)
     if bad >= 0:
         return bad
-    KL.run_lanes_serial(S, P, SEG, NSEG, U, n_sub, dt, REC, False)
+    lanes.run_lanes_serial(S, P, SEG, NSEG, U, n_sub, dt, REC, False)
     post_step(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, PEN, preview, C, bounds, inv_scale, OBS,
               OUT)
     return -1
@@ -259,14 +256,14 @@ def env_step_serial(S, P, SEG, NSEG, a, C, SCALE, BASE, ACTIVE, U, n_sub, dt, RE
 @njit(**_JIT)
 def env_step_rows(S, P, SEG, NSEG, a, C, SCALE, BASE, ACTIVE, U, n_sub, dt, REC, W, TN, TERMS,
                   PEN, preview, bounds, inv_scale, OBS, OUT):
-    """``env_step_serial`` for a batch below ``kernel_lanes.MIN_LANES`` rows (the single env),
+    """``env_step_serial`` for a batch below ``lanes.MIN_LANES`` rows (the single env),
     through the row kernel: the same numbers (``run_lanes_serial`` runs such a batch row by
     row), and its first compile leaves the lanes' loops out (half the single env's first step).
     A function of its own, not a flag: numba's cache keys a function by its name."""
     bad = actions_to_inputs(S, a, C, SCALE, BASE, ACTIVE, U)
     if bad >= 0:
         return bad
-    K.run_serial(S, P, SEG, NSEG, U, n_sub, dt, REC, False)
+    kernel.run_serial(S, P, SEG, NSEG, U, n_sub, dt, REC, False)
     post_step(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, PEN, preview, C, bounds, inv_scale, OBS,
               OUT)
     return -1

@@ -11,13 +11,14 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
-from steer_env import kernel_layout as KY
-from steer_env.envs.config import OPTION_KEYS, EnvConfig
-from steer_env.envs.core import BatchAccessors, LaneChangeBatch
+from steer_env.envs.config import EnvConfig
+from steer_env.envs.core import CoreAccessors, LaneChangeCore
 from steer_env.envs.episode import check_options
+from steer_env.physics import layout
+from steer_env.quantities import PARAM_NAMES
 
 
-class LaneChangeVectorEnv(BatchAccessors, VectorEnv):
+class LaneChangeVectorEnv(CoreAccessors, VectorEnv):
     """``num_envs`` independent :class:`~steer_env.envs.lane_change.LaneChangeEnv` episodes,
     stepped together by the numba kernel (threaded over rows from 8 envs on).
 
@@ -37,7 +38,7 @@ class LaneChangeVectorEnv(BatchAccessors, VectorEnv):
 
     Info: a dict of numeric arrays (num_envs,) with the single env's keys except the string
     ``failure``, and Gymnasium's ``"_key"`` masks (all True). ``failure_code`` names the cause
-    (``LaneChangeVectorEnv.FAILURE_NAMES``, ``steer_env.kernel``'s table): 0 none, 1 boundary, 2
+    (``LaneChangeVectorEnv.FAILURE_NAMES``, ``steer_env.physics.layout``'s): 0 none, 1 boundary, 2
     lateral_acceleration, 3 heading, 4 time_limit, 5 diverged; numeric only, so TorchRL's
     TensorDict readers can stack the info.
 
@@ -55,7 +56,7 @@ class LaneChangeVectorEnv(BatchAccessors, VectorEnv):
         **kwargs: the single env's keywords (``EnvConfig``).
     """
 
-    FAILURE_NAMES = KY.FAILURE_NAMES
+    FAILURE_NAMES = layout.FAILURE_NAMES
     metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP,  # noqa: RUF012
                                 "render_modes": []}
 
@@ -81,15 +82,15 @@ class LaneChangeVectorEnv(BatchAccessors, VectorEnv):
         self.metadata = {**type(self).metadata, "autoreset_mode": mode,
                          "render_fps": round(self.config.control_hz)}
         self.render_mode = None
-        self._core = LaneChangeBatch(self.config, num_envs)
-        self.num_envs = self._core.num_envs
-        self.track = self._core.track
-        self.single_observation_space = self.config.observation_space()
-        self.single_action_space = self.config.action_space()
+        self.core = LaneChangeCore(self.config, num_envs)
+        self.num_envs = self.core.num_envs
+        self.track = self.core.track
+        self.single_observation_space = self.config.observation_space
+        self.single_action_space = self.config.action_space
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self.observation_names = self.config.observation_names()
-        self.observation_scale = self._core.observation_scale
+        self.observation_names = self.config.observation_names
+        self.observation_scale = self.core.observation_scale
         self._autoreset = np.zeros(self.num_envs, dtype=np.bool_)
         self._needs_reset = True
 
@@ -104,10 +105,10 @@ class LaneChangeVectorEnv(BatchAccessors, VectorEnv):
             seeds = list(seed)
             if len(seeds) != n:
                 raise ValueError(f"seed has {len(seeds)} entries; expected num_envs = {n}")
-        core = self._core
+        core = self.core
         for i in np.flatnonzero(mask):
-            if seeds[i] is not None or core.rngs[i] is None:
-                core.rngs[i], _ = seeding.np_random(seeds[i])
+            if seeds[i] is not None or core.rows.rngs[i] is None:
+                core.rows.rngs[i], _ = seeding.np_random(seeds[i])
         if isinstance(seed, (int, np.integer)):
             self._np_random, self._np_random_seed = seeding.np_random(int(seed))
 
@@ -147,10 +148,10 @@ class LaneChangeVectorEnv(BatchAccessors, VectorEnv):
                                  f"got {m.dtype} {m.shape}")
             mask = m.copy()
         self._seed_rows(seed, mask)
-        self._core.reset_rows(mask, self._row_options(opts))
+        self.core.reset_rows(mask, self._row_options(opts))
         self._autoreset[mask] = False
         self._needs_reset = False
-        return self._core.obs.copy(), self._infos()
+        return self.core.obs.copy(), self._infos()
 
     def step(
         self, actions: NDArray[np.float32]
@@ -159,7 +160,7 @@ class LaneChangeVectorEnv(BatchAccessors, VectorEnv):
         """Step every sub-env; returns batched (obs, rewards, terminations, truncations, infos)."""
         if self._needs_reset:
             raise RuntimeError("call reset() before step()")
-        core = self._core
+        core = self.core
         core.set_actions(actions)
         core.step()
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
@@ -188,7 +189,7 @@ class LaneChangeVectorEnv(BatchAccessors, VectorEnv):
                 core.truncated.copy(), infos)
 
     def _infos(self, mask: NDArray[np.bool_] | None = None) -> dict[str, Any]:
-        arrays = self._core.info_arrays()
+        arrays = self.core.info_arrays()
         m = np.ones(self.num_envs, dtype=np.bool_) if mask is None else mask
         out: dict[str, Any] = {}
         for k, v in arrays.items():
@@ -203,21 +204,16 @@ class LaneChangeVectorEnv(BatchAccessors, VectorEnv):
         """Nothing to release (no subprocesses, no renderer)."""
 
     # --- extras ----------------------------------------------------------------------------------
-    @property
-    def batch(self) -> LaneChangeBatch:
-        """The underlying batch (kernel state ``batch.kb.S`` etc.)."""
-        return self._core
-
     def get_params(self) -> dict[str, NDArray[np.float64]]:
         """Every sub-env's current episode parameters: {name: (num_envs,) array}, the same
         entries as the info's (``EPISODE_PARAMS`` names)."""
         if self._needs_reset:
             raise RuntimeError("call reset() before get_params()")
-        return {k: v for k, v in self._core.info_arrays().items() if k in OPTION_KEYS}
+        return {k: v for k, v in self.core.info_arrays().items() if k in PARAM_NAMES}
 
     def set_params(self, **params: Any) -> None:
         """Pin episode parameters for every later episode of every sub-env, from its next
         reset on: a value (all sub-envs) or num_envs values (one each); None unpins. All are
         checked before any is applied."""
-        self._core.set_params(dict(enumerate(self._row_options(params))),
+        self.core.set_params(dict(enumerate(self._row_options(params))),
                               owner="LaneChangeVectorEnv.set_params")

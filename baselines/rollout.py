@@ -1,0 +1,147 @@
+"""The one cell evaluator: a controller's episodes on one cell (``steer_env.quantities.Cell``)
+and their summary, for the grid sweeps, ``steer-env evaluate`` and every other page that scores
+a controller on fixed parameters.
+
+The episodes run in the controller's env (by default the track's ``-v0`` id, whose reward is the
+paper's criterion) with the cell's freeplay, friction, static friction and speed fixed through
+``reset(options=...)``, one episode per seed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections import Counter
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from baselines.controller import Controller
+from steer_env.envs.registry import env_id
+from steer_env.quantities import Cell
+
+# the benchmark's env version: the -v0 ids (the paper's criterion as the reward)
+GRID_VERSION = "v0"
+
+
+def grid_env_id(track: str) -> str:
+    """The env id a controller without an ``env_id`` of its own runs on (with the ``steer_env:``
+    prefix, which imports the package wherever the id is made)."""
+    return "steer_env:" + env_id(track, GRID_VERSION)
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One episode's outcome: Jw (inf when infeasible) and its three terms, the failure cause,
+    progress 0..1, duration [s], return."""
+
+    seed: int
+    success: bool
+    jw: float
+    steering: float
+    precision: float
+    comfort: float
+    failure: str | None
+    progress: float
+    t_s: float
+    ret: float
+    steps: int
+
+
+def run_episode(env: Any, controller: Controller, seed: int, options: Mapping[str, Any],
+                on_step: Callable[[Any], None] | None = None) -> Episode:
+    """One episode of ``controller`` in ``env`` with the reset ``options`` (the cell);
+    ``on_step(env)``, if given, is called after the reset and after every step."""
+    obs, info = env.reset(seed=seed, options=dict(options))
+    controller.reset(env, info)
+    if on_step is not None:
+        on_step(env)
+    ret = 0.0
+    steps = 0
+    while True:
+        obs, reward, terminated, truncated, info = env.step(controller.act(obs))
+        ret += float(reward)
+        steps += 1
+        if on_step is not None:
+            on_step(env)
+        if terminated or truncated:
+            break
+    success = bool(info["is_success"])
+    return Episode(seed=seed, success=success,
+                   jw=float(info["jw"]),  # the env's Jw: inf unless the episode succeeded
+                   steering=float(info["jw_steering"]), precision=float(info["jw_precision"]),
+                   comfort=float(info["jw_comfort"]), failure=info["failure"],
+                   progress=float(info["progress"]), t_s=float(info["t_s"]), ret=ret,
+                   steps=steps)
+
+
+def summarise_cell(episodes: Sequence[Episode]) -> dict[str, Any]:
+    """Success rate, mean / worst Jw and the mean terms over the feasible episodes, failures."""
+    n = len(episodes)
+    ok = [e for e in episodes if e.success]
+    jws = [e.jw for e in episodes]
+    out: dict[str, Any] = {
+        "n_episodes": n,
+        "success_rate": len(ok) / n,
+        "jw": float(np.mean(jws)) if ok and len(ok) == n else math.inf,
+        "jw_feasible_mean": float(np.mean([e.jw for e in ok])) if ok else math.inf,
+        "jw_worst": float(max(jws)),
+        "failures": dict(Counter(e.failure or "none" for e in episodes if not e.success)),
+        "mean_progress": float(np.mean([e.progress for e in episodes])),
+    }
+    for term in ("steering", "precision", "comfort"):
+        out[f"jw_{term}"] = float(np.mean([getattr(e, term) for e in ok])) if ok else None
+    return out
+
+
+
+def make_env(env_id: str, kwargs: Mapping[str, Any]) -> Any:
+    import warnings
+
+    import gymnasium as gym
+
+    import steer_env  # noqa: F401  (registers the ids)
+
+    with warnings.catch_warnings():
+        # the -v0 ids are the benchmark's on purpose (the paper's criterion as the reward);
+        # gymnasium warns that a -v1 exists
+        warnings.filterwarnings("ignore", message=".*is out of date.*")
+        return gym.make(env_id, **dict(kwargs))
+
+
+def controller_meta(ctrl: Controller) -> dict[str, Any]:
+    meta = getattr(ctrl, "meta", None)
+    if callable(meta):
+        meta = meta()
+    return dict(meta) if isinstance(meta, Mapping) else {}
+
+
+def run_cell(ctrl: Controller, track: str, cell: Cell, seeds: Sequence[int],
+             envs: dict[tuple[str, str], Any]) -> dict[str, Any]:
+    """All episodes of one controller on one cell of ``track`` (envs cached in ``envs``): the
+    summary (``summarise_cell``), the episodes and the wall time [s]. A deterministic
+    controller runs the first seed only (the env is deterministic too)."""
+    env_id = getattr(ctrl, "env_id", None) or grid_env_id(track)
+    kwargs = dict(ctrl.env_kwargs)
+    ekey = (env_id, json.dumps(kwargs, sort_keys=True, default=str))
+    if ekey not in envs:
+        env = make_env(env_id, kwargs)
+        env_track = getattr(env.unwrapped.config, "track", track)
+        if env_track != track:
+            raise ValueError(f"controller {ctrl.name!r} uses env {env_id!r} on track "
+                             f"{env_track!r}; the grid's track is {track!r}")
+        envs[ekey] = env
+    env = envs[ekey]
+    options = Cell(*cell).options()
+    run_seeds = list(seeds)[:1] if getattr(ctrl, "deterministic", False) else list(seeds)
+    t0 = time.perf_counter()
+    eps = [run_episode(env, ctrl, s, options) for s in run_seeds]
+    return {**summarise_cell(eps), "episodes": [asdict(e) for e in eps],
+            "wall_s": time.perf_counter() - t0}
+
+
+__all__ = ["GRID_VERSION", "Episode", "controller_meta", "grid_env_id", "make_env", "run_cell",
+           "run_episode", "summarise_cell"]

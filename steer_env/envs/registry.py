@@ -1,0 +1,64 @@
+"""The registered ids: which track and keywords each id stands for, and their registration.
+
+``import steer_env`` calls ``register_envs`` with string entry points, so nothing heavy is
+imported until an env is made. The ``-v0`` ids are DESIGN.md section 7's (the paper-exact
+task); the ``-v1`` ids differ from them only by ``V1_KWARGS``.
+"""
+
+from __future__ import annotations
+
+from steer_env.tracks import TRACK_NAMES
+
+# The v1 defaults: a benchmark that standard learners solve (issue 13). v0 keeps the paper-exact
+# reward, fixed action scales, SI observations and 20 Hz.
+V1_KWARGS: dict[str, object] = {
+    "action_mode": "angle",
+    "control_hz": 5.0,
+    "reward_mode": "bounded",
+    "action_scaling": "speed",
+    "observation_scaling": True,
+    "preview_features": "bounds+gate",
+    "d_floor_m": 0.1,
+    "penalty_progress": 1000.0,
+}
+VERSIONS = ("v0", "v1")
+# track -> the name its ids carry
+_ID_NAMES = {"iso3888-2": "ISO3888-2", "iso3888-1": "ISO3888-1", "overtaking": "Overtaking"}
+
+
+def env_id(track: str, version: str) -> str:
+    """The id of ``track`` (a name of ``steer_env.tracks.TRACK_NAMES``) in ``version``."""
+    if version not in VERSIONS:
+        raise ValueError(f"version = {version!r} is unknown: allowed {list(VERSIONS)}")
+    return f"steer_env/{_ID_NAMES[track]}-{version}"
+
+
+# id -> track name
+ENV_IDS: dict[str, str] = {env_id(track, v): track for v in VERSIONS for track in TRACK_NAMES}
+
+
+def env_kwargs(env_id: str) -> dict[str, object]:
+    """The keywords an id is registered with (its track, plus ``V1_KWARGS`` for v1 ids)."""
+    if env_id not in ENV_IDS:
+        raise ValueError(f"env_id = {env_id!r} is unknown: allowed {sorted(ENV_IDS)}")
+    extra = V1_KWARGS if env_id.endswith("-v1") else {}
+    return {"track": ENV_IDS[env_id], **extra}
+
+
+def register_envs() -> None:
+    """Register the ids (idempotent), each with an entry point and a vector entry point and
+    without a TimeLimit wrapper (the env truncates itself at twice the nominal time)."""
+    import gymnasium
+
+    for name in ENV_IDS:
+        if name in gymnasium.registry:
+            continue
+        gymnasium.register(
+            id=name,
+            entry_point="steer_env.envs.lane_change:LaneChangeEnv",
+            vector_entry_point="steer_env.envs.vector:LaneChangeVectorEnv",
+            kwargs=env_kwargs(name),
+        )
+
+
+__all__ = ["ENV_IDS", "V1_KWARGS", "VERSIONS", "env_id", "env_kwargs", "register_envs"]
