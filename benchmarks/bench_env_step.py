@@ -52,7 +52,7 @@ def per_call_us(f: Callable[[], object], n: int) -> float:
 
 def live_step_us(env: gym.Env, episodes: int) -> float:
     """Mean wall time of ``LaneChangeCore.step`` over whole episodes (zero actions)."""
-    core = env.unwrapped._core
+    core = env.unwrapped.core
     a = np.zeros(1, np.float32)
     total, n = 0.0, 0
     for ep in range(episodes):
@@ -115,7 +115,7 @@ def main() -> None:
     args = p.parse_args()
     wrapped = gym.make(ENV_ID)
     bare = wrapped.unwrapped
-    core = bare._core
+    core = bare.core
     a = np.zeros(1, np.float32)
 
     def step(env: gym.Env) -> Callable[[], None]:

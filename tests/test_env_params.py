@@ -233,6 +233,23 @@ def test_the_observation_table_is_derived_from_the_spec():
     assert names.index("context_speed_kmh") == cfg.obs_dim - 1
 
 
+def test_the_keyword_table_is_derived_from_the_config():
+    """Each keyword's default, v1 value and allowed values come from EnvConfig's declarations
+    and V1_KWARGS; the docstring holds the table, one row per keyword."""
+    import inspect
+    from dataclasses import fields
+
+    from steer_env.envs.keywords import keyword_table
+    from steer_env.envs.lane_change import LaneChangeEnv
+
+    table = keyword_table()
+    assert table in inspect.cleandoc(LaneChangeEnv.__doc__)
+    rows = {r.split(" | ")[0].strip("| `"): r for r in table.splitlines()[2:]}
+    assert list(rows) == [f.name for f in fields(EnvConfig)]
+    assert rows["d_floor_m"] == "| `d_floor_m` | 0.05 | 0.1 | [0.001, 1] |"
+    assert rows["freeplay_range_rad"].split(" | ")[1] == "(0, 0.1)"
+
+
 def test_sb3_video_recorder_records_the_adapter(tmp_path):
     pytest.importorskip("stable_baselines3")
     pytest.importorskip("moviepy", reason="VecVideoRecorder writes with moviepy (the zoo extra)")

@@ -95,7 +95,7 @@ def test_native_vector_env_matches_single_envs_bitwise(n_envs, kwargs):
     if n_envs < 64:
         assert sum(t[1] is None for tr in ref for t in tr) > n_envs  # autoresets happened
     if "start_offset_range_m" in kwargs:
-        from steer_env.envs.core import FEW_ROWS
+        from steer_env.envs.resets import FEW_ROWS
 
         at_once = [sum(vec[i][t][1] is None for i in range(n_envs)) for t in range(n_steps)]
         assert max(at_once) > FEW_ROWS
@@ -238,8 +238,8 @@ def test_vector_parameter_rows_equal_pack_params(n):
         core = venv.core
         for i in range(n):
             assert np.array_equal(core.kb.P[i], core.rows.packed_params(i))
-            assert core.kb.T_nominal[i] == core.spec_for(core.episode_params(i)).nominal_time_s
-            assert np.array_equal(core.kb.W[i], core.spec_for(core.episode_params(i)).weights)
+            assert core.kb.T_nominal[i] == core.rows.spec_for(core.episode_params(i)).nominal_time_s
+            assert np.array_equal(core.kb.W[i], core.rows.spec_for(core.episode_params(i)).weights)
 
 
 def test_vector_errors():

@@ -81,11 +81,11 @@ def test_outputs(full, tmp_path):
 
 def test_resume_after_an_interruption_gives_the_same_table(full, tmp_path, monkeypatch):
     calls = []
-    real = grid.run_cell
+    real = local.run_cell
 
-    def counting(ctrl, spec, cell, envs):
+    def counting(ctrl, track, cell, seeds, envs):
         calls.append((ctrl.name, cell))
-        return real(ctrl, spec, cell, envs)
+        return real(ctrl, track, cell, seeds, envs)
 
     monkeypatch.setattr(local, "run_cell", counting)
 
@@ -122,7 +122,7 @@ def test_resume_after_sigkill_mid_sweep(full, tmp_path, monkeypatch):
         from experiments import controllers
         from experiments.grid import GridSpec, run_grid
         from test_grid import _SlowDriver
-        C.register_controller("slow-driver", lambda ctx: _SlowDriver())
+        controllers.register_controller("slow-driver", lambda ctx: _SlowDriver())
         spec = GridSpec("iso3888-2", (0.0, 0.05), (0.0, 4.05))
         run_grid(spec, ["slow-driver", "optimum-nominal"], sys.argv[1], progress=False)
     """)

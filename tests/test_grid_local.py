@@ -11,11 +11,11 @@ from experiments.grid import local  # the local backend calls run_cell from ther
 
 def test_local_sweep_runs_on_one_thread_and_restores(tmp_path, monkeypatch):
     seen = []
-    real = grid.run_cell
+    real = local.run_cell
 
-    def spy(ctrl, spec, cell, envs):
+    def spy(ctrl, track, cell, seeds, envs):
         seen.append(numba.get_num_threads())
-        return real(ctrl, spec, cell, envs)
+        return real(ctrl, track, cell, seeds, envs)
 
     monkeypatch.setattr(local, "run_cell", spy)
     before = numba.get_num_threads()

@@ -94,9 +94,9 @@ class LaneChangeEnv(CoreAccessors, gym.Env[NDArray[np.float32], NDArray[np.float
     | +2 | privileged: lateral velocity v_y | m/s | ±20 | 1 |
     | +3 | privileged: aligning moment M_phi | Nm | ±500 | 50 |
     | +4 | privileged: boundary distance d (inf clipped) | m | [-5, 10] | 5 |
-    | +5 | privileged: freeplay e0 | rad | [0, 0.5] | 0.1 |
-    | +6 | privileged: friction M_T0K | Nm | [0, 500] | 10 |
-    | +7 | privileged: friction M_T0S | Nm | [0, 500] | 10 |
+    | +5 | privileged: freeplay e0 of the steering gear | steering-wheel rad | [0, 0.5] | 0.1 |
+    | +6 | privileged: kinetic king-pin friction M_T0K | Nm | [0, 500] | 10 |
+    | +7 | privileged: static king-pin friction M_T0S | Nm | [0, 500] | 10 |
     | +8 | privileged: stuck flag (phi_dot == 0 exactly) | - | [0, 1] | 1 |
     | +0 | context: freeplay e0 of the steering gear | steering-wheel rad | [0, 0.5] | 0.1 |
     | +1 | context: kinetic king-pin friction M_T0K | Nm | [0, 500] | 10 |
@@ -119,7 +119,7 @@ class LaneChangeEnv(CoreAccessors, gym.Env[NDArray[np.float32], NDArray[np.float
     that ends in a violation, its precision increment is replaced by a penalty. A truncated step
     gets no penalty.
 
-    - ``reward_mode="bounded"`` (v1): kappa is capped at ``1 / d_floor_m`` (0.1 m) and a_ymax
+    - ``reward_mode="bounded"`` (v1): kappa is capped at ``1 / d_floor_m`` (0.1 m in v1) and a_ymax
       at the a_y limit inside J, and the penalty is ``success_bound + penalty_base +
       penalty_progress * (1 - progress)`` (100 + 1000 (1 - progress) on top of the bound).
       ``env.unwrapped.success_bound`` bounds J over any episode at the configured speeds (the
@@ -169,9 +169,10 @@ class LaneChangeEnv(CoreAccessors, gym.Env[NDArray[np.float32], NDArray[np.float
     without a penalty and is paid here only), ``d_m`` (boundary
     distance, inf when no bound or cone is within 1 m), ``a_y_mps2``, ``progress``, ``t_s``,
     ``failure`` (None or the cause), ``failure_code``, ``is_success``, and the episode's
-    parameters under their reset-option names (``steer_env.envs.episode.EPISODE_PARAMS``):
+    parameters under their reset-option names (``steer_env.quantities.EPISODE_PARAMS``):
     ``freeplay_rad``, ``friction_nm``, ``friction_static_nm``, ``speed_kmh``, so
-    ``reset(options={k: info[k] for k in EPISODE_PARAMS names})`` replays an episode.
+    ``reset(options={k: info[k] for k in PARAM_NAMES})`` replays an episode
+    (``steer_env.quantities.PARAM_NAMES``).
 
     ## Episode parameters (CARL / RRLS style)
 
@@ -185,19 +186,49 @@ class LaneChangeEnv(CoreAccessors, gym.Env[NDArray[np.float32], NDArray[np.float
     ## Arguments
 
     ``gymnasium.make("steer_env/ISO3888-2-v1", render_mode=None, **kwargs)`` with the flat
-    keywords of :class:`~steer_env.envs.config.EnvConfig` (each documented there):
-    ``action_mode``, ``action_scaling``, ``action_margin``, ``privileged``, ``observe_context``,
-    ``control_hz``
-    (5 in v1, 20 in v0), ``dt`` (1e-3), ``speed_kmh``, ``speed_range_kmh``, ``freeplay_rad``,
-    ``freeplay_range_rad``, ``friction_nm``, ``friction_range_nm``, ``friction_static_ratio``,
-    ``psi_max_rad``, ``psi_dot_max_rad_s``, ``torque_max_nm``, ``a_y_limit_mps2``,
-    ``reward_mode``, ``d_floor_m``, ``penalty_base``, ``penalty_progress``, ``preview_m``,
-    ``preview_features``, ``observation_scaling``, ``shaping_weight``, ``shaping_preview_m``,
-    ``residual_signal``, ``residual_gain``, ``gate_widen_m``, ``terminate_on_violation``,
-    ``start_offset_range_m``,
-    ``corridor_m`` (overtaking), ``steering`` / ``vehicle`` (parameter objects). Unknown
-    keywords raise ``TypeError``. ``render_mode``: None, ``"rgb_array"`` or ``"human"``
-    (``render_fps`` = ``control_hz``).
+    keywords of :class:`~steer_env.envs.config.EnvConfig` (each documented there; the table is
+    ``steer_env.envs.keywords.keyword_table()``). Unknown keywords raise ``TypeError``, bad
+    values ``ValueError`` naming the keyword and what it allows. ``render_mode``: None,
+    ``"rgb_array"`` or ``"human"`` (``render_fps`` = ``control_hz``).
+
+    | keyword | default | v1 | allowed |
+    |---|---|---|---|
+    | `track` | `'iso3888-2'` |  | a track name (set by the id) |
+    | `corridor_m` | None |  | [10, 2000] or None |
+    | `action_mode` | `'rate'` | `'angle'` | `'rate'`, `'angle'`, `'torque'` |
+    | `privileged` | False |  | True, False |
+    | `observe_context` | False |  | True, False |
+    | `control_hz` | 20 | 5 | [0.5, 1000] |
+    | `dt` | 0.001 |  | [1e-05, 0.002] |
+    | `speed_kmh` | None |  | [5, 200] or None |
+    | `speed_range_kmh` | None |  | (low, high) within [5, 200] or None |
+    | `freeplay_rad` | None |  | [0, 0.5] or None |
+    | `freeplay_range_rad` | (0, 0.1) |  | (low, high) within [0, 0.5] |
+    | `friction_nm` | None |  | [0, 500] or None |
+    | `friction_range_nm` | (0, 8.1) |  | (low, high) within [0, 500] |
+    | `friction_static_ratio` | 1 |  | [1, 10] |
+    | `psi_max_rad` | 4 |  | [0.1, 12.5664] |
+    | `psi_dot_max_rad_s` | 8 |  | [0.1, 100] |
+    | `torque_max_nm` | 15 |  | [0.1, 200] |
+    | `a_y_limit_mps2` | 4 |  | [0.1, 50] |
+    | `penalty_base` | 100 |  | [0, 1e+09] |
+    | `penalty_progress` | 100 | 1000 | [0, 1e+09] |
+    | `preview_m` | (0, 5, 10, 15, 20, 30, 45, 60) |  | strictly increasing distances >= 0 [m] |
+    | `shaping_weight` | 0 |  | [0, 1000] |
+    | `shaping_preview_m` | 20 |  | one of `preview_m` |
+    | `reward_mode` | `'paper'` | `'bounded'` | `'paper'`, `'bounded'` |
+    | `d_floor_m` | 0.05 | 0.1 | [0.001, 1] |
+    | `action_scaling` | `'fixed'` | `'speed'` | `'fixed'`, `'speed'` |
+    | `action_margin` | 1.25 |  | [0.1, 10] |
+    | `observation_scaling` | False | True | True, False |
+    | `preview_features` | `'bounds'` | `'bounds+gate'` | `'bounds'`, `'bounds+gate'` |
+    | `residual_signal` | None |  | None, `'default'` or (t1, A1, f1, t2, A2, f2) |
+    | `residual_gain` | 0.3 |  | [0, 10] |
+    | `gate_widen_m` | 0 |  | [0, 5] |
+    | `terminate_on_violation` | True |  | True, False |
+    | `start_offset_range_m` | 0 |  | [0, 1] |
+    | `steering` | `SteeringParams()` |  | a `SteeringParams` |
+    | `vehicle` | `VehicleParams()` |  | a `VehicleParams` |
 
     ## Version history
 
