@@ -132,9 +132,9 @@ class LaneChangeCore:
         self.rows = EpisodeRows(cfg, self.kb, self.base_spec)
         self.n_sub = cfg.n_sub
         self.control_dt = cfg.control_dt
-        self._base = self._residual_base()
+        self._residual_psi = self._residual_signal()
         self.success_bound = success_bound(cfg, float(self.kb.W[0, 0]), float(self.kb.W[0, 1]),
-                                           float(np.abs(self._base).max()))
+                                           float(np.abs(self._residual_psi).max()))
         self.reward_bound = reward_bound(cfg, self.success_bound)
         bounded = cfg.reward_mode == "bounded"
         self._C = np.zeros(NC)
@@ -170,7 +170,7 @@ class LaneChangeCore:
         self._pen = np.zeros(b)
         self._context = cfg.context_slice
 
-    def _residual_base(self) -> NDArray[np.float64]:
+    def _residual_signal(self) -> NDArray[np.float64]:
         """The residual mode's open-loop psi [rad] at the end of every control step k (index
         k, up to the time limit at the slowest configured speed); a single 0 otherwise."""
         cfg = self.cfg
@@ -257,8 +257,8 @@ class LaneChangeCore:
         S = kb.S
         scale = self.rows.scale
         if threaded(self.num_envs):
-            bad = actions_to_inputs(S, self.actions, self._C, scale, self._base, self.active,
-                                    self.U)
+            bad = actions_to_inputs(S, self.actions, self._C, scale, self._residual_psi,
+                                    self.active, self.U)
             if bad < 0:
                 lanes.run_lanes_parallel(S, kb.P, kb.SEG, kb.NSEG, self.U, self.n_sub, kb.dt,
                                          self._rec, False)
@@ -267,7 +267,7 @@ class LaneChangeCore:
                                    self._inv_scale, self.obs, self.out)
         else:
             bad = self._step_serial(S, kb.P, kb.SEG, kb.NSEG, self.actions, self._C, scale,
-                                    self._base, self.active, self.U, self.n_sub, kb.dt,
+                                    self._residual_psi, self.active, self.U, self.n_sub, kb.dt,
                                     self._rec, kb.W, kb.T_nominal, self.terms, self._pen,
                                     self._preview, self._bounds, self._inv_scale, self.obs,
                                     self.out)

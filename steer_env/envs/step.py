@@ -38,13 +38,13 @@ N_OUT = O_FAIL + 1
 
 
 @njit(**_JIT)
-def actions_to_inputs(S, a, C, SCALE, BASE, ACTIVE, U):
+def actions_to_inputs(S, a, C, SCALE, RESIDUAL, ACTIVE, U):
     """Actions ``a`` (B,) in [-1, 1] -> kernel inputs ``U`` (B, 1); ``ACTIVE`` (B,) <- the
     rows not done yet.
 
     ``SCALE`` (B,): what action 1 means per row (rad/s, rad or Nm). Finite actions outside
     [-1, 1] saturate. rate: psi at the step end = psi + a*scale*h, held within the lock
-    +-psi_max; angle: a*scale; residual angle: ``BASE[k]`` (the open-loop signal at the end of
+    +-psi_max; angle: a*scale; residual angle: ``RESIDUAL[k]`` (the open-loop signal at the end of
     step k) + a*scale, within the lock; torque: a*scale [Nm]. Returns the index of the first
     non-finite action, or -1.
     """
@@ -52,7 +52,7 @@ def actions_to_inputs(S, a, C, SCALE, BASE, ACTIVE, U):
     psi_max = C[C_PSI_MAX]
     h = C[C_CONTROL_DT]
     residual = C[C_RESIDUAL] != 0.0
-    last = BASE.shape[0] - 1
+    last = RESIDUAL.shape[0] - 1
     for b in range(a.shape[0]):
         x = a[b]
         if not math.isfinite(x):
@@ -65,7 +65,7 @@ def actions_to_inputs(S, a, C, SCALE, BASE, ACTIVE, U):
         elif mode == MODE_ANGLE:
             if residual:
                 k = min(int(S[b, layout.S_T] / h + 0.5), last)
-                u = BASE[k] + x * SCALE[b]
+                u = RESIDUAL[k] + x * SCALE[b]
                 U[b, 0] = min(max(u, -psi_max), psi_max)
             else:
                 U[b, 0] = x * SCALE[b]
@@ -240,11 +240,11 @@ def post_step_parallel(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, PEN, preview, C, b
 # calls numba's parallel=True kernel segfaulted when loaded from the cache (numba 0.68), and for
 # a large batch the two extra calls cost nothing next to the kernel.
 @njit(**_JIT)
-def env_step_serial(S, P, SEG, NSEG, a, C, SCALE, BASE, ACTIVE, U, n_sub, dt, REC, W, TN, TERMS,
+def env_step_serial(S, P, SEG, NSEG, a, C, SCALE, RESIDUAL, ACTIVE, U, n_sub, dt, REC, W, TN, TERMS,
                     PEN, preview, bounds, inv_scale, OBS, OUT):
     """``actions_to_inputs``, ``lanes.run_lanes_serial`` and ``post_step`` in one call;
     returns the index of the first non-finite action (nothing is stepped then), or -1."""
-    bad = actions_to_inputs(S, a, C, SCALE, BASE, ACTIVE, U)
+    bad = actions_to_inputs(S, a, C, SCALE, RESIDUAL, ACTIVE, U)
     if bad >= 0:
         return bad
     lanes.run_lanes_serial(S, P, SEG, NSEG, U, n_sub, dt, REC, False)
@@ -254,13 +254,13 @@ def env_step_serial(S, P, SEG, NSEG, a, C, SCALE, BASE, ACTIVE, U, n_sub, dt, RE
 
 
 @njit(**_JIT)
-def env_step_rows(S, P, SEG, NSEG, a, C, SCALE, BASE, ACTIVE, U, n_sub, dt, REC, W, TN, TERMS,
+def env_step_rows(S, P, SEG, NSEG, a, C, SCALE, RESIDUAL, ACTIVE, U, n_sub, dt, REC, W, TN, TERMS,
                   PEN, preview, bounds, inv_scale, OBS, OUT):
     """``env_step_serial`` for a batch below ``lanes.MIN_LANES`` rows (the single env),
     through the row kernel: the same numbers (``run_lanes_serial`` runs such a batch row by
     row), and its first compile leaves the lanes' loops out (half the single env's first step).
     A function of its own, not a flag: numba's cache keys a function by its name."""
-    bad = actions_to_inputs(S, a, C, SCALE, BASE, ACTIVE, U)
+    bad = actions_to_inputs(S, a, C, SCALE, RESIDUAL, ACTIVE, U)
     if bad >= 0:
         return bad
     kernel.run_serial(S, P, SEG, NSEG, U, n_sub, dt, REC, False)
