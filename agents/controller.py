@@ -1,4 +1,4 @@
-"""A ``steer-env train`` run directory as a grid controller (``baselines.controllers``): its
+"""A ``steer-env train`` run directory as a grid controller (``baselines.controller``): its
 deterministic policy, loaded from the weights alone, on the run's env id and keywords, with the
 run's observation normalisation; a recurrent policy's state restarts every episode."""
 

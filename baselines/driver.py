@@ -361,7 +361,7 @@ _SENSORS = ("psi_rad", "yaw_rate_rad_s", "a_y_mps2", "heading_rad", "y_m", "spee
 
 @dataclass
 class PreviewDriver:
-    """The preview LQR driver as a Controller (``baselines.controllers``): ``reset(env, info)``
+    """The preview LQR driver as a Controller (``baselines.controller``): ``reset(env, info)``
     then ``act(obs)`` -> action (1,) in [-1, 1] for the env's ``"angle"`` action mode.
 
     ``config``: the frozen tuning; ``reference``: Y_ref(X), or None for the track's default

@@ -1,6 +1,6 @@
 """Several controllers' paths over one track on one picture (``steer-env render --compare``).
 
-Each controller (``baselines.controllers``: a named one such as ``optimum`` or ``driver``, or a
+Each controller (``experiments.controllers``: a named one such as ``optimum`` or ``driver``, or a
 ``steer-env train`` run directory) drives one episode on the same cell (freeplay, friction,
 the track's default speed) exactly as ``steer-env grid`` plays it (its env id and keywords,
 ``reset(options=...)``); its CG path is recorded after every control step and drawn with

@@ -1,5 +1,6 @@
-"""baselines.controllers: the Controller protocol, its adapters, the named registry and the
-robust open-loop baseline's ranking."""
+"""The Controller protocol and its adapters (``baselines.controller``), the named controllers
+(``baselines.named``), the registry (``experiments.controllers``) and the robust open-loop
+baseline's ranking."""
 
 import math
 import sys

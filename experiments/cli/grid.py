@@ -1,7 +1,7 @@
 """``steer-env grid``: controllers x a freeplay x friction grid (x speeds x static ratios) x seeds.
 
 A thin front end over ``experiments.grid`` (the runner, its cache and outputs) and
-``baselines.controllers`` (the named controllers and the SB3 hook).
+``experiments.controllers`` (the named controllers and run directories).
 """
 
 from __future__ import annotations
