@@ -119,11 +119,18 @@ def controller_meta(ctrl: Controller) -> dict[str, Any]:
     return dict(meta) if isinstance(meta, Mapping) else {}
 
 
+def _deterministic(ctrl: Controller, env: Any) -> bool:
+    """Whether every episode of ``ctrl`` on a fixed cell is the same: the controller says so and
+    the env draws nothing once the cell's parameters are fixed (no start offset)."""
+    return bool(getattr(ctrl, "deterministic", False)) and \
+        getattr(env.unwrapped.config, "start_offset_range_m", 0.0) == 0.0
+
+
 def run_cell(ctrl: Controller, track: str, cell: Cell, seeds: Sequence[int],
              envs: dict[tuple[str, str], Any]) -> dict[str, Any]:
     """All episodes of one controller on one cell of ``track`` (envs cached in ``envs``): the
     summary (``summarise_cell``), the episodes and the wall time [s]. A deterministic
-    controller runs the first seed only (the env is deterministic too)."""
+    controller in an env that draws nothing on a fixed cell runs the first seed only."""
     env_id = getattr(ctrl, "env_id", None) or grid_env_id(track)
     kwargs = dict(ctrl.env_kwargs)
     ekey = (env_id, json.dumps(kwargs, sort_keys=True, default=str))
@@ -136,7 +143,7 @@ def run_cell(ctrl: Controller, track: str, cell: Cell, seeds: Sequence[int],
         envs[ekey] = env
     env = envs[ekey]
     options = Cell(*cell).options()
-    run_seeds = list(seeds)[:1] if getattr(ctrl, "deterministic", False) else list(seeds)
+    run_seeds = list(seeds)[:1] if _deterministic(ctrl, env) else list(seeds)
     t0 = time.perf_counter()
     eps = [run_episode(env, ctrl, s, options) for s in run_seeds]
     return {**summarise_cell(eps), "episodes": [asdict(e) for e in eps],

@@ -157,3 +157,19 @@ def test_optimise_robust_tiny_budget_is_deterministic_and_reports_every_model():
     with pytest.raises(ValueError, match="objective"):
         optimise_robust("iso3888-2", 40.0, "median", **kw)
     assert math.isfinite(a.wall_s)
+
+
+def test_a_cell_runs_every_seed_where_the_env_still_draws_a_start():
+    """One seed suffices for a deterministic controller only if the env draws nothing on a
+    fixed cell: with a random start offset every seed is an episode of its own."""
+    from baselines.rollout import run_cell
+    from steer_env.quantities import Cell
+
+    zero = controller.PolicyController(lambda obs: 0.0, env_id="steer_env/ISO3888-2-v1")
+    cell = Cell(40.0, 1.0, 0.0, 0.0)
+    assert run_cell(zero, "iso3888-2", cell, (0, 1, 2), {})["n_episodes"] == 1
+    offset = controller.PolicyController(lambda obs: 0.0, env_id="steer_env/ISO3888-2-v1",
+                                         env_kwargs={"start_offset_range_m": 0.2})
+    res = run_cell(offset, "iso3888-2", cell, (0, 1, 2), {})
+    assert res["n_episodes"] == 3
+    assert len({e["precision"] for e in res["episodes"]}) == 3  # three starts, three closest passes
