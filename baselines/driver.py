@@ -47,7 +47,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -119,7 +119,9 @@ class DriverConfig:
         q_psi: weight of the squared steering-wheel angle [1/rad^2] (small; regularises).
         observer_gain: gain of the lateral-position correction of the v_y observer, per step
             (0 < L <= 1; the estimation error decays as (1 - L)^k).
-        control_hz: the env's control rate the driver is built for [Hz].
+        control_hz: the control rate of the env the driver asks for (``env_kwargs``) [Hz]; in
+            an env at another rate (the 5 Hz of the -v1 / -v2 ids) the same costs are designed
+            at that env's rate.
     """
 
     preview_s: float = ranged_field(2.0, 0.05, 20.0, "preview horizon [s]")
@@ -393,19 +395,19 @@ class PreviewDriver:
                     if ref is None else type(ref).__name__)}
 
     def gains(self, speed_mps: float, vehicle: VehicleParams | None = None,
-              steering: SteeringParams | None = None) -> PreviewGains:
-        """The frozen gains at a speed [m/s], designed on the nominal car (freeplay and
-        friction zeroed)."""
+              steering: SteeringParams | None = None,
+              control_hz: float | None = None) -> PreviewGains:
+        """The frozen gains at a speed [m/s] and control rate [Hz] (None: the config's),
+        designed on the nominal car (freeplay and friction zeroed)."""
         st = (steering or SteeringParams()).replace(freeplay_rad=0.0, friction_nm=0.0,
                                                      friction_static_nm=0.0)
-        return _gains(round(float(speed_mps), 6), vehicle or VehicleParams(), st, self.config)
+        cfg = self.config if control_hz is None or control_hz == self.config.control_hz \
+            else replace(self.config, control_hz=float(control_hz))
+        return _gains(round(float(speed_mps), 6), vehicle or VehicleParams(), st, cfg)
 
     def reset(self, env: Any, info: Mapping[str, Any] | None = None) -> None:
         u = env.unwrapped
         cfg = u.config
-        if abs(cfg.control_hz - self.config.control_hz) > 1e-9:
-            raise ValueError(f"the env runs at control_hz = {cfg.control_hz}; this driver was "
-                             f"designed for {self.config.control_hz}")
         if self._env_key is not u:
             self._env_key = u
             self._read = ObservationReader(env, _SENSORS)
@@ -420,7 +422,7 @@ class PreviewDriver:
         speed_kmh = float(info["speed_kmh"]) if info and "speed_kmh" in info \
             else float(cfg.base_speed_kmh)
         self._scale = angle_action_scale(env, speed_kmh)
-        self._g = self.gains(speed_kmh / 3.6, self._vehicle, self._steering)
+        self._g = self.gains(speed_kmh / 3.6, self._vehicle, self._steering, cfg.control_hz)
         n_prev = self._g.k_preview.size
         self._offsets = np.arange(n_prev) * self._g.speed_mps * self._g.h
         self._vy = 0.0

@@ -116,16 +116,25 @@ def test_driver_ignores_the_hidden_parameters_in_info():
     assert np.array_equal(a1, a2)
 
 
-def test_driver_needs_angle_mode_and_its_control_rate():
+def test_driver_needs_angle_mode_and_designs_for_the_env_rate():
+    """Rate mode is refused; at another control rate (the 5 Hz of the -v2 ids) the same costs
+    are designed at that rate, and the driver still finishes the nominal overtaking."""
     d = PreviewDriver()
     env = gym.make("steer_env/ISO3888-1-v0")  # rate mode
     _, info = env.reset(seed=0)
     with pytest.raises(ValueError, match="action_mode"):
         d.reset(env, info)
-    env = gym.make("steer_env/ISO3888-1-v0", action_mode="angle", control_hz=50.0)
-    _, info = env.reset(seed=0)
-    with pytest.raises(ValueError, match="control_hz"):
-        d.reset(env, info)
+    env = gym.make("steer_env/Overtaking-v2", freeplay_rad=0.0, friction_nm=0.0)
+    obs, info = env.reset(seed=0)
+    d.reset(env, info)
+    g = d.gains(80 / 3.6, control_hz=5.0)
+    assert g.h == pytest.approx(0.2) and g.k_preview.size == round(d.config.preview_s * 5) + 1
+    assert d.gains(80 / 3.6).h == pytest.approx(1 / d.config.control_hz)
+    done = False
+    while not done:
+        obs, _, term, trunc, info = env.step(d.act(obs))
+        done = term or trunc
+    assert info["is_success"], info["failure"]
 
 
 @pytest.mark.parametrize("kw", [{"preview_s": 0.0}, {"q_y": -1.0}, {"observer_gain": 2.0},

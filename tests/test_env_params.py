@@ -234,8 +234,8 @@ def test_the_observation_table_is_derived_from_the_spec():
 
 
 def test_the_keyword_table_is_derived_from_the_config():
-    """Each keyword's default, v1 value and allowed values come from EnvConfig's declarations
-    and V1_KWARGS; the docstring holds the table, one row per keyword."""
+    """Each keyword's default, v1 and v2 values and allowed values come from EnvConfig's
+    declarations and VERSION_KWARGS; the docstring holds the table, one row per keyword."""
     import inspect
     from dataclasses import fields
 
@@ -246,7 +246,7 @@ def test_the_keyword_table_is_derived_from_the_config():
     assert table in inspect.cleandoc(LaneChangeEnv.__doc__)
     rows = {r.split(" | ")[0].strip("| `"): r for r in table.splitlines()[2:]}
     assert list(rows) == [f.name for f in fields(EnvConfig)]
-    assert rows["d_floor_m"] == "| `d_floor_m` | 0.05 | 0.1 | [0.001, 1] |"
+    assert rows["d_floor_m"] == "| `d_floor_m` | 0.05 | 0.1 | 0.0001 | [1e-06, 1] |"
     assert rows["freeplay_range_rad"].split(" | ")[1] == "(0, 0.1)"
 
 

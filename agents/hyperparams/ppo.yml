@@ -36,3 +36,18 @@ steer_env/ISO3888-1-v1: &iso_v1
     - agents.curriculum.GateCurriculum: {gate_widen_m: 1.0, success_threshold: 0.8, step_m: 0.1}
 steer_env/ISO3888-2-v1:
   <<: *iso_v1
+# v2 (issue 22): the v1 settings on the v2 reward; budgets per id in env steps
+steer_env/Overtaking-v2:
+  <<: *default
+  n_timesteps: 200000
+  normalize: {norm_obs: false, norm_reward: true}
+  policy_kwargs: {net_arch: [64, 64]}
+steer_env/ISO3888-1-v2: &iso_v2
+  <<: *default
+  n_timesteps: 1000000
+  normalize: {norm_obs: false, norm_reward: true}
+  policy_kwargs: {net_arch: [64, 64]}
+  callback:
+    - agents.curriculum.GateCurriculum: {gate_widen_m: 1.0, success_threshold: 0.8, step_m: 0.1}
+steer_env/ISO3888-2-v2:
+  <<: *iso_v2

@@ -52,7 +52,9 @@ ACTION_MODES = ("rate", "angle", "torque")
 # the action modes' codes in the compiled step (``steer_env.envs.step``)
 MODE_RATE, MODE_ANGLE, MODE_TORQUE = (ACTION_MODES.index(m) for m in ACTION_MODES)
 DEFAULT_PREVIEW_M = (0.0, 5.0, 10.0, 15.0, 20.0, 30.0, 45.0, 60.0)
-REWARD_MODES = ("paper", "bounded")
+REWARD_MODES = ("paper", "bounded", "log")
+# the reward modes that cap kappa at 1 / d_floor_m and a_ymax at the limit (bounded rewards)
+CAPPED_REWARD_MODES = ("bounded", "log")
 ACTION_SCALINGS = ("fixed", "speed")
 PREVIEW_FEATURES = ("bounds", "bounds+gate")
 # speed-scaled rate mode: action 1 moves psi by the angle scale in this time [s]
@@ -167,8 +169,13 @@ class EnvConfig:
             capped at ``1 / d_floor_m`` and a_ymax at ``a_y_limit_mps2`` in the reward, and the
             penalty is ``success_bound + penalty_base + penalty_progress * (1 - progress)``
             (``LaneChangeCore.success_bound``), so every reward is bounded and every
-            successful episode returns more than every violating one.
-        d_floor_m: bounded mode: the boundary distance below which kappa = 1/d is capped [m].
+            successful episode returns more than every violating one. ``"log"`` (v2): the same
+            capped criterion J through ``log(1 + J)``: ``r_k = -(log(1 + J_k) - log(1 +
+            J_{k-1}))``, so a successful episode returns ``-log(1 + Jw)`` (a monotone function
+            of Jw: the ranking of -Jw at every clearance above ``d_floor_m``) and the penalty is
+            ``log(1 + success bound) + penalty_base + penalty_progress * (1 - progress)``.
+        d_floor_m: bounded and log modes: the boundary distance below which kappa = 1/d is
+            capped in the reward [m].
         action_scaling: ``"fixed"`` (v0): action 1 = ``psi_max_rad`` (angle) /
             ``psi_dot_max_rad_s`` (rate). ``"speed"`` (v1): action 1 = ``action_margin`` times
             the steering-wheel angle at which the linear single-track model reaches
@@ -224,7 +231,7 @@ class EnvConfig:
     shaping_weight: float = ranged_field(0.0, 0.0, 1e3, "shaping weight k")
     shaping_preview_m: float = 20.0
     reward_mode: str = _choice("paper", REWARD_MODES)
-    d_floor_m: float = ranged_field(0.05, 1e-3, 1.0, "bounded mode: kappa cap distance [m]")
+    d_floor_m: float = ranged_field(0.05, 1e-6, 1.0, "capped modes: kappa cap distance [m]")
     action_scaling: str = _choice("fixed", ACTION_SCALINGS)
     action_margin: float = ranged_field(1.25, 0.1, 10.0, "speed scaling: margin factor")
     observation_scaling: bool = _flag(False)

@@ -25,6 +25,7 @@ three, with the threaded kernel):
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -32,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from steer_env.batch import KernelBatch, RunSpec, threaded
-from steer_env.envs.config import EnvConfig
+from steer_env.envs.config import CAPPED_REWARD_MODES, EnvConfig
 from steer_env.envs.curriculum import GateWidening
 from steer_env.envs.episode import EpisodeParams
 from steer_env.envs.resets import EpisodeRows
@@ -41,6 +42,7 @@ from steer_env.envs.step import (
     C_AYCAP,
     C_CONTROL_DT,
     C_KCAP2,
+    C_LOG,
     C_MODE,
     C_NFEAT,
     C_PEN_BASE,
@@ -133,10 +135,12 @@ class LaneChangeCore:
         self.n_sub = cfg.n_sub
         self.control_dt = cfg.control_dt
         self._residual_psi = self._residual_signal()
-        self.success_bound = success_bound(cfg, float(self.kb.W[0, 0]), float(self.kb.W[0, 1]),
-                                           float(np.abs(self._residual_psi).max()))
+        bound = success_bound(cfg, float(self.kb.W[0, 0]), float(self.kb.W[0, 1]),
+                              float(np.abs(self._residual_psi).max()))
+        # the log mode rewards log(1 + J): its successful episodes return at least -log(1 + bound)
+        self.success_bound = math.log1p(bound) if cfg.reward_mode == "log" else bound
         self.reward_bound = reward_bound(cfg, self.success_bound)
-        bounded = cfg.reward_mode == "bounded"
+        bounded = cfg.reward_mode in CAPPED_REWARD_MODES
         self._C = np.zeros(NC)
         self._C[C_MODE] = cfg.mode_code
         self._C[C_PSI_MAX] = cfg.psi_max_rad
@@ -151,6 +155,7 @@ class LaneChangeCore:
         self._C[C_PEN_BOUND] = self.success_bound * keep if bounded else 0.0
         self._C[C_RESIDUAL] = 1.0 if cfg.residual_signal is not None else 0.0
         self._C[C_NFEAT] = cfg.n_preview_features
+        self._C[C_LOG] = 1.0 if cfg.reward_mode == "log" else 0.0
         self._preview = np.array(cfg.preview_m, dtype=np.float64)
         self._bounds = np.stack(cfg.observation_bounds)
         self.observation_scale = cfg.observation_scale

@@ -1,6 +1,6 @@
 """The keyword table of the ``LaneChangeEnv`` docstring, derived from ``EnvConfig``'s declared
-fields (default, allowed values) and ``V1_KWARGS`` (what the ``-v1`` ids change); a test checks
-that the docstring holds it, so no default is written twice."""
+fields (default, allowed values) and ``VERSION_KWARGS`` (what the ``-v1`` and ``-v2`` ids
+change); a test checks that the docstring holds it, so no default is written twice."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from dataclasses import MISSING, fields
 from typing import Any
 
 from steer_env.envs.config import EnvConfig
-from steer_env.envs.registry import V1_KWARGS
+from steer_env.envs.registry import VERSION_KWARGS
 
 # what the fields without a declared range, choice or flag allow
 _FREE_FORM = {
@@ -28,7 +28,7 @@ def _value(v: Any) -> str:
     if isinstance(v, tuple):
         return "(" + ", ".join(_value(x) for x in v) + ")"
     if isinstance(v, str):
-        return f"`{v!r}`"
+        return repr(v)
     return str(v)
 
 
@@ -50,13 +50,16 @@ def _allowed(f: Any) -> str:
 
 
 def keyword_table() -> str:
-    """Every ``EnvConfig`` keyword with its default, its value on the ``-v1`` ids where they
-    change it, and what it allows (meanings: ``EnvConfig``'s docstring)."""
-    rows = ["| keyword | default | v1 | allowed |", "|---|---|---|---|"]
+    """Every ``EnvConfig`` keyword with its default (the ``-v0`` ids'), its value on the later
+    ids where they change it, and what it allows (meanings: ``EnvConfig``'s docstring)."""
+    later = [v for v in VERSION_KWARGS if VERSION_KWARGS[v]]
+    rows = ["| keyword | default | " + " | ".join(later) + " | allowed |",
+            "|---|---|" + "---|" * len(later) + "---|"]
     for f in fields(EnvConfig):
         default = f"`{f.type}()`" if f.default is MISSING else _value(f.default)
-        v1 = _value(V1_KWARGS[f.name]) if f.name in V1_KWARGS else ""
-        rows.append(f"| `{f.name}` | {default} | {v1} | {_allowed(f)} |")
+        cells = [_value(VERSION_KWARGS[v][f.name]) if f.name in VERSION_KWARGS[v] else ""
+                 for v in later]
+        rows.append(f"| `{f.name}` | {default} | " + " | ".join(cells) + f" | {_allowed(f)} |")
     return "\n".join(rows)
 
 

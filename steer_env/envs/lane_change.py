@@ -35,12 +35,13 @@ class LaneChangeEnv(CoreAccessors, gym.Env[NDArray[np.float32], NDArray[np.float
     cones, and comfort), under the constraints: no part of the body across the bounds or over
     a cone, |a_y| <= 4 m/s^2.
 
-    Two versions of each id share this class (``steer_env.envs.V1_KWARGS`` is the difference):
-    ``-v1`` is the learning benchmark (what a standard learner solves: speed-scaled angle
-    actions at 5 Hz, a bounded reward, O(1) observations that show the next gate); ``-v0`` is
-    the paper-exact first release (rate actions at 20 Hz, unbounded Jw increments, SI
-    observations of the bounds in force). Every v1 choice is a keyword, so v0 semantics stay
-    reachable (``reward_mode="paper"`` etc.).
+    Three versions of each id share this class (``steer_env.envs.registry.VERSION_KWARGS`` is
+    the difference): ``-v2`` is the learning benchmark (speed-scaled angle actions at 5 Hz,
+    O(1) observations that show the next gate, and a reward whose return is ``-log(1 + Jw)``
+    on success, so that it ranks episodes as Jw does down to 0.1 mm of clearance); ``-v1`` the
+    same with v1's reward (kappa capped at 0.1 m: blind below it); ``-v0`` the paper-exact
+    first release (rate actions at 20 Hz, unbounded Jw increments, SI observations of the
+    bounds in force). Every choice is a keyword, so any mix stays reachable.
 
     ## Action space
 
@@ -119,6 +120,14 @@ class LaneChangeEnv(CoreAccessors, gym.Env[NDArray[np.float32], NDArray[np.float
     that ends in a violation, its precision increment is replaced by a penalty. A truncated step
     gets no penalty.
 
+    - ``reward_mode="log"`` (v2): J as in the bounded mode below, with kappa capped only below
+      ``d_floor_m`` = 0.1 mm, through ``log(1 + J)``: ``r_k = -(log(1 + J_k) - log(1 +
+      J_{k-1}))``, so a successful episode returns ``-log(1 + Jw)`` (exactly, when its boundary
+      distance stayed above d_floor). ``success_bound`` is ``log(1 + B)``, B the bounded mode's
+      bound (18.4 on every v2 id); the penalty ``success_bound + penalty_base +
+      penalty_progress * (1 - progress)`` (1 + 10 (1 - progress) on top of it) makes **every
+      successful episode return more than every violating one**; |reward| <= ``reward_bound``
+      (one increment plus the penalty: 47.8).
     - ``reward_mode="bounded"`` (v1): kappa is capped at ``1 / d_floor_m`` (0.1 m in v1) and a_ymax
       at the a_y limit inside J, and the penalty is ``success_bound + penalty_base +
       penalty_progress * (1 - progress)`` (100 + 1000 (1 - progress) on top of the bound).
@@ -191,47 +200,51 @@ class LaneChangeEnv(CoreAccessors, gym.Env[NDArray[np.float32], NDArray[np.float
     values ``ValueError`` naming the keyword and what it allows. ``render_mode``: None,
     ``"rgb_array"`` or ``"human"`` (``render_fps`` = ``control_hz``).
 
-    | keyword | default | v1 | allowed |
-    |---|---|---|---|
-    | `track` | `'iso3888-2'` |  | a track name (set by the id) |
-    | `corridor_m` | None |  | [10, 2000] or None |
-    | `action_mode` | `'rate'` | `'angle'` | `'rate'`, `'angle'`, `'torque'` |
-    | `privileged` | False |  | True, False |
-    | `observe_context` | False |  | True, False |
-    | `control_hz` | 20 | 5 | [0.5, 1000] |
-    | `dt` | 0.001 |  | [1e-05, 0.002] |
-    | `speed_kmh` | None |  | [5, 200] or None |
-    | `speed_range_kmh` | None |  | (low, high) within [5, 200] or None |
-    | `freeplay_rad` | None |  | [0, 0.5] or None |
-    | `freeplay_range_rad` | (0, 0.1) |  | (low, high) within [0, 0.5] |
-    | `friction_nm` | None |  | [0, 500] or None |
-    | `friction_range_nm` | (0, 8.1) |  | (low, high) within [0, 500] |
-    | `friction_static_ratio` | 1 |  | [1, 10] |
-    | `psi_max_rad` | 4 |  | [0.1, 12.5664] |
-    | `psi_dot_max_rad_s` | 8 |  | [0.1, 100] |
-    | `torque_max_nm` | 15 |  | [0.1, 200] |
-    | `a_y_limit_mps2` | 4 |  | [0.1, 50] |
-    | `penalty_base` | 100 |  | [0, 1e+09] |
-    | `penalty_progress` | 100 | 1000 | [0, 1e+09] |
-    | `preview_m` | (0, 5, 10, 15, 20, 30, 45, 60) |  | strictly increasing distances >= 0 [m] |
-    | `shaping_weight` | 0 |  | [0, 1000] |
-    | `shaping_preview_m` | 20 |  | one of `preview_m` |
-    | `reward_mode` | `'paper'` | `'bounded'` | `'paper'`, `'bounded'` |
-    | `d_floor_m` | 0.05 | 0.1 | [0.001, 1] |
-    | `action_scaling` | `'fixed'` | `'speed'` | `'fixed'`, `'speed'` |
-    | `action_margin` | 1.25 |  | [0.1, 10] |
-    | `observation_scaling` | False | True | True, False |
-    | `preview_features` | `'bounds'` | `'bounds+gate'` | `'bounds'`, `'bounds+gate'` |
-    | `residual_signal` | None |  | None, `'default'` or (t1, A1, f1, t2, A2, f2) |
-    | `residual_gain` | 0.3 |  | [0, 10] |
-    | `gate_widen_m` | 0 |  | [0, 5] |
-    | `terminate_on_violation` | True |  | True, False |
-    | `start_offset_range_m` | 0 |  | [0, 1] |
-    | `steering` | `SteeringParams()` |  | a `SteeringParams` |
-    | `vehicle` | `VehicleParams()` |  | a `VehicleParams` |
+    | keyword | default | v1 | v2 | allowed |
+    |---|---|---|---|---|
+    | `track` | 'iso3888-2' |  |  | a track name (set by the id) |
+    | `corridor_m` | None |  |  | [10, 2000] or None |
+    | `action_mode` | 'rate' | 'angle' | 'angle' | 'rate', 'angle', 'torque' |
+    | `privileged` | False |  |  | True, False |
+    | `observe_context` | False |  |  | True, False |
+    | `control_hz` | 20 | 5 | 5 | [0.5, 1000] |
+    | `dt` | 0.001 |  |  | [1e-05, 0.002] |
+    | `speed_kmh` | None |  |  | [5, 200] or None |
+    | `speed_range_kmh` | None |  |  | (low, high) within [5, 200] or None |
+    | `freeplay_rad` | None |  |  | [0, 0.5] or None |
+    | `freeplay_range_rad` | (0, 0.1) |  |  | (low, high) within [0, 0.5] |
+    | `friction_nm` | None |  |  | [0, 500] or None |
+    | `friction_range_nm` | (0, 8.1) |  |  | (low, high) within [0, 500] |
+    | `friction_static_ratio` | 1 |  |  | [1, 10] |
+    | `psi_max_rad` | 4 |  |  | [0.1, 12.5664] |
+    | `psi_dot_max_rad_s` | 8 |  |  | [0.1, 100] |
+    | `torque_max_nm` | 15 |  |  | [0.1, 200] |
+    | `a_y_limit_mps2` | 4 |  |  | [0.1, 50] |
+    | `penalty_base` | 100 |  | 1 | [0, 1e+09] |
+    | `penalty_progress` | 100 | 1000 | 10 | [0, 1e+09] |
+    | `preview_m` | (0, 5, 10, 15, 20, 30, 45, 60) |  |  | strictly increasing distances >= 0 [m] |
+    | `shaping_weight` | 0 |  |  | [0, 1000] |
+    | `shaping_preview_m` | 20 |  |  | one of `preview_m` |
+    | `reward_mode` | 'paper' | 'bounded' | 'log' | 'paper', 'bounded', 'log' |
+    | `d_floor_m` | 0.05 | 0.1 | 0.0001 | [1e-06, 1] |
+    | `action_scaling` | 'fixed' | 'speed' | 'speed' | 'fixed', 'speed' |
+    | `action_margin` | 1.25 |  |  | [0.1, 10] |
+    | `observation_scaling` | False | True | True | True, False |
+    | `preview_features` | 'bounds' | 'bounds+gate' | 'bounds+gate' | 'bounds', 'bounds+gate' |
+    | `residual_signal` | None |  |  | None, `'default'` or (t1, A1, f1, t2, A2, f2) |
+    | `residual_gain` | 0.3 |  |  | [0, 10] |
+    | `gate_widen_m` | 0 |  |  | [0, 5] |
+    | `terminate_on_violation` | True |  |  | True, False |
+    | `start_offset_range_m` | 0 |  |  | [0, 1] |
+    | `steering` | `SteeringParams()` |  |  | a `SteeringParams` |
+    | `vehicle` | `VehicleParams()` |  |  | a `VehicleParams` |
 
     ## Version history
 
+    - v2 (issue 22): the log reward (``reward_mode="log"``, ``d_floor_m`` 1e-4, penalty 1 + 10
+      (1 - progress) above ``log(1 + B)``); everything else as v1. ``reward_bound`` of every
+      capped mode counts one criterion increment beside the penalty (it had counted the
+      penalty only).
     - v1: learnable defaults (issue 13): angle actions scaled by speed, 5 Hz, bounded reward
       (kappa capped at 1/0.1 m, penalty above the success bound, progress-weighted), O(1)
       observations with the next gate's edges, ``info["jw"]``.

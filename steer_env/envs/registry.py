@@ -21,7 +21,17 @@ V1_KWARGS: dict[str, object] = {
     "d_floor_m": 0.1,
     "penalty_progress": 1000.0,
 }
-VERSIONS = ("v0", "v1")
+# v2: the v1 task with a reward that sees every centimetre of clearance (issue 22): the return
+# of a successful episode is -log(1 + Jw), kappa capped only below 0.1 mm, penalties O(10)
+V2_KWARGS: dict[str, object] = {
+    **V1_KWARGS,
+    "reward_mode": "log",
+    "d_floor_m": 1e-4,
+    "penalty_base": 1.0,
+    "penalty_progress": 10.0,
+}
+VERSION_KWARGS: dict[str, dict[str, object]] = {"v0": {}, "v1": V1_KWARGS, "v2": V2_KWARGS}
+VERSIONS = tuple(VERSION_KWARGS)
 # track -> the name its ids carry
 _ID_NAMES = {"iso3888-2": "ISO3888-2", "iso3888-1": "ISO3888-1", "overtaking": "Overtaking"}
 
@@ -38,11 +48,10 @@ ENV_IDS: dict[str, str] = {env_id(track, v): track for v in VERSIONS for track i
 
 
 def env_kwargs(env_id: str) -> dict[str, object]:
-    """The keywords an id is registered with (its track, plus ``V1_KWARGS`` for v1 ids)."""
+    """The keywords an id is registered with (its track, plus its version's keywords)."""
     if env_id not in ENV_IDS:
         raise ValueError(f"env_id = {env_id!r} is unknown: allowed {sorted(ENV_IDS)}")
-    extra = V1_KWARGS if env_id.endswith("-v1") else {}
-    return {"track": ENV_IDS[env_id], **extra}
+    return {"track": ENV_IDS[env_id], **VERSION_KWARGS[env_id.rsplit("-", 1)[1]]}
 
 
 def register_envs() -> None:
@@ -61,4 +70,5 @@ def register_envs() -> None:
         )
 
 
-__all__ = ["ENV_IDS", "V1_KWARGS", "VERSIONS", "env_id", "env_kwargs", "register_envs"]
+__all__ = ["ENV_IDS", "V1_KWARGS", "V2_KWARGS", "VERSIONS", "VERSION_KWARGS", "env_id",
+           "env_kwargs", "register_envs"]

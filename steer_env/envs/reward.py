@@ -53,11 +53,14 @@ def success_bound(cfg: EnvConfig, w1: float, w2: float, residual_psi_max_rad: fl
 
 
 def reward_bound(cfg: EnvConfig, success: float) -> float:
-    """|reward| of any step is at most this in the bounded mode (inf in the paper mode), given
-    ``success_bound``; shaping adds at most ``2 * shaping_weight * PREVIEW_BOUND_M``."""
-    if cfg.reward_mode != "bounded":
+    """|reward| of any step is at most this in the bounded and log modes (inf in the paper
+    mode), given ``success`` (``success_bound``, of the log of the criterion in the log mode):
+    a step pays at most one criterion increment (<= ``success``) plus, on a violation, the
+    penalty (<= ``success + penalty_base + penalty_progress``); shaping adds at most ``2 *
+    shaping_weight * PREVIEW_BOUND_M``."""
+    if cfg.reward_mode == "paper":
         return float("inf")
-    return (success + cfg.penalty_base + cfg.penalty_progress
+    return (2.0 * success + cfg.penalty_base + cfg.penalty_progress
             + 2.0 * cfg.shaping_weight * PREVIEW_BOUND_M)
 
 

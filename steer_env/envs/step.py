@@ -28,8 +28,8 @@ COMPILED_AGAINST = "86aaca0fa625"
 # Scalar settings, packed into one float64 array ``C`` (fewer arguments make the per-step
 # dispatch cheaper).
 (C_MODE, C_PSI_MAX, C_CONTROL_DT, C_PEN_BASE, C_PEN_EXTRA, C_PRIVILEGED, C_KCAP2, C_AYCAP,
- C_PEN_BOUND, C_RESIDUAL, C_NFEAT) = range(11)
-NC = 11
+ C_PEN_BOUND, C_RESIDUAL, C_NFEAT, C_LOG) = range(12)
+NC = 12
 O_REWARD, O_TERMINATED, O_TRUNCATED = 0, 1, 2
 O_INFO = 3
 INFO_STATE_KEYS = INFO_FLOAT_KEYS[:10]  # jw_so_far .. cost
@@ -192,7 +192,12 @@ def post_row(b, S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, PEN, preview, C, bounds, 
     if ACTIVE[b]:
         if done and code != layout.FAIL_NONE and code != layout.FAIL_TIME_LIMIT:
             pen = pen_base + pen_extra * (1.0 - st[layout.S_PROGRESS])
-            r = -((t0 - TERMS[b, 0]) + (t2 - TERMS[b, 2])) - pen
+            if C[C_LOG] != 0.0:  # the criterion without this step's precision increment
+                r = -(math.log1p(t0 + TERMS[b, 1] + t2) - math.log1p(j_prev)) - pen
+            else:
+                r = -((t0 - TERMS[b, 0]) + (t2 - TERMS[b, 2])) - pen
+        elif C[C_LOG] != 0.0:
+            r = -(math.log1p(t0 + t1 + t2) - math.log1p(j_prev))
         else:
             r = -((t0 + t1 + t2) - j_prev)
     OUT[b, O_REWARD] = r
@@ -214,8 +219,9 @@ def post_step(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, PEN, preview, C, bounds, in
     """After the kernel step: Jw terms, reward, episode-end flags and observation per row.
 
     ``W`` (B, 3) weights, ``TN`` (B,) nominal times T [s]. Reward: ``-(J_k - J_{k-1})`` with
-    ``J = sum(TERMS)`` the rewarded criterion (``_rewarded_terms``); on the step that ends in a
-    violation (boundary, a_y, heading) the precision increment is replaced by the penalty
+    ``J = sum(TERMS)`` the rewarded criterion (``_rewarded_terms``; with ``C_LOG``: ``-(log(1 +
+    J_k) - log(1 + J_{k-1}))``); on the step that ends in a violation (boundary, a_y, heading)
+    the precision increment is replaced by the penalty
     ``pen_bound + pen_base + pen_extra * (1 - progress)``. Rows not ACTIVE (already done
     before the step) get reward 0. ``PEN`` (B,) holds each row's violation measure after the
     previous step (integral of boundary penetration [m s] plus of the a_y excess [m/s]); the

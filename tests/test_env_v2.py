@@ -1,0 +1,140 @@
+"""The v2 ids (issue 22): the return of a successful episode is -log(1 + Jw), a monotone
+function of Jw at every clearance down to ``d_floor_m`` = 0.1 mm; every reward is bounded by
+``reward_bound`` and every successful episode returns more than every violating one; and the
+return ranks feasible episodes exactly as -Jw does (the alignment check)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from test_env_v1 import ZERO, _extreme_policies, play, signal_policy
+
+import steer_env
+from steer_env.envs import V1_KWARGS, env_kwargs
+from steer_env.envs.registry import V2_KWARGS
+from steer_env.signals import DEFAULT_SIGNALS, two_pulse_samples
+
+V2_IDS = sorted(i for i in steer_env.ENV_IDS if i.endswith("-v2"))
+
+
+def test_v2_registration_changes_the_reward_only():
+    assert len(V2_IDS) == 3
+    for env_id in V2_IDS:
+        kw = env_kwargs(env_id)
+        v1 = env_kwargs(env_id.replace("-v2", "-v1"))
+        assert {k for k in kw if kw[k] != v1.get(k)} == {"reward_mode", "d_floor_m",
+                                                         "penalty_base", "penalty_progress"}
+        assert gym.spec(env_id).kwargs == kw
+    assert V2_KWARGS["reward_mode"] == "log" and set(V1_KWARGS) <= set(V2_KWARGS)
+
+
+@pytest.mark.parametrize("env_id", V2_IDS)
+def test_reward_bounded_and_success_beats_every_violation(env_id):
+    """The proof (``steer_env.envs.reward``): a successful episode's rewarded criterion is at
+    most the bound B, so it returns >= -log(1 + B) = -success_bound; a violating one pays the
+    penalty success_bound + penalty_base + ... > success_bound on its last step and nothing
+    positive before. Checked on extreme policies and the stored feasible signal."""
+    rng = np.random.default_rng(0)
+    env = gym.make(env_id)
+    u = env.unwrapped
+    bound, success_bound = u.reward_bound, u.success_bound
+    assert np.isfinite(bound) and bound > success_bound > 0
+    returns = {"success": [], "violation": []}
+    for seed in range(3):
+        pols = {**_extreme_policies(rng), "signal": signal_policy(env, u.config.track)}
+        for name, pol in pols.items():
+            rew, infos = play(env, pol, seed=seed, options=ZERO if name == "signal" else None)
+            assert np.all(np.abs(rew) <= bound) and np.all(rew <= 0.0), name
+            end = infos[-1]
+            if end["is_success"]:
+                returns["success"].append(rew.sum())
+                assert rew.sum() == pytest.approx(-np.log1p(end["jw"]), rel=1e-12)
+            elif end["failure"] != "time_limit":
+                returns["violation"].append(rew.sum())
+    assert returns["success"] and returns["violation"]
+    assert min(returns["success"]) >= -success_bound > max(returns["violation"])
+
+
+def _ranks(x: np.ndarray) -> np.ndarray:
+    return np.argsort(np.argsort(x)).astype(float)
+
+
+def _spearman(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.corrcoef(_ranks(a), _ranks(b))[0, 1])
+
+
+def _signal_variants(track: str, n: int, rng: np.random.Generator) -> list[np.ndarray]:
+    """The track's stored signal with its amplitudes and frequencies perturbed (a spread of
+    open-loop policies, most of them feasible, at all clearances)."""
+    base = np.array(DEFAULT_SIGNALS[track])
+    out = []
+    for _ in range(n):
+        x = base.copy()
+        x[[1, 4]] *= rng.uniform(0.97, 1.03, 2)
+        x[[2, 5]] *= rng.uniform(0.99, 1.01, 2)
+        out.append(x)
+    return out
+
+
+def _episodes(env_id: str, rng: np.random.Generator, n_signals: int = 24, n_driver: int = 6):
+    """(Jw, return, the info at the end) of every feasible episode of a spread of policies:
+    open-loop signals played through the env on random friction cells, the preview driver on
+    the env's own draws."""
+    from baselines.driver import PreviewDriver
+
+    env = gym.make(env_id)
+    u = env.unwrapped
+    h = u.config.control_dt
+    out = []
+    for k, x in enumerate(_signal_variants(u.config.track, n_signals, rng)):
+        cell = {"freeplay_rad": 0.0, "friction_nm": float(rng.uniform(0.0, 8.1))}
+
+        def pol(obs, step, x=x):  # psi at each step's end, as an angle action
+            return float(two_pulse_samples(x, (step + 1) * h)[0]) / float(u.core.rows.scale[0])
+
+        rew, infos = play(env, pol, seed=k, options=cell)
+        if infos[-1]["is_success"]:
+            out.append((infos[-1]["jw"], rew.sum(), infos[-1]))
+    driver = PreviewDriver()
+    for seed in range(n_driver):
+        obs, info = env.reset(seed=seed)
+        driver.reset(env, info)
+        total, done = 0.0, False
+        while not done:
+            obs, r, term, trunc, info = env.step(driver.act(obs))
+            total += r
+            done = term or trunc
+        if info["is_success"]:
+            out.append((info["jw"], total, info))
+    return out
+
+
+@pytest.mark.parametrize("env_id", V2_IDS)
+def test_the_return_ranks_feasible_episodes_as_minus_jw(env_id):
+    """Alignment: the rank correlation between return and -Jw over feasible episodes of a
+    spread of policies is 1 (>= 0.99 asked), and no two returns tie where their Jw differ."""
+    eps = _episodes(env_id, np.random.default_rng(1))
+    jw = np.array([e[0] for e in eps])
+    ret = np.array([e[1] for e in eps])
+    assert len(jw) >= 10 and jw.max() > 1.05 * jw.min()
+    assert _spearman(ret, -jw) >= 0.99
+    np.testing.assert_allclose(ret, -np.log1p(jw), rtol=1e-12)
+    order = np.argsort(jw)
+    strictly = np.diff(jw[order]) > 0.0
+    assert np.all(np.diff(ret[order])[strictly] < 0.0)
+
+
+def test_v1_was_blind_below_its_floor_where_v2_sees():
+    """On ISO 3888-2 every feasible pass of these policies is closer than v1's 0.1 m floor: v1's
+    return pays the capped precision w2 / 0.1^2 = 100 for all of them (the ties of issue 22),
+    v2's the exact one."""
+    eps = _episodes("steer_env/ISO3888-2-v1", np.random.default_rng(1), n_driver=0)
+    assert len(eps) >= 5
+    for _, ret, info in eps:
+        assert info["jw_precision"] > 100.0  # d_min < 0.1 m
+        assert ret == pytest.approx(-(100.0 + info["jw_steering"] + info["jw_comfort"]),
+                                    rel=1e-9)
+    eps2 = _episodes("steer_env/ISO3888-2-v2", np.random.default_rng(1), n_driver=0)
+    for _, ret, info in eps2:
+        assert ret == pytest.approx(-np.log1p(info["jw"]), rel=1e-12)
