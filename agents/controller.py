@@ -14,16 +14,21 @@ from baselines.controller import CellContext, PolicyController
 
 def controller_factory(path: str | Path) -> Callable[[CellContext], PolicyController]:
     """``factory(ctx)`` for the grid: the run's policy on the cell (its track must be the
-    grid's; the run's env keywords, without its freeplay / friction randomisation)."""
+    grid's; the run's env keywords, without its freeplay / friction randomisation). The
+    weights are loaded at the first call and shared by the controllers it builds (one episode
+    at a time: each episode restarts a recurrent policy's state)."""
     run = Path(path)
     meta = read_meta(run)
+    loaded: list[Any] = []
 
     def factory(ctx: CellContext) -> PolicyController:
         from steer_env.envs import ENV_IDS
 
         if ENV_IDS[meta["env_id"]] != ctx.track:
             raise ValueError(f"{run}: trained on {meta['env_id']}, not on track {ctx.track!r}")
-        m, policy, restart = acting_policy(run)
+        if not loaded:
+            loaded.append(acting_policy(run))
+        m, policy, restart = loaded[0]
 
         def on_reset(env: Any, info: Mapping[str, Any]) -> None:
             restart()

@@ -11,6 +11,7 @@ of ``results/paper``.
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,6 +37,11 @@ class Run:
     overrides: dict[str, Any] = field(default_factory=dict)
     regime: str = "randomised"  # or "nominal"
     mode: str = "scratch"  # or "residual"
+    method: str = ""  # the method the run is a seed of (default: its name less _s<seed>)
+
+    def __post_init__(self) -> None:
+        if not self.method:
+            object.__setattr__(self, "method", re.sub(r"_s\d+$", "", self.name))
 
     def command(self) -> str:
         """The equivalent ``steer-env train`` command line."""
@@ -50,6 +56,41 @@ def _seeds(prefix: str, n: int, **kw: Any) -> list[Run]:
     return [Run(name=f"{prefix}_s{s}", seed=s, **kw) for s in range(n)]
 
 
+# v2 (issue 22): one budget in env steps per id for every method, chosen from the learning
+# curves (PPO on Overtaking-v2 succeeds from 50k steps on and keeps improving its Jw to 200k;
+# the ISO curricula end near 1M); >= 5 seeds where a run takes under 10 minutes here, 3 above
+# (SAC and TD3: about 17 minutes for 200k steps)
+V2_BUDGET = {"overtaking": 200_000, "iso3888-1": 1_000_000, "iso3888-2": 1_000_000}
+NO_CURRICULUM = {"curriculum": None}
+_V2_IDS = {"overtaking": "steer_env/Overtaking-v2", "iso3888-1": "steer_env/ISO3888-1-v2",
+           "iso3888-2": "steer_env/ISO3888-2-v2"}
+
+
+def _v2(method: str, track: str, algo: str, n: int, **kw: Any) -> list[Run]:
+    """``n`` seeds of one v2 method on one track: runs ``<method>_<track>_v2_s<seed>``."""
+    return [Run(name=f"{method}_{track}_v2_s{s}", algo=algo, env_id=_V2_IDS[track], seed=s,
+                timesteps=V2_BUDGET[track], method=method, **kw) for s in range(n)]
+
+
+V2_RUNS: list[Run] = [
+    *_v2("ppo", "overtaking", "ppo", 5),
+    *_v2("ppo_nominal", "overtaking", "ppo", 5, env_kwargs=NOMINAL, regime="nominal"),
+    *_v2("ppo_residual", "overtaking", "ppo", 5, env_kwargs=RESIDUAL, mode="residual"),
+    *_v2("rppo", "overtaking", "recurrent_ppo", 5),
+    *_v2("sac", "overtaking", "sac", 3),
+    *_v2("td3", "overtaking", "td3", 3),
+    *(run for track in ("iso3888-1", "iso3888-2") for run in (
+        *_v2("ppo_curriculum", track, "ppo", 5),
+        *_v2("ppo", track, "ppo", 5, overrides=NO_CURRICULUM),
+        *_v2("ppo_nominal", track, "ppo", 5, env_kwargs=NOMINAL, regime="nominal",
+             overrides=NO_CURRICULUM),
+        *_v2("ppo_residual", track, "ppo", 5, env_kwargs=RESIDUAL, mode="residual",
+             overrides=NO_CURRICULUM),
+        *_v2("rppo", track, "recurrent_ppo", 3),
+    )),
+]
+
+# v1: the agents of issues 13-19, kept as history (results/agents, their eval.* and report)
 RUNS: list[Run] = [
     *_seeds("ppo_overtaking_rand", 5, algo="ppo", env_id="steer_env/Overtaking-v1",
             timesteps=200_000),
@@ -74,6 +115,9 @@ RUNS: list[Run] = [
         overrides={"curriculum": None, "policy_kwargs": {"net_arch": [64, 64],
                                                          "log_std_init": -1.5}}),
 ]
+
+
+RUNS += V2_RUNS
 
 
 def _select(names: list[str] | None) -> list[Run]:

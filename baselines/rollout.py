@@ -35,8 +35,10 @@ def grid_env_id(track: str) -> str:
 
 @dataclass(frozen=True)
 class Episode:
-    """One episode's outcome: Jw (inf when infeasible) and its three terms, the failure cause,
-    progress 0..1, duration [s], return."""
+    """One episode's outcome: the paper's feasibility (``success``), Jw (inf when infeasible)
+    and its three terms, the clearance ``d_min_m`` [m] (the smallest distance of the body to a
+    gate's edges or cones, the d of kappa_max = 1/d) and ``a_y_max_mps2`` [m/s^2], the failure
+    cause, progress 0..1, duration [s], return and steps."""
 
     seed: int
     success: bool
@@ -44,6 +46,8 @@ class Episode:
     steering: float
     precision: float
     comfort: float
+    d_min_m: float
+    a_y_max_mps2: float
     failure: str | None
     progress: float
     t_s: float
@@ -73,13 +77,15 @@ def run_episode(env: Any, controller: Controller, seed: int, options: Mapping[st
     return Episode(seed=seed, success=success,
                    jw=float(info["jw"]),  # the env's Jw: inf unless the episode succeeded
                    steering=float(info["jw_steering"]), precision=float(info["jw_precision"]),
-                   comfort=float(info["jw_comfort"]), failure=info["failure"],
+                   comfort=float(info["jw_comfort"]), d_min_m=float(info["d_min_m"]),
+                   a_y_max_mps2=float(info["a_y_max_mps2"]), failure=info["failure"],
                    progress=float(info["progress"]), t_s=float(info["t_s"]), ret=ret,
                    steps=steps)
 
 
 def summarise_cell(episodes: Sequence[Episode]) -> dict[str, Any]:
-    """Success rate, mean / worst Jw and the mean terms over the feasible episodes, failures."""
+    """Success rate, mean / worst Jw, and the mean terms, clearance and a_ymax over the feasible
+    episodes (None without one), failures, mean progress and mean return."""
     n = len(episodes)
     ok = [e for e in episodes if e.success]
     jws = [e.jw for e in episodes]
@@ -91,9 +97,12 @@ def summarise_cell(episodes: Sequence[Episode]) -> dict[str, Any]:
         "jw_worst": float(max(jws)),
         "failures": dict(Counter(e.failure or "none" for e in episodes if not e.success)),
         "mean_progress": float(np.mean([e.progress for e in episodes])),
+        "mean_return": float(np.mean([e.ret for e in episodes])),
     }
     for term in ("steering", "precision", "comfort"):
         out[f"jw_{term}"] = float(np.mean([getattr(e, term) for e in ok])) if ok else None
+    for key in ("d_min_m", "a_y_max_mps2"):
+        out[key] = float(np.mean([getattr(e, key) for e in ok])) if ok else None
     return out
 
 

@@ -406,6 +406,13 @@ class KernelBatch:
         return self.S[:, layout.S_AYMAX].copy()
 
     @property
+    def d_min_m(self) -> NDArray[np.float64]:
+        """(B,) the clearance so far [m]: the smallest distance of the body to a gate's edges
+        or cones over every substep, the d of kappa_max = 1/d (inf while no cone was within
+        reach); road edges bound the car but are not counted, as in Jw."""
+        return self.S[:, layout.S_DGATE_MIN].copy()
+
+    @property
     def progress(self) -> NDArray[np.float64]:
         """(B,) how far along the track the CG is, 0..1."""
         return self.S[:, layout.S_PROGRESS].copy()

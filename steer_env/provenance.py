@@ -1,7 +1,8 @@
-"""What every result file records: command, seed, package versions, git commit."""
+"""What every result file records: command, seed, package versions, git commit, machine."""
 
 from __future__ import annotations
 
+import os
 import platform
 import subprocess
 import sys
@@ -41,6 +42,20 @@ def versions() -> dict[str, str]:
     return out
 
 
+def machine() -> str:
+    """The CPU model and the number of cores this process sees (wall times depend on both)."""
+    model = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    model = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return f"{model}, {os.cpu_count()} cores"
+
+
 def provenance(command: str | None = None, seed: int | None = None) -> dict[str, Any]:
     """A dict to embed in result files."""
     return {
@@ -48,5 +63,6 @@ def provenance(command: str | None = None, seed: int | None = None) -> dict[str,
         "seed": seed,
         "versions": versions(),
         "commit": git_commit(),
+        "machine": machine(),
         "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }

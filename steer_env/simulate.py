@@ -53,7 +53,10 @@ class SimResult:
     "heading", "time_limit" (and "diverged", which the stability check on the parameters
     keeps from happening);
     ``violation`` the integral of boundary penetration [m s] plus that of the a_y excess
-    [m/s], a continuous measure of how far an infeasible run misses.
+    [m/s], a continuous measure of how far an infeasible run misses. ``d_min`` [m]: the
+    clearance, the smallest distance of the body to a gate's edges or cones over every substep
+    (the d of kappa_max = 1/d; road edges not counted; inf if no cone came within reach),
+    ``a_y_max`` [m/s^2] the largest |a_y|.
     Twin-track car only (None for the single-track): ``roll`` [rad] (> 0 leaning right) and
     ``wheel_loads_n`` (N, 4) [N]: front left, front right, rear left, rear right.
     """
@@ -112,7 +115,7 @@ class BatchResult:
     specs: list[RunSpec]
     failure_time_s: NDArray[np.float64]
     failure_progress: NDArray[np.float64]
-    d_min: NDArray[np.float64] | None = None
+    d_min: NDArray[np.float64]
 
     def __len__(self) -> int:
         return len(self.specs)
@@ -131,9 +134,6 @@ def _summarise(batch: KernelBatch, rec: NDArray[np.float64] | None) -> BatchResu
     jw = batch.jw()
     pen_d = batch.penetration_ms
     pen_ay = batch.a_y_excess_mps
-    d_min = None
-    if rec is not None:
-        d_min = np.min(rec[:, :, layout.R_D], axis=1)
     return BatchResult(
         jw=jw,
         terms={n: terms[:, i].copy() for i, n in enumerate(TERM_NAMES)},
@@ -148,7 +148,7 @@ def _summarise(batch: KernelBatch, rec: NDArray[np.float64] | None) -> BatchResu
         specs=list(batch.specs),
         failure_time_s=batch.failure_time_s,
         failure_progress=batch.failure_progress,
-        d_min=d_min,
+        d_min=batch.d_min_m,
     )
 
 
@@ -187,7 +187,7 @@ def _row_result(br: BatchResult, i: int) -> SimResult:
         penetration_ms=float(br.penetration_ms[i]),
         a_y_excess_mps=float(br.a_y_excess_mps[i]),
         a_y_max=float(br.a_y_max[i]),
-        d_min=float(np.min(r[:, layout.R_D])),
+        d_min=float(br.d_min[i]),
         progress=float(br.progress[i]),
         nominal_time_s=spec.nominal_time_s,
         spec=spec,

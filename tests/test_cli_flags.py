@@ -1,6 +1,7 @@
-"""Every command and flag of ``steer-env`` as they were before the package moves of issue 20
-(``tests/data/cli_flags.json``: dest, nargs, choices and default of each option): a change
-to the command line is a deliberate edit of that file, never a side effect."""
+"""Every command and flag of ``steer-env`` (``tests/data/cli_flags.json``: dest, nargs, choices
+and default of each option; the commands of issue 20's move as they were before it, ``score``,
+``reference`` and ``leaderboard`` added by issue 21): a change to the command line is a
+deliberate edit of that file, never a side effect."""
 
 import argparse
 import json

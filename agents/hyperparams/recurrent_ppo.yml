@@ -18,3 +18,12 @@ default: &default
 steer_env/Overtaking-v1:
   <<: *default
   n_timesteps: 200000
+steer_env/Overtaking-v2:
+  <<: *default
+  n_timesteps: 200000
+steer_env/ISO3888-1-v2:
+  <<: *default
+  n_timesteps: 1000000
+steer_env/ISO3888-2-v2:
+  <<: *default
+  n_timesteps: 1000000

@@ -20,3 +20,9 @@ steer_env/Overtaking-v1:
   normalize: {norm_obs: false, norm_reward: true}  # v1 observations are O(1) already
   learning_starts: 2000
   policy_kwargs: {net_arch: [64, 64]}
+steer_env/Overtaking-v2:
+  <<: *default
+  n_timesteps: 200000
+  normalize: {norm_obs: false, norm_reward: true}
+  learning_starts: 2000
+  policy_kwargs: {net_arch: [64, 64]}

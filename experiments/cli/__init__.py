@@ -30,6 +30,9 @@ COMMANDS = {
     "train": "experiments.cli.rl",
     "evaluate": "experiments.cli.rl",
     "grid": "experiments.cli.grid",
+    "score": "experiments.cli.score",
+    "reference": "experiments.cli.score",
+    "leaderboard": "experiments.cli.score",
 }
 
 

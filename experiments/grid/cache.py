@@ -16,7 +16,7 @@ from experiments.controllers import controller_slug
 from experiments.grid.spec import GridSpec
 from steer_env.quantities import Cell
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2  # 2: episodes carry their clearance d_min_m and a_y_max_mps2
 
 
 def cell_key(controller: str, spec: GridSpec, cell: Cell) -> dict[str, Any]:

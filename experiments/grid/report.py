@@ -112,8 +112,9 @@ def markdown(result: GridResult, title: str | None = None, command: str | None =
 
 CSV_FIELDS = ("controller", "track", "speed_kmh", "static_ratio", "freeplay_rad", "friction_nm",
               "friction_static_nm", "n_episodes", "success_rate", "jw", "jw_feasible_mean",
-              "jw_worst", "jw_steering", "jw_precision", "jw_comfort", "jw_optimum_cell",
-              "regret", "failures", "mean_progress", "wall_s")
+              "jw_worst", "jw_steering", "jw_precision", "jw_comfort", "d_min_m",
+              "a_y_max_mps2", "jw_optimum_cell", "regret", "failures", "mean_progress",
+              "wall_s")
 
 
 def csv_text(result: GridResult) -> str:

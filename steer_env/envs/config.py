@@ -74,6 +74,8 @@ INFO_FLOAT_KEYS = (
     "t_s",
     "jw",
     "cost",
+    "d_min_m",
+    "a_y_max_mps2",
     *PARAM_NAMES,
 )
 

@@ -332,6 +332,8 @@ class LaneChangeCore:
             "t_s": v[O_INFO + 7],
             "jw": v[O_INFO + 8],
             "cost": v[O_INFO + 9],
+            "d_min_m": v[O_INFO + 10],
+            "a_y_max_mps2": v[O_INFO + 11],
             **self.rows.info[i],
             "failure": _FAILURE_NAMES[code],
             "failure_code": code,

@@ -176,10 +176,13 @@ class LaneChangeEnv(CoreAccessors, gym.Env[NDArray[np.float32], NDArray[np.float
     increment of the violation measure: integral of boundary penetration [m s] plus of the
     a_y excess [m/s]; with ``terminate_on_violation=False`` a violation continues the episode
     without a penalty and is paid here only), ``d_m`` (boundary
-    distance, inf when no bound or cone is within 1 m), ``a_y_mps2``, ``progress``, ``t_s``,
-    ``failure`` (None or the cause), ``failure_code``, ``is_success``, and the episode's
-    parameters under their reset-option names (``steer_env.quantities.EPISODE_PARAMS``):
-    ``freeplay_rad``, ``friction_nm``, ``friction_static_nm``, ``speed_kmh``, so
+    distance, inf when no bound or cone is within 1 m), ``a_y_mps2``, ``d_min_m`` (the
+    clearance so far: the smallest distance of the body to a gate's edges or cones over every
+    substep, the d of kappa_max; inf while none came within reach), ``a_y_max_mps2``,
+    ``progress``, ``t_s``, ``failure`` (None or the cause), ``failure_code``, ``is_success``,
+    and the episode's parameters under their reset-option names
+    (``steer_env.quantities.EPISODE_PARAMS``): ``freeplay_rad``, ``friction_nm``,
+    ``friction_static_nm``, ``speed_kmh``, so
     ``reset(options={k: info[k] for k in PARAM_NAMES})`` replays an episode
     (``steer_env.quantities.PARAM_NAMES``).
 

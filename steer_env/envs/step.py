@@ -32,7 +32,7 @@ COMPILED_AGAINST = "86aaca0fa625"
 NC = 12
 O_REWARD, O_TERMINATED, O_TRUNCATED = 0, 1, 2
 O_INFO = 3
-INFO_STATE_KEYS = INFO_FLOAT_KEYS[:10]  # jw_so_far .. cost
+INFO_STATE_KEYS = INFO_FLOAT_KEYS[:12]  # jw_so_far .. a_y_max_mps2
 O_FAIL = O_INFO + len(INFO_STATE_KEYS)
 N_OUT = O_FAIL + 1
 
@@ -141,6 +141,8 @@ def _info_row(st, w, tn, out):
     out[O_INFO + 5] = st[layout.S_AY]
     out[O_INFO + 6] = st[layout.S_PROGRESS]
     out[O_INFO + 7] = st[layout.S_T]
+    out[O_INFO + 10] = st[layout.S_DGATE_MIN]
+    out[O_INFO + 11] = st[layout.S_AYMAX]
     code = st[layout.S_FAIL]
     if st[layout.S_DONE] == 0.0 or code == layout.FAIL_NONE:
         out[O_INFO + 8] = total

@@ -1,0 +1,186 @@
+"""The benchmark protocol (issue 21): the splits, the metrics, the reference table and the
+scorecard command, resumable and keyed by what each unit depends on."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from experiments import protocol
+from experiments.reference import REFERENCE_DIR, Reference
+from steer_env.quantities import FREEPLAY, FRICTION
+from steer_env.tracks import TRACK_NAMES
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _box(c):
+    (f0, f1), (r0, r1) = FREEPLAY.default_range, FRICTION.default_range
+    return f0 <= c.freeplay_rad <= f1 and r0 <= c.friction_nm <= r1
+
+
+@pytest.mark.parametrize("track", TRACK_NAMES)
+def test_the_splits_are_what_the_protocol_says(track):
+    s = protocol.by_split(track)
+    assert [len(s[k]) for k in protocol.SPLITS] == [16, 9, 8, 128]
+    grid = set(s["grid"])
+    assert all(_box(c) for c in s["train"]) and all(_box(c) for c in s["held_out"])
+    assert not grid & set(s["held_out"])
+    assert not any(_box(c) for c in s["out_of_range"])
+    assert max(c.freeplay_rad for c in s["out_of_range"]) == pytest.approx(0.3)
+    assert max(c.friction_nm for c in s["out_of_range"]) == pytest.approx(30.0)
+    assert protocol.split_cells(track, "train") == s["train"]  # published: drawn the same
+    assert len(set(protocol.all_cells(track))) == len(protocol.all_cells(track)) == 161
+    with pytest.raises(ValueError, match="split"):
+        protocol.split_cells(track, "test")
+
+
+def test_the_score_and_the_margin():
+    assert protocol.score(200.0, True, 100.0) == 0.5
+    assert protocol.score(50.0, True, 100.0) == 2.0  # better than every open-loop signal
+    assert protocol.score(np.inf, False, 100.0) == 0.0
+    assert protocol.score(10.0, False, 100.0) == 0.0
+    assert protocol.margin_success(True, 0.05) and not protocol.margin_success(True, 0.049)
+    assert not protocol.margin_success(False, 0.5) and not protocol.margin_success(True, None)
+
+
+def test_the_aggregate_is_rliables_iqm_with_an_interval():
+    rng = np.random.default_rng(0)
+    scores = rng.random((5, 12))
+    ok = scores > 0.1
+    a = protocol.aggregate("grid", scores, ok, ok & (scores > 0.5), [[0.1] * 12] * 5,
+                           [[1.0] * 12] * 5, [[3.5] * 12] * 5)
+    s = np.sort(scores.ravel())
+    q = len(s) // 4
+    assert a.iqm == pytest.approx(s[q:len(s) - q].mean())
+    assert a.ci_low < a.iqm < a.ci_high
+    assert a.success == pytest.approx(ok.mean()) and a.n_seeds == 5 and a.n_cells == 12
+    one = protocol.aggregate("grid", scores[:1], ok[:1], ok[:1], [[0.1] * 12], [[1.0] * 12],
+                             [[3.5] * 12])
+    assert one.ci_low == one.iqm == one.ci_high
+    prof = protocol.performance_profile(scores, np.linspace(0, 1, 11))
+    assert prof[0] == 1.0 and np.all(np.diff(prof) <= 0.0)
+
+
+@pytest.mark.parametrize("track", TRACK_NAMES)
+def test_the_committed_reference_covers_every_cell(track):
+    ref = Reference.load(track)
+    for cell in protocol.all_cells(track):
+        jw = ref.jw_ref(cell)
+        assert jw is None or (np.isfinite(jw) and jw > 0.0)
+    feasible = [d for d in ref.d_min_m.values() if d is not None]
+    # the v2 reward sees every clearance above its 0.1 mm floor: every reference is above it
+    assert min(feasible) > 1e-4
+
+
+def test_a_bad_reference_file_is_refused_naming_it(tmp_path):
+    (tmp_path / "overtaking.json").write_text('{"cells": [{"jw_ref": -1}]}')
+    with pytest.raises(ValueError, match=r"overtaking\.json"):
+        Reference.load("overtaking", tmp_path)
+    with pytest.raises(ValueError, match="steer-env reference"):
+        Reference.load("iso3888-1", tmp_path)
+
+
+def _score(out, methods, splits=("grid",)):
+    from experiments.score import parse_methods, run_score, write_outputs
+
+    logs: list[str] = []
+    res = run_score("iso3888-2", parse_methods(methods, "iso3888-2"), out, splits=splits,
+                    log=logs.append)
+    paths = write_outputs(res, out, "test score")
+    return res, json.loads(paths["json"].read_text()), logs
+
+
+def test_score_runs_resumes_and_recomputes_what_changed(tmp_path, monkeypatch):
+    """Two methods on the grid: the driver and a module:function policy. A rerun takes every
+    unit from the cache; a changed policy source recomputes its units only; a corrupt unit is a
+    warning naming it, and is recomputed."""
+    pol = tmp_path / "mypol.py"
+    pol.write_text("import numpy as np\n\ndef act(obs):\n    return np.zeros(1)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    out = tmp_path / "score"
+    res, data, _ = _score(out, ["driver", "mypol:act"])
+    assert res.computed == 18 and res.cached == 0
+    by = {m["name"]: m for m in data["methods"]}
+    assert by["mypol:act"]["splits"]["grid"]["success"] == 0.0  # straight into the cones
+    assert by["driver"]["splits"]["grid"]["success"] > 0.5
+    assert all(c["d_min_m"] is None or c["d_min_m"] > 0 for c in by["driver"]["cells"])
+    res2, data2, _ = _score(out, ["driver", "mypol:act"])
+    assert res2.computed == 0 and res2.cached == 18
+    assert data2["methods"] == data["methods"]
+    pol.write_text("import numpy as np\n\ndef act(obs):\n    return np.zeros(1)  # edited\n")
+    res3, _, _ = _score(out, ["driver", "mypol:act"])
+    assert res3.computed == 9 and res3.cached == 9
+    unit = next((out / "units" / "driver").rglob("*.json"))
+    unit.write_text('{"key": ')
+    res4, _, logs = _score(out, ["driver", "mypol:act"])
+    assert res4.computed == 1 and any(str(unit) in line for line in logs)
+
+
+def test_a_run_directory_scores_like_the_grid_and_groups_its_seeds(tmp_path):
+    """Two tiny PPO runs of one method: grouped as two seeds (the interval is over them), each
+    cell's outcome the grid's for the same run."""
+    from agents.train import train
+    from experiments import grid
+
+    tiny = {"n_envs": 2, "n_steps": 32, "batch_size": 32, "n_epochs": 1, "curriculum": None}
+    runs = []
+    for s in (0, 1):
+        run = tmp_path / f"ppo_tiny_s{s}"
+        train("ppo", "steer_env/ISO3888-2-v2", run, timesteps=64, seed=s, overrides=tiny,
+              eval_every=0, eval_episodes=1, progress=False)
+        runs.append(str(run))
+    _, data, _ = _score(tmp_path / "score", runs)
+    (m,) = data["methods"]
+    assert m["name"] == "ppo_tiny" and len(m["members"]) == 2
+    assert m["splits"]["grid"]["n_seeds"] == 2
+    assert m["members"][0]["training"]["timesteps"] == 64
+    g = grid.run_grid(grid.GridSpec("iso3888-2"), [runs[0]], tmp_path / "g", progress=False)
+    mine = {(c["freeplay_rad"], c["friction_nm"]): c for c in m["cells"]
+            if c["member"] == "ppo_tiny_s0"}
+    for r in g.rows:
+        c = mine[(r["freeplay_rad"], r["friction_nm"])]
+        assert c["success"] == r["success_rate"]
+        if r["success_rate"]:
+            assert c["jw"] == pytest.approx(r["jw"], rel=1e-12)
+
+
+def test_a_zip_needs_trust_and_unknown_methods_are_named(tmp_path):
+    from experiments.score import parse_methods
+
+    with pytest.raises(ValueError, match="trust-pickle"):
+        parse_methods([f"zip:{tmp_path / 'x.zip'}"], "overtaking")
+    with pytest.raises(ValueError, match="no-such"):
+        parse_methods(["no-such"], "overtaking")
+    with pytest.raises(ValueError, match="given twice"):
+        parse_methods(["a=driver,driver"], "overtaking")
+
+
+def test_the_leaderboard_reads_its_numbers_back_from_the_scores(tmp_path):
+    """Every ratio on the leaderboard page is the score.json's (one metric, one definition)."""
+    from experiments.leaderboard import leaderboard_text
+
+    out = tmp_path / "score"
+    _, data, _ = _score(out, ["driver", "optimum-cell"], splits=("grid", "held_out"))
+    text = leaderboard_text([data], "test leaderboard")
+    for m in data["methods"]:
+        for s in ("grid", "held_out"):
+            a = m["splits"][s]
+            assert f"{a['iqm']:.3f} [{a['ci_low']:.3f}, {a['ci_high']:.3f}]" in text
+            assert f"{100 * a['success']:.0f}% / {100 * a['margin_success']:.0f}%" in text
+    opt = next(m for m in data["methods"] if m["name"] == "optimum-cell")
+    assert opt["splits"]["grid"]["iqm"] <= 1.0 + 1e-9  # the reference is the best found
+
+
+def test_the_protocol_page_states_the_splits():
+    text = protocol.docs()
+    for s in protocol.SPLITS:
+        assert s in text
+    assert str(protocol.TRAIN_SEED) in text
+
+
+def test_the_reference_dir_is_committed_for_every_track():
+    assert sorted(p.stem for p in REFERENCE_DIR.glob("*.json")) == sorted(TRACK_NAMES)
