@@ -123,7 +123,8 @@ def leaderboard_text(scores: Sequence[dict[str, Any]], command: str) -> str:
              f"Written by `{command}` (commit `{prov['commit']}`, {prov['created_utc']}) from "
              "`results/scores/<track>/score.json` (`steer-env score`); the protocol, its "
              "splits and metrics: `PROTOCOL.md`. Splits: "
-             + "; ".join(f"**{s}** {SPLIT_TEXT[s]}" for s in SPLITS) + ".", ""]
+             + "; ".join(f"**{s}** {SPLIT_TEXT[s]}" for s in SPLITS) + ".", "",
+             "![score against clearance](leaderboard.png)", ""]
     for data in scores:
         lines += track_tables(data)
     return "\n".join(lines)
@@ -133,6 +134,56 @@ def best_rows(data: dict[str, Any], split: str = "grid") -> list[tuple[str, dict
     """Methods by their IQM score on ``split``, best first."""
     return sorted(((label, m) for label, m, _ in merged_methods(data)),
                   key=lambda lm: -lm[1]["splits"][split]["iqm"])
+
+
+def score_figure(scores: Sequence[dict[str, Any]], path: Path, note: str = "") -> Path:
+    """Score against clearance: per track, each method's IQM score on the grid (with its
+    interval) against its median clearance, open-loop, driver and agents apart, and its
+    out-of-range success beside the point."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    from steer_env.io import atomic_savefig
+
+    fig, axes = plt.subplots(1, len(scores), figsize=(5.2 * len(scores), 4.6), squeeze=False)
+    colours = {"open-loop": "#8c8c8c", "driver": "#1f77b4", "agent": "#ff7f0e"}
+    for ax, data in zip(axes[0], scores, strict=True):
+        for label, m, _ in merged_methods(data):
+            g = m["splits"]["grid"]
+            d = g["median_d_min_m"]
+            if d is None:
+                continue
+            kind = _kind(m)
+            ax.errorbar(100 * d, g["iqm"], yerr=[[g["iqm"] - g["ci_low"]],
+                                                 [g["ci_high"] - g["iqm"]]],
+                        fmt="o", color=colours[kind], capsize=3, ms=6)
+            o = m["splits"].get("out_of_range")
+            text = label if o is None else f"{label} ({o['success']:.0%} out of range)"
+            ax.annotate(text, (100 * d, g["iqm"]), fontsize=8, xytext=(4, 3),
+                        textcoords="offset points")
+        ax.axhline(1.0, color="k", lw=0.8, ls=":")
+        ax.set_title(data["track"], fontsize=12)
+        ax.set_xlabel("median clearance d_min [cm]", fontsize=10)
+        ax.set_ylabel("IQM score on the grid (Jw_ref / Jw)", fontsize=10)
+        ax.set_xscale("log")
+        ax.grid(alpha=0.3)
+    handles = [plt.Line2D([], [], marker="o", ls="", color=c, label=k)
+               for k, c in colours.items()]
+    fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=9, frameon=False)
+    fig.suptitle(note, fontsize=8)
+    fig.tight_layout(rect=(0, 0.06, 1, 0.96))
+    atomic_savefig(fig, path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _kind(m: dict[str, Any]) -> str:
+    kinds = {b["kind"] for b in m["members"]}
+    if kinds <= {"named"}:
+        return "driver" if m["name"] == "driver" else "open-loop"
+    return "agent"
 
 
 def write_leaderboard(out: str | Path = "results", tracks: Sequence[str] = TRACK_NAMES,
@@ -153,7 +204,8 @@ def write_leaderboard(out: str | Path = "results", tracks: Sequence[str] = TRACK
             log(f"  {track}: {res.computed} units computed, {res.cached} from the cache")
         datas.append(load_score(sdir / "score.json"))
     paths = [atomic_write_text(out / "leaderboard.md", leaderboard_text(datas, command)),
-             atomic_write_text(out / "PROTOCOL.md", docs(tracks))]
+             atomic_write_text(out / "PROTOCOL.md", docs(tracks)),
+             score_figure(datas, out / "leaderboard.png", note=f"made by: {command}")]
     return paths
 
 

@@ -239,6 +239,24 @@ def _ray_session(options: Mapping[str, Any] | None) -> Iterator[None]:
             ray.shutdown()
 
 
+def _leaderboard(out: Path, tracks: Sequence[str], command: str,
+                 log: Callable[[str], None]) -> list[str]:
+    """``leaderboard.md`` and ``PROTOCOL.md`` from the committed scorecards
+    (``steer-env leaderboard`` scores them), and the leaderboard's sentences for the README;
+    nothing when a track has no scorecard."""
+    from experiments.leaderboard import headline_sentences, write_leaderboard
+    from experiments.score import load_score
+
+    paths = [out / "scores" / t / "score.json" for t in tracks]
+    missing = [str(p) for p in paths if not p.is_file()]
+    if missing:
+        log(f"note: no leaderboard: {', '.join(missing)} missing (steer-env leaderboard)")
+        return []
+    write_leaderboard(out, tracks, score=False,
+                      command=f"{command} (stage: steer-env leaderboard --no-score)", log=log)
+    return headline_sentences([load_score(p) for p in paths])
+
+
 # --- the whole job --------------------------------------------------------------------------------
 @dataclass
 class ReproduceResult:
@@ -314,6 +332,7 @@ def run_reproduce(
             out, pdir, tracks, controllers, agents, adir, freeplay_rad, friction_nm, force,
             force_signals, progress, backend, backend_options, command, begin, walls, log)
     t0 = begin(f"headline -> {out / 'README.md'}")
+    board = _leaderboard(out, tracks, command, log)
     fnd = headline.finding(summaries)
     short = command.split(" (")[0].split(" --")[0]
     figure = results_readme.headline_figure(summaries, out / "headline.png",
@@ -323,6 +342,10 @@ def run_reproduce(
         return Path(os.path.relpath(p, out)).as_posix()
 
     links: dict[str, str] = {}
+    if board:
+        links["The leaderboard (every shipped method on the four splits of the protocol)"] = \
+            "leaderboard.md"
+        links["The benchmark protocol (splits, metrics)"] = "PROTOCOL.md"
     if (pdir / "README.md").is_file():
         links["The paper reproduction (Fig. 12, Fig. 10, speeds)"] = rel(pdir / "README.md")
     if (adir / "README.md").is_file():
@@ -344,7 +367,8 @@ def run_reproduce(
     walls["total"] = time.perf_counter() - t_start
     text = results_readme.readme_text(summaries, fnd, links=links, figure=rel(figure),
                                       command=command, provenance=provenance(command, 0),
-                                      walls=walls, labels=labels, notes=notes)
+                                      walls=walls, labels=labels, notes=notes,
+                                      leaderboard=board)
     readme = atomic_write_text(out / "README.md", text)
     log(f"wrote {readme} and {figure}")
     return ReproduceResult(readme=readme, figure=figure, tracks=summaries, finding=fnd,

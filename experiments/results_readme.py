@@ -262,7 +262,7 @@ def headline_figure(tracks: Sequence[TrackSummary], path: str | Path, note: str 
 def readme_text(tracks: Sequence[TrackSummary], fnd: Finding, *, links: Mapping[str, str],
                 figure: str, command: str, provenance: Mapping[str, Any],
                 walls: Mapping[str, float], labels: Mapping[str, str] | None = None,
-                notes: Sequence[str] = ()) -> str:
+                notes: Sequence[str] = (), leaderboard: Sequence[str] = ()) -> str:
     """``results/README.md``: headline (finding, figure, table) first, then where the nominal
     optimum breaks, then links (``links``: title -> relative path) and how it was made."""
     grid = ", ".join(f"{t.track} freeplay {t.freeplay_rad} rad x friction {t.friction_nm} Nm"
@@ -272,8 +272,14 @@ def readme_text(tracks: Sequence[TrackSummary], fnd: Finding, *, links: Mapping[
              f"Written by `{command}` (commit `{provenance.get('commit', '?')}`, "
              f"{provenance.get('created_utc', '?')}). Every number below is read from the "
              "`grid.json` files linked at the end and every sentence is generated from them "
-             "(`experiments/headline.py` computes, `experiments/results_readme.py` writes).", "",
-             "## Headline", ""]
+             "(`experiments/headline.py` computes, `experiments/results_readme.py` writes).", ""]
+    if leaderboard:
+        lines += ["## Leaderboard", "",
+                  "From [the leaderboard](leaderboard.md) (every shipped method on the four "
+                  "splits of [the protocol](PROTOCOL.md); scores Jw_ref / Jw against the best "
+                  "open-loop signal found on each cell):", ""]
+        lines += [f"- {s}" for s in leaderboard] + [""]
+    lines += ["## Headline: the paper's 3x3 grid", ""]
     lines += [f"- {s}" for s in finding_sentences(fnd)]
     lines += [f"- {track_sentence(t)}" for t in tracks]
     lines += ["", f"![headline]({figure})", "",

@@ -118,32 +118,48 @@ def write_figures(result: GridResult, out: Path, fr_rows: list[dict[str, Any]]
     return paths
 
 
+# controllers per row of the overview (wider figures shrink their text on a page)
+OVERVIEW_COLUMNS = 4
+
+
 def _overview(result: GridResult, path: Path, speed: float, ratio: float) -> Path:
-    """Controllers side by side: success rate (top) and Jw (bottom), one shared Jw scale."""
+    """Controllers in rows of ``OVERVIEW_COLUMNS``, each a pair of panels: success rate (upper)
+    and Jw (lower), one shared Jw scale."""
     plt = _plt()
     spec = result.spec
     n = len(result.controllers)
-    fig, axes = plt.subplots(2, n, figsize=(2.9 * n + 1.2, 5.6), squeeze=False)
+    cols = min(n, OVERVIEW_COLUMNS)
+    bands = math.ceil(n / cols)
+    fig, axes = plt.subplots(2 * bands, cols, figsize=(3.6 * cols + 1.6, 6.4 * bands),
+                             squeeze=False)
     jws = [r["jw"] for r in result.rows if r["speed_kmh"] == speed and
            r["static_ratio"] == ratio and math.isfinite(r["jw"])]
     vmax = max(jws) if jws else None
     img_s = img_j = None
     for k, name in enumerate(result.controllers):
+        band, col = divmod(k, cols)
+        top, bottom = axes[2 * band, col], axes[2 * band + 1, col]
         ms = _matrix(result, name, "success_rate", speed, ratio)
         mj = _matrix(result, name, "jw", speed, ratio)
-        img_s = _heat(axes[0, k], result, ms, "success_rate", annotate=True)
-        img_j = _heat(axes[1, k], result, mj, "jw", annotate=True, vmax=vmax)
+        img_s = _heat(top, result, ms, "success_rate", annotate=True)
+        img_j = _heat(bottom, result, mj, "jw", annotate=True, vmax=vmax)
         mean_ok = float(np.mean(ms))
-        axes[0, k].set_title(f"{name}\nsuccess {mean_ok:.0%} of cells", fontsize=9)
-        if k:
-            for ax in axes[:, k]:
+        top.set_title(f"{name}\nsuccess {mean_ok:.0%} of cells", fontsize=11)
+        if col:
+            for ax in (top, bottom):
                 ax.set_ylabel("")
-    fig.suptitle(f"{spec.track} at {speed:g} km/h: success rate (top) and Jw (bottom, log "
-                 "scale; grey = infeasible)", fontsize=10)
-    fig.tight_layout(rect=(0, 0, 0.93, 0.95))
+    for k in range(n, bands * cols):  # the empty panels of the last row
+        band, col = divmod(k, cols)
+        axes[2 * band, col].set_axis_off()
+        axes[2 * band + 1, col].set_axis_off()
+    fig.suptitle(f"{spec.track} at {speed:g} km/h: success rate (upper) and Jw (lower, log "
+                 "scale; grey = infeasible)", fontsize=13)
+    fig.tight_layout(rect=(0, 0, 0.92, 0.96))
     if img_s is not None:
-        fig.colorbar(img_s, ax=axes[0, :].tolist(), label="success [%]", fraction=0.02)
-        fig.colorbar(img_j, ax=axes[1, :].tolist(), label="log10 Jw", fraction=0.02)
+        fig.colorbar(img_s, ax=axes[0::2, :].ravel().tolist(), label="success [%]",
+                     fraction=0.02)
+        fig.colorbar(img_j, ax=axes[1::2, :].ravel().tolist(), label="log10 Jw",
+                     fraction=0.02)
     p = atomic_savefig(fig, path, dpi=110)
     plt.close(fig)
     return p
@@ -160,7 +176,7 @@ def _frontier_plot(result: GridResult, fr_rows: list[dict[str, Any]], path: Path
     markers = itertools.cycle("osD^vP*X")
     pairs = list(itertools.product(result.slices, result.controllers))
     for k, ((speed, ratio), name) in enumerate(pairs):
-        dy = 0.012 * top * (k - 0.5 * (len(pairs) - 1))  # lines apart where they coincide
+        dy = 0.012 * top * k  # lines apart where they coincide (upwards: never below 0 rad)
         rows = [r for r in fr_rows if r["controller"] == name and r["speed_kmh"] == speed
                 and r["static_ratio"] == ratio]
         x = [r["friction_nm"] for r in rows]
@@ -177,8 +193,8 @@ def _frontier_plot(result: GridResult, fr_rows: list[dict[str, Any]], path: Path
     ax.set_xlabel("king-pin friction M_T0 [Nm]")
     ax.set_ylabel("freeplay where success first < 95 % [rad]")
     ax.set_title(f"Robustness frontier on {spec.track} (open triangle: no drop within the "
-                 f"grid, up to {top:g} rad;\nlines offset by up to "
-                 f"{0.6 * (len(pairs) - 1):.1f} % of {top:g} rad to keep them apart)",
+                 f"grid, up to {top:g} rad;\nlines offset upwards by up to "
+                 f"{1.2 * (len(pairs) - 1):.1f} % of {top:g} rad to keep them apart)",
                  fontsize=9)
     ax.set_ylim(-0.06 * top, top * 1.12)
     ax.legend(fontsize=8)
