@@ -15,7 +15,8 @@ from steer_env.envs import V1_KWARGS, env_kwargs
 from steer_env.envs.registry import V2_KWARGS
 from steer_env.signals import DEFAULT_SIGNALS, two_pulse_samples
 
-V2_IDS = sorted(i for i in steer_env.ENV_IDS if i.endswith("-v2"))
+V2_IDS = sorted(i for i in steer_env.ENV_IDS if i.endswith("-v2") and "Torque" not in i)
+TORQUE_ID = "steer_env/ISO3888-2-Torque-v2"
 
 
 def test_v2_registration_changes_the_reward_only():
@@ -138,3 +139,25 @@ def test_v1_was_blind_below_its_floor_where_v2_sees():
     eps2 = _episodes("steer_env/ISO3888-2-v2", np.random.default_rng(1), n_driver=0)
     for _, ret, info in eps2:
         assert ret == pytest.approx(-np.log1p(info["jw"]), rel=1e-12)
+
+
+def test_the_torque_id_is_the_v2_task_with_torque_actions():
+    """ISO 3888-2 with the driver's torque as the action: the v2 reward and its ordering; a
+    steady torque moves the steering wheel against the gear (freeplay inside the loop)."""
+    kw = env_kwargs(TORQUE_ID)
+    assert kw["action_mode"] == "torque" and kw["control_hz"] == 20.0
+    v2 = env_kwargs("steer_env/ISO3888-2-v2")
+    assert {**v2, "action_mode": "torque", "control_hz": 20.0} == kw
+    rng = np.random.default_rng(0)
+    env = gym.make(TORQUE_ID)
+    u = env.unwrapped
+    assert u.core.rows.scale[0] == u.config.torque_max_nm
+    for name, pol in _extreme_policies(rng).items():
+        rew, infos = play(env, pol, seed=1)
+        assert np.all(np.abs(rew) <= u.reward_bound) and np.all(rew <= 0.0), name
+        if infos[-1]["failure"] not in (None, "time_limit"):
+            assert rew.sum() < -u.success_bound
+    env = gym.make(TORQUE_ID, freeplay_rad=0.1, friction_nm=0.0)
+    rew, infos = play(env, lambda obs, k: 0.02 if k < 4 else 0.0)
+    psi = env.unwrapped.core.kb.S[0, 1]  # S_PSI: the wheel turned by the torque
+    assert abs(psi) > 0.0

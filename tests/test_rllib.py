@@ -18,6 +18,7 @@ from ray.rllib.algorithms.ppo import PPOConfig
 
 import steer_env
 from steer_env.adapters.rllib import make_rllib_env, register_rllib_envs
+from steer_env.envs.registry import VERSIONS
 
 
 def test_import_steer_env_does_not_import_ray():
@@ -31,7 +32,8 @@ def test_register_covers_every_id_and_rejects_unknown():
     from ray.tune.registry import ENV_CREATOR, _global_registry
 
     assert register_rllib_envs() == list(steer_env.ENV_IDS)
-    assert len(steer_env.ENV_IDS) == 6
+    # every track in every version, and the torque id
+    assert len(steer_env.ENV_IDS) == 3 * len(VERSIONS) + 1
     assert all(_global_registry.contains(ENV_CREATOR, i) for i in steer_env.ENV_IDS)
     with pytest.raises(ValueError, match="unknown"):
         register_rllib_envs(["steer_env/Nope-v1"])

@@ -43,15 +43,27 @@ def env_id(track: str, version: str) -> str:
     return f"steer_env/{_ID_NAMES[track]}-{version}"
 
 
+# The torque-steering task (issue 22): the v2 task on ISO 3888-2, the track hardest to finish,
+# with the driver's steering-wheel torque as the action (the kernel's torque excitation:
+# steering-wheel inertia and damping, freeplay and stick-slip inside the loop), 15 Nm per unit
+# of action at 20 Hz (the steering wheel's own mode is near 8 Hz: 5 Hz steps of torque could
+# not hold it)
+TORQUE_KWARGS: dict[str, object] = {**V2_KWARGS, "action_mode": "torque", "control_hz": 20.0}
+# id -> (track, the keywords beyond the track)
+_SPECS: dict[str, tuple[str, dict[str, object]]] = {
+    **{env_id(track, v): (track, VERSION_KWARGS[v]) for v in VERSIONS for track in TRACK_NAMES},
+    "steer_env/ISO3888-2-Torque-v2": ("iso3888-2", TORQUE_KWARGS),
+}
 # id -> track name
-ENV_IDS: dict[str, str] = {env_id(track, v): track for v in VERSIONS for track in TRACK_NAMES}
+ENV_IDS: dict[str, str] = {name: track for name, (track, _) in _SPECS.items()}
 
 
 def env_kwargs(env_id: str) -> dict[str, object]:
     """The keywords an id is registered with (its track, plus its version's keywords)."""
     if env_id not in ENV_IDS:
         raise ValueError(f"env_id = {env_id!r} is unknown: allowed {sorted(ENV_IDS)}")
-    return {"track": ENV_IDS[env_id], **VERSION_KWARGS[env_id.rsplit("-", 1)[1]]}
+    track, kwargs = _SPECS[env_id]
+    return {"track": track, **kwargs}
 
 
 def register_envs() -> None:
@@ -70,5 +82,5 @@ def register_envs() -> None:
         )
 
 
-__all__ = ["ENV_IDS", "V1_KWARGS", "V2_KWARGS", "VERSIONS", "VERSION_KWARGS", "env_id",
-           "env_kwargs", "register_envs"]
+__all__ = ["ENV_IDS", "TORQUE_KWARGS", "V1_KWARGS", "V2_KWARGS", "VERSIONS", "VERSION_KWARGS",
+           "env_id", "env_kwargs", "register_envs"]
