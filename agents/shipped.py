@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from steer_env.envs.registry import TORQUE_ID
+
 ROOT = Path(__file__).resolve().parent.parent / "results" / "agents"
 NOMINAL = {"freeplay_rad": 0.0, "friction_nm": 0.0}
 RESIDUAL = {"residual_signal": "default"}
@@ -60,16 +62,20 @@ def _seeds(prefix: str, n: int, **kw: Any) -> list[Run]:
 # curves (PPO on Overtaking-v2 succeeds from 50k steps on and keeps improving its Jw to 200k;
 # the ISO curricula end near 1M); >= 5 seeds where a run takes under 10 minutes here, 3 above
 # (SAC and TD3: about 17 minutes for 200k steps)
-V2_BUDGET = {"overtaking": 200_000, "iso3888-1": 1_000_000, "iso3888-2": 1_000_000}
+# (SAC and TD3: about 17 minutes for 200k steps). The torque task steps at 20 Hz, four times
+# v1's rate: 2M steps (PPO with the curriculum first finishes every gate near 400k)
+V2_BUDGET = {"overtaking": 200_000, "iso3888-1": 1_000_000, "iso3888-2": 1_000_000,
+             "iso3888-2-torque": 2_000_000}
 NO_CURRICULUM = {"curriculum": None}
 _V2_IDS = {"overtaking": "steer_env/Overtaking-v2", "iso3888-1": "steer_env/ISO3888-1-v2",
-           "iso3888-2": "steer_env/ISO3888-2-v2"}
+           "iso3888-2": "steer_env/ISO3888-2-v2", "iso3888-2-torque": TORQUE_ID}
 
 
-def _v2(method: str, track: str, algo: str, n: int, **kw: Any) -> list[Run]:
-    """``n`` seeds of one v2 method on one track: runs ``<method>_<track>_v2_s<seed>``."""
-    return [Run(name=f"{method}_{track}_v2_s{s}", algo=algo, env_id=_V2_IDS[track], seed=s,
-                timesteps=V2_BUDGET[track], method=method, **kw) for s in range(n)]
+def _v2(method: str, task: str, algo: str, n: int, **kw: Any) -> list[Run]:
+    """``n`` seeds of one v2 method on one task (a track, or ``iso3888-2-torque``): runs
+    ``<method>_<task>_v2_s<seed>``."""
+    return [Run(name=f"{method}_{task}_v2_s{s}", algo=algo, env_id=_V2_IDS[task], seed=s,
+                timesteps=V2_BUDGET[task], method=method, **kw) for s in range(n)]
 
 
 V2_RUNS: list[Run] = [
@@ -88,6 +94,12 @@ V2_RUNS: list[Run] = [
              overrides=NO_CURRICULUM),
         *_v2("rppo", track, "recurrent_ppo", 3),
     )),
+    # torque: no residual variant (its stored signal is a steering-wheel angle)
+    *_v2("ppo_curriculum", "iso3888-2-torque", "ppo", 3),
+    *_v2("ppo", "iso3888-2-torque", "ppo", 3, overrides=NO_CURRICULUM),
+    *_v2("ppo_nominal", "iso3888-2-torque", "ppo", 3, env_kwargs=NOMINAL, regime="nominal",
+         overrides=NO_CURRICULUM),
+    *_v2("rppo", "iso3888-2-torque", "recurrent_ppo", 3),
 ]
 
 # v1: the agents of issues 13-19, kept as history (results/agents, their eval.* and report)

@@ -1,9 +1,10 @@
-"""``results/leaderboard.md``: per track, one row per shipped method, from the scorecards
-``results/scores/<track>/score.json`` (``steer-env score``, ``experiments.score``).
+"""``results/leaderboard.md``: per task (``experiments.protocol.TASKS``), one row per shipped
+method, from the scorecards ``results/scores/<task>/score.json`` (``steer-env score``,
+``experiments.score``).
 
-What is shipped (``shipped_methods``): the named controllers that do not learn
-(``baselines.named.DEFAULT_CONTROLLERS``) and every trained method of ``agents.shipped.RUNS``
-on the track's current ids (``SHIPPED_VERSION``), its seeds grouped (name less ``_s<seed>``);
+What is shipped (``shipped_methods``): on the steering-angle tasks the named controllers that
+do not learn (``baselines.named.DEFAULT_CONTROLLERS``), and on every task each trained method
+of ``agents.shipped.RUNS`` on the task's env id, its seeds grouped (name less ``_s<seed>``);
 runs of older versions stay in ``results/agents`` as history. Two methods whose every unit
 outcome is the same are shown as one row, with the reason.
 """
@@ -15,29 +16,33 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from experiments.protocol import MARGIN_M, SPLIT_TEXT, SPLITS, docs
+from experiments.protocol import MARGIN_M, SPLIT_TEXT, SPLITS, TASKS, docs, task
 from steer_env.io import atomic_write_text
 from steer_env.provenance import provenance
 from steer_env.tracks import TRACK_NAMES
 
-SHIPPED_VERSION = "v2"
 AGENTS_DIR = Path(__file__).resolve().parents[1] / "results" / "agents"
 
 
-def shipped_methods(track: str, agents_dir: Path = AGENTS_DIR) -> list[str]:
-    """The method specs of ``steer-env score`` for what is shipped on ``track``."""
+def shipped_methods(task_name: str, agents_dir: Path = AGENTS_DIR) -> list[str]:
+    """The method specs of ``steer-env score`` for what is shipped on a task: its runs whose
+    training finished (an unfinished one is left out until it has)."""
+    import json
+
     from agents.shipped import RUNS
     from baselines.named import DEFAULT_CONTROLLERS
-    from steer_env.envs.registry import ENV_IDS
 
+    the_task = task(task_name)
     groups: dict[str, list[str]] = {}
     for r in RUNS:
-        if ENV_IDS.get(r.env_id) != track or not r.env_id.endswith(f"-{SHIPPED_VERSION}"):
+        if r.env_id != the_task.env_id:
             continue
         run = agents_dir / r.name
-        if (run / "train.json").is_file():
+        meta = run / "train.json"
+        if meta.is_file() and json.loads(meta.read_text(encoding="utf-8")).get("complete"):
             groups.setdefault(r.method, []).append(str(run))
-    return [*DEFAULT_CONTROLLERS, *(f"{m}={','.join(runs)}" for m, runs in groups.items())]
+    named = list(DEFAULT_CONTROLLERS) if the_task.angle_controllers else []
+    return [*named, *(f"{m}={','.join(runs)}" for m, runs in groups.items())]
 
 
 def _pct(v: float) -> str:
@@ -80,7 +85,7 @@ def _training(m: dict[str, Any]) -> tuple[str, str, str, str]:
 def track_tables(data: dict[str, Any]) -> list[str]:
     """The two tables of one track: success per split with training facts, scores per split."""
     splits = [s for s in SPLITS if s in data["protocol"]["splits"]]
-    lines = [f"## {data['track']}", "",
+    lines = [f"## {data['task']} (`{data['env_id']}`)", "",
              "Success / margin success (>= "
              f"{100 * MARGIN_M:g} cm of clearance) per split; clearance = median d_min over "
              "the feasible runs of all splits; training: env steps, wall time [s] and steps/s "
@@ -117,6 +122,71 @@ def track_tables(data: dict[str, Any]) -> list[str]:
     return [*lines, ""]
 
 
+def axis_effects(m: dict[str, Any]) -> dict[str, float | None]:
+    """Freeplay against friction for one method, from its cells on the two axes of the
+    freeplay x friction plane (every split's cells): the Jw at the grid's largest freeplay
+    without friction and at its largest friction without freeplay, each over the nominal
+    cell's (median over seeds; inf when infeasible there, None without a feasible nominal),
+    and how far along each axis every seed finishes every cell (the largest value before the
+    first cell a seed fails)."""
+    from steer_env.quantities import FREEPLAY, FRICTION
+
+    fp_max, fr_max = max(FREEPLAY.paper_grid), max(FRICTION.paper_grid)
+    by_member: dict[str, dict[tuple[float, float], dict[str, Any]]] = {}
+    for c in m["cells"]:
+        by_member.setdefault(c["member"], {})[(c["freeplay_rad"], c["friction_nm"])] = c
+
+    def ratio(cell: tuple[float, float]) -> float | None:
+        vals = []
+        for cells in by_member.values():
+            base, other = cells.get((0.0, 0.0)), cells.get(cell)
+            if base is None or other is None or base["success"] != 1.0:
+                return None
+            vals.append(other["jw"] / base["jw"] if other["success"] == 1.0 else math.inf)
+        return float(sorted(vals)[len(vals) // 2]) if vals else None
+
+    def reach(axis: int) -> float | None:
+        out = math.inf
+        for cells in by_member.values():
+            line = sorted((k, c) for k, c in cells.items() if k[1 - axis] == 0.0)
+            last = None
+            for k, c in line:
+                if c["success"] != 1.0:
+                    break
+                last = k[axis]
+            out = min(out, -math.inf if last is None else last)
+        return None if not math.isfinite(out) else out
+
+    return {"freeplay_jw_ratio": ratio((fp_max, 0.0)), "friction_jw_ratio": ratio((0.0, fr_max)),
+            "freeplay_reach_rad": reach(0), "friction_reach_nm": reach(1)}
+
+
+def _ratio(v: float | None) -> str:
+    return "-" if v is None else ("∞" if math.isinf(v) else f"{v:.2f}")
+
+
+def axis_table(data: dict[str, Any]) -> list[str]:
+    """The freeplay-against-friction table of one task (``axis_effects`` per method)."""
+    from steer_env.quantities import FREEPLAY, FRICTION
+
+    fp_max, fr_max = max(FREEPLAY.paper_grid), max(FRICTION.paper_grid)
+    lines = ["Freeplay against friction (the paper's conjecture: with torque input friction "
+             "matters more): Jw on the grid's largest freeplay alone and largest friction "
+             "alone, over Jw on the nominal cell (median over seeds; ∞ infeasible), and how "
+             "far along each axis, the other at zero, every seed finishes every cell (all "
+             "splits' cells on the axis; the frontier reaches 0.3 rad and 30 Nm):", "",
+             f"| method | Jw({fp_max:g} rad, 0) / Jw(0, 0) | Jw(0, {fr_max:g} Nm) / Jw(0, 0) | "
+             "finishes freeplay to [rad] | finishes friction to [Nm] |",
+             "|---|---:|---:|---:|---:|"]
+    for label, m, _ in merged_methods(data):
+        e = axis_effects(m)
+        fp, fr = e["freeplay_reach_rad"], e["friction_reach_nm"]
+        lines.append(f"| {label} | {_ratio(e['freeplay_jw_ratio'])} | "
+                     f"{_ratio(e['friction_jw_ratio'])} | {'-' if fp is None else f'{fp:g}'} | "
+                     f"{'-' if fr is None else f'{fr:g}'} |")
+    return [*lines, ""]
+
+
 def leaderboard_text(scores: Sequence[dict[str, Any]], command: str) -> str:
     prov = provenance(command, 0)
     lines = ["# Leaderboard", "",
@@ -126,7 +196,7 @@ def leaderboard_text(scores: Sequence[dict[str, Any]], command: str) -> str:
              + "; ".join(f"**{s}** {SPLIT_TEXT[s]}" for s in SPLITS) + ".", "",
              "![score against clearance](leaderboard.png)", ""]
     for data in scores:
-        lines += track_tables(data)
+        lines += track_tables(data) + axis_table(data)
     return "\n".join(lines)
 
 
@@ -164,7 +234,7 @@ def score_figure(scores: Sequence[dict[str, Any]], path: Path, note: str = "") -
             ax.annotate(text, (100 * d, g["iqm"]), fontsize=8, xytext=(4, 3),
                         textcoords="offset points")
         ax.axhline(1.0, color="k", lw=0.8, ls=":")
-        ax.set_title(data["track"], fontsize=12)
+        ax.set_title(data["task"], fontsize=12)
         ax.set_xlabel("median clearance d_min [cm]", fontsize=10)
         ax.set_ylabel("IQM score on the grid (Jw_ref / Jw)", fontsize=10)
         ax.set_xscale("log")
@@ -186,25 +256,25 @@ def _kind(m: dict[str, Any]) -> str:
     return "agent"
 
 
-def write_leaderboard(out: str | Path = "results", tracks: Sequence[str] = TRACK_NAMES,
+def write_leaderboard(out: str | Path = "results", tasks: Sequence[str] = tuple(TASKS),
                       score: bool = True, command: str = "steer-env leaderboard",
                       log: Any = print) -> list[Path]:
-    """Score the shipped methods of ``tracks`` (``score``; resumable) and write
-    ``leaderboard.md`` and ``PROTOCOL.md`` into ``out``."""
+    """Score the shipped methods of ``tasks`` (``score``; resumable) and write
+    ``leaderboard.md``, ``leaderboard.png`` and ``PROTOCOL.md`` into ``out``."""
     from experiments.score import load_score, parse_methods, run_score, write_outputs
 
     out = Path(out)
     datas = []
-    for track in tracks:
-        sdir = out / "scores" / track
+    for name in tasks:
+        sdir = out / "scores" / name
         if score:
-            methods = parse_methods(shipped_methods(track, out / "agents"), track)
-            res = run_score(track, methods, sdir, log=log)
-            write_outputs(res, sdir, f"{command} (stage: steer-env score --track {track})")
-            log(f"  {track}: {res.computed} units computed, {res.cached} from the cache")
+            methods = parse_methods(shipped_methods(name, out / "agents"), name)
+            res = run_score(name, methods, sdir, log=log)
+            write_outputs(res, sdir, f"{command} (stage: steer-env score --task {name})")
+            log(f"  {name}: {res.computed} units computed, {res.cached} from the cache")
         datas.append(load_score(sdir / "score.json"))
     paths = [atomic_write_text(out / "leaderboard.md", leaderboard_text(datas, command)),
-             atomic_write_text(out / "PROTOCOL.md", docs(tracks)),
+             atomic_write_text(out / "PROTOCOL.md", docs(TRACK_NAMES)),
              score_figure(datas, out / "leaderboard.png", note=f"made by: {command}")]
     return paths
 
@@ -218,7 +288,7 @@ def headline_sentences(scores: Sequence[dict[str, Any]]) -> list[str]:
         (label, m), rest = ranked[0], ranked[1:]
         g = m["splits"]["grid"]
         o = m["splits"].get("out_of_range")
-        text = (f"**{data['track']}**: best on the grid by IQM score **{label}** "
+        text = (f"**{data['task']}**: best on the grid by IQM score **{label}** "
                 f"{g['iqm']:.3f} [{g['ci_low']:.3f}, {g['ci_high']:.3f}] over {g['n_seeds']} "
                 f"seed(s), clearance {100 * (g['median_d_min_m'] or math.nan):.1f} cm")
         if rest:
@@ -235,5 +305,5 @@ def headline_sentences(scores: Sequence[dict[str, Any]]) -> list[str]:
     return out
 
 
-__all__ = ["SHIPPED_VERSION", "best_rows", "headline_sentences", "leaderboard_text",
+__all__ = ["axis_effects", "axis_table", "best_rows", "headline_sentences", "leaderboard_text",
            "merged_methods", "shipped_methods", "track_tables", "write_leaderboard"]

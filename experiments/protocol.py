@@ -13,6 +13,12 @@ track's default speed with static = kinetic friction:
 - ``out_of_range``: the frontier grid (freeplay to 0.3 rad x friction to 30 Nm,
   ``FRONTIER_FREEPLAY`` x ``FRONTIER_FRICTION``) less its cells inside the training box.
 
+Tasks (``TASKS``): a leaderboard section is a task, a track played through one env id:
+each track's -v2 id, and ``iso3888-2-torque``, ISO 3888-2 steered by the driver's torque
+(``steer_env/ISO3888-2-Torque-v2``). A task's scores use its track's splits and references,
+so the torque task's score also measures what steering by torque costs against the best
+open-loop steering-wheel angle.
+
 Outcome of an episode: the paper's feasibility (no gate, cone or road edge touched, a_ymax <=
 4 m/s^2: ``success``), Jw and its three terms, the clearance ``d_min_m`` (the smallest distance
 of the body to a gate's edges or cones, the d of kappa_max = 1/d) and ``a_y_max_mps2``.
@@ -35,11 +41,12 @@ from __future__ import annotations
 import itertools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
+from steer_env.envs.registry import TORQUE_ID, env_id
 from steer_env.quantities import FREEPLAY, FRICTION, Cell
 from steer_env.tracks import DEFAULT_SPEED_KMH, TRACK_NAMES
 
@@ -63,6 +70,28 @@ SPLIT_TEXT = {
     "held_out": f"{len(HELD_OUT)} cells inside the box, off the grid",
     "out_of_range": "the frontier (freeplay to 0.3 rad, friction to 30 Nm) outside the box",
 }
+
+
+class Task(NamedTuple):
+    """A leaderboard section: ``track`` played through ``env_id``."""
+
+    name: str
+    track: str
+    env_id: str
+    # whether the named controllers (steering-wheel angle signals, the driver) belong here
+    angle_controllers: bool
+
+
+TASKS: dict[str, Task] = {
+    **{t: Task(t, t, env_id(t, "v2"), True) for t in TRACK_NAMES},
+    "iso3888-2-torque": Task("iso3888-2-torque", "iso3888-2", TORQUE_ID, False),
+}
+
+
+def task(name: str) -> Task:
+    if name not in TASKS:
+        raise ValueError(f"task = {name!r} is unknown: allowed {list(TASKS)}")
+    return TASKS[name]
 
 
 def _in_box(fp: float, fr: float) -> bool:
@@ -217,5 +246,6 @@ def by_split(track: str) -> Mapping[str, tuple[Cell, ...]]:
 
 
 __all__ = ["BOOTSTRAP_REPS", "CONFIDENCE", "HELD_OUT", "MARGIN_M", "SPLITS", "SPLIT_TEXT",
-           "TRAIN_DRAWS", "TRAIN_SEED", "Aggregate", "aggregate", "all_cells", "by_split", "docs",
-           "margin_success", "performance_profile", "score", "split_cells"]
+           "TASKS", "TRAIN_DRAWS", "TRAIN_SEED", "Aggregate", "Task", "aggregate", "all_cells",
+           "by_split", "docs", "margin_success", "performance_profile", "score", "split_cells",
+           "task"]

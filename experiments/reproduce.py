@@ -239,20 +239,21 @@ def _ray_session(options: Mapping[str, Any] | None) -> Iterator[None]:
             ray.shutdown()
 
 
-def _leaderboard(out: Path, tracks: Sequence[str], command: str,
-                 log: Callable[[str], None]) -> list[str]:
-    """``leaderboard.md`` and ``PROTOCOL.md`` from the committed scorecards
+def _leaderboard(out: Path, command: str, log: Callable[[str], None]) -> list[str]:
+    """``leaderboard.md`` and ``PROTOCOL.md`` from the committed scorecards of every task
     (``steer-env leaderboard`` scores them), and the leaderboard's sentences for the README;
-    nothing when a track has no scorecard."""
+    nothing when a task has no scorecard."""
     from experiments.leaderboard import headline_sentences, write_leaderboard
+    from experiments.protocol import TASKS
     from experiments.score import load_score
 
-    paths = [out / "scores" / t / "score.json" for t in tracks]
+    tasks = list(TASKS)
+    paths = [out / "scores" / t / "score.json" for t in tasks]
     missing = [str(p) for p in paths if not p.is_file()]
     if missing:
         log(f"note: no leaderboard: {', '.join(missing)} missing (steer-env leaderboard)")
         return []
-    write_leaderboard(out, tracks, score=False,
+    write_leaderboard(out, tasks, score=False,
                       command=f"{command} (stage: steer-env leaderboard --no-score)", log=log)
     return headline_sentences([load_score(p) for p in paths])
 
@@ -332,7 +333,7 @@ def run_reproduce(
             out, pdir, tracks, controllers, agents, adir, freeplay_rad, friction_nm, force,
             force_signals, progress, backend, backend_options, command, begin, walls, log)
     t0 = begin(f"headline -> {out / 'README.md'}")
-    board = _leaderboard(out, tracks, command, log)
+    board = _leaderboard(out, command, log)
     fnd = headline.finding(summaries)
     short = command.split(" (")[0].split(" --")[0]
     figure = results_readme.headline_figure(summaries, out / "headline.png",

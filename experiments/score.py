@@ -6,7 +6,7 @@ A *method* is one or more *members* (its training seeds), each a controller sour
 - a ``steer-env train`` run directory (weights only, the run's env id and normalisation);
 - ``zip:PATH`` an SB3 ``.zip`` from elsewhere (SB3's loader unpickles it: ``trust_pickle``);
 - ``module:function``, a Python policy ``obs -> action`` in [-1, 1] (imported from the current
-  directory or the path), played on ``env_id`` (default: the track's -v2 id);
+  directory or the path), played on ``env_id`` (default: the task's id);
 - a named controller of ``experiments.controllers`` (the open-loop optima, the robust signals,
   the driver).
 
@@ -40,13 +40,12 @@ from baselines.rollout import controller_meta
 from experiments import protocol
 from experiments.controllers import controller_slug, resolve_controller
 from experiments.reference import REFERENCE_DIR, Reference
-from steer_env.envs.registry import env_id as make_env_id
+from steer_env.envs.registry import ENV_IDS
 from steer_env.io import atomic_write_json, atomic_write_text
 from steer_env.provenance import provenance
 from steer_env.quantities import Cell
 
 UNIT_VERSION = 1
-SCORE_VERSION = "v2"  # the env version members without an id of their own play
 ROOT = Path(__file__).resolve().parents[1]
 # the sources an outcome depends on: a change in any recomputes every unit
 CODE_PACKAGES = ("steer_env", "baselines", "agents")
@@ -144,12 +143,17 @@ def _zip_member(path: Path, env_id: str, algo: str | None) -> Member:
                   _Callable(path.name, policy, env_id), {})
 
 
-def parse_methods(specs: Sequence[str], track: str, env_id: str | None = None,
+def parse_methods(specs: Sequence[str], task: str, env_id: str | None = None,
                   trust_pickle: bool = False, algo: str | None = None) -> list[Method]:
     """Methods from command-line specs ``[NAME=]SOURCE[,SOURCE...]`` (see the module
-    docstring). Without NAME, run directories are grouped by their name less ``_s<seed>``, and
-    any other source is a method of its own."""
-    env_id = env_id or make_env_id(track, SCORE_VERSION)
+    docstring) for ``task`` (``protocol.TASKS``). Without NAME, run directories are grouped by
+    their name less ``_s<seed>``, and any other source is a method of its own. A run trained
+    on another track is refused."""
+    the_task = protocol.task(task)
+    env_id = env_id or the_task.env_id
+    if ENV_IDS.get(env_id) != the_task.track:
+        raise ValueError(f"--env-id = {env_id!r} is not an id of track {the_task.track!r}: "
+                         f"allowed {sorted(i for i, t in ENV_IDS.items() if t == the_task.track)}")
     groups: dict[str, list[Member]] = {}
     for spec in specs:
         name, sep, rest = spec.partition("=")
@@ -166,6 +170,9 @@ def parse_methods(specs: Sequence[str], track: str, env_id: str | None = None,
                 m = _zip_member(Path(src[4:]), env_id, algo)
             elif Path(src).is_dir():
                 m = _run_member(Path(src))
+                if ENV_IDS.get(m.training["env_id"]) != the_task.track:
+                    raise ValueError(f"{src}: trained on {m.training['env_id']!r}, not an id of "
+                                     f"task {task!r}'s track {the_task.track!r}")
             elif re.fullmatch(r"[A-Za-z_][\w.]*:[A-Za-z_]\w*", src):
                 m = _callable_member(src, env_id)
             else:
@@ -237,6 +244,7 @@ def _f(v: Any) -> float:
 
 @dataclass
 class ScoreResult:
+    task: str
     track: str
     methods: list[Method]
     units: dict[tuple[str, str, Cell], dict[str, Any]]
@@ -246,17 +254,18 @@ class ScoreResult:
     wall_s: float
 
 
-def run_score(track: str, methods: Sequence[Method], out_dir: str | Path, *,
+def run_score(task: str, methods: Sequence[Method], out_dir: str | Path, *,
               splits: Sequence[str] = protocol.SPLITS, seeds: Sequence[int] = (0,),
               backend: str = "local", backend_options: Mapping[str, Any] | None = None,
               ref_dir: Path = REFERENCE_DIR, signals_dir: Path | None = None,
               log: Callable[[str], None] = print, progress: bool = False) -> ScoreResult:
-    """Score ``methods`` on ``splits`` of ``track`` into ``out_dir`` (see the module
-    docstring); resumes from the units cached there."""
+    """Score ``methods`` on ``splits`` of ``task``'s track (``protocol.TASKS``) into
+    ``out_dir`` (see the module docstring); resumes from the units cached there."""
     from experiments.grid.runner import BACKENDS
     from experiments.grid.spec import GridSpec
 
     t0 = time.perf_counter()
+    track = protocol.task(task).track
     if backend not in BACKENDS:
         raise ValueError(f"--backend = {backend!r} is not available: allowed {sorted(BACKENDS)}")
     bad = [s for s in splits if s not in protocol.SPLITS]
@@ -307,7 +316,7 @@ def run_score(track: str, methods: Sequence[Method], out_dir: str | Path, *,
         BACKENDS[backend](todo, spec, out, context, done, **dict(backend_options or {}))
     aggregates = {m.name: {s: _aggregate(track, m, s, units, reference) for s in splits}
                   for m in methods}
-    return ScoreResult(track, list(methods), units, aggregates, len(todo), cached,
+    return ScoreResult(task, track, list(methods), units, aggregates, len(todo), cached,
                        time.perf_counter() - t0)
 
 
@@ -374,12 +383,13 @@ def write_outputs(res: ScoreResult, out_dir: str | Path, command: str,
             "splits": {s: a.as_dict() for s, a in res.aggregates[m.name].items()},
             "cells": cells,
         })
-    data = {"provenance": provenance(command, 0), "track": res.track,
+    data = {"provenance": provenance(command, 0), "task": res.task, "track": res.track,
+            "env_id": protocol.task(res.task).env_id,
             "protocol": {"splits": {s: protocol.SPLIT_TEXT[s] for s in
                                     next(iter(res.aggregates.values()))},
                          "margin_m": protocol.MARGIN_M,
                          "bootstrap_reps": protocol.BOOTSTRAP_REPS,
-                         "confidence": protocol.CONFIDENCE, "score_version": SCORE_VERSION,
+                         "confidence": protocol.CONFIDENCE,
                          "reference": str(Path("results") / "reference" / f"{res.track}.json"),
                          "code": code_version()},
             "methods": methods, "units_computed": res.computed, "units_cached": res.cached,
@@ -390,8 +400,8 @@ def write_outputs(res: ScoreResult, out_dir: str | Path, command: str,
 
 
 def markdown(data: Mapping[str, Any], command: str) -> str:
-    """The scorecard of one track: per split, one row per method."""
-    lines = [f"# Scorecard: {data['track']}", "",
+    """The scorecard of one task: per split, one row per method."""
+    lines = [f"# Scorecard: {data['task']} (`{data['env_id']}`)", "",
              f"Written by `{command}` (provenance in `score.json`). The protocol: "
              "`results/PROTOCOL.md`. Score = Jw_ref / Jw per cell (0 when infeasible; Jw_ref "
              "the best open-loop two-pulse signal found on the cell, "

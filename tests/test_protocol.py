@@ -4,6 +4,7 @@ scorecard command, resumable and keyed by what each unit depends on."""
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -157,6 +158,53 @@ def test_a_zip_needs_trust_and_unknown_methods_are_named(tmp_path):
         parse_methods(["no-such"], "overtaking")
     with pytest.raises(ValueError, match="given twice"):
         parse_methods(["a=driver,driver"], "overtaking")
+    with pytest.raises(ValueError, match="not an id of track 'overtaking'"):
+        parse_methods(["driver"], "overtaking", env_id="steer_env/ISO3888-2-v2")
+    with pytest.raises(ValueError, match="unknown: allowed"):
+        parse_methods(["driver"], "monza")
+
+
+def test_a_task_takes_only_its_track_and_its_shipped_runs(tmp_path):
+    """A run of another track is refused; the torque task's shipped methods are its finished
+    torque runs only (the named controllers steer by angle)."""
+    import shutil
+
+    from agents.shipped import RUNS
+    from experiments.leaderboard import shipped_methods
+    from experiments.score import parse_methods
+    from steer_env.envs.registry import TORQUE_ID
+
+    src = next(p for p in sorted((REFERENCE_DIR.parent / "agents").glob("*overtaking*"))
+               if (p / "train.json").is_file())
+    with pytest.raises(ValueError, match="trained on"):
+        parse_methods([str(src)], "iso3888-2")
+    torque = [r for r in RUNS if r.env_id == TORQUE_ID][:2]
+    assert torque, "no shipped torque runs"
+    for r, complete in zip(torque, (True, False), strict=True):
+        run = tmp_path / r.name
+        shutil.copytree(src, run)
+        meta = json.loads((run / "train.json").read_text())
+        (run / "train.json").write_text(json.dumps({**meta, "complete": complete}))
+    specs = shipped_methods("iso3888-2-torque", tmp_path)
+    assert specs == [f"{torque[0].method}={tmp_path / torque[0].name}"]
+    assert "driver" in shipped_methods("iso3888-2", tmp_path)
+
+
+def test_freeplay_against_friction_reads_the_axes():
+    """axis_effects on a made-up method: Jw ratios at the grid's far corners of each axis and
+    the reach along each axis (the first failure ends it)."""
+    from experiments.leaderboard import axis_effects
+
+    cells = [((0.0, 0.0), 1, 2.0), ((0.1, 0.0), 1, 3.0), ((0.15, 0.0), 1, 4.0),
+             ((0.2, 0.0), 0, None), ((0.25, 0.0), 1, 9.0), ((0.0, 8.1), 0, None),
+             ((0.0, 4.05), 1, 2.5), ((0.05, 4.05), 0, None)]
+    m = {"cells": [{"member": "a_s0", "freeplay_rad": fp, "friction_nm": fr, "success": ok,
+                    "jw": math.inf if jw is None else jw} for (fp, fr), ok, jw in cells]}
+    e = axis_effects(m)
+    assert e == {"freeplay_jw_ratio": 1.5, "friction_jw_ratio": math.inf,
+                 "freeplay_reach_rad": 0.15, "friction_reach_nm": 4.05}
+    m["cells"].append({**m["cells"][0], "member": "a_s1", "success": 0, "jw": math.inf})
+    assert axis_effects(m)["freeplay_jw_ratio"] is None  # a seed fails the nominal cell
 
 
 def test_the_leaderboard_reads_its_numbers_back_from_the_scores(tmp_path):

@@ -51,5 +51,6 @@ steer_env/ISO3888-1-v2: &iso_v2
     - agents.curriculum.GateCurriculum: {gate_widen_m: 1.0, success_threshold: 0.8, step_m: 0.1}
 steer_env/ISO3888-2-v2:
   <<: *iso_v2
-steer_env/ISO3888-2-Torque-v2:
+steer_env/ISO3888-2-Torque-v2:  # 20 Hz torque steps
   <<: *iso_v2
+  n_timesteps: 2000000

@@ -27,3 +27,6 @@ steer_env/ISO3888-1-v2:
 steer_env/ISO3888-2-v2:
   <<: *default
   n_timesteps: 1000000
+steer_env/ISO3888-2-Torque-v2:
+  <<: *default
+  n_timesteps: 2000000

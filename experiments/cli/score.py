@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 
 from experiments.cli.common import CliError, command_line
-from experiments.protocol import SPLITS
+from experiments.protocol import SPLITS, TASKS
 from steer_env.tracks import TRACK_NAMES
 
 
@@ -26,13 +26,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "Finished units are cached in OUT_DIR/units under a key of everything they depend "
         "on: rerunning resumes, a changed input recomputes.", formatter_class=fmt)
     p.add_argument("methods", nargs="+", metavar="METHOD")
-    p.add_argument("--track", required=True, choices=TRACK_NAMES)
+    p.add_argument("--task", required=True, choices=list(TASKS),
+                   help="a track's -v2 id, or iso3888-2-torque (results/PROTOCOL.md)")
     p.add_argument("--splits", nargs="+", default=list(SPLITS), choices=SPLITS)
     p.add_argument("--seeds", type=int, nargs="+", default=[0],
                    help="episode seeds per cell (a deterministic method runs the first only)")
     p.add_argument("--env-id", default=None,
-                   help="the env of zip: and module:function methods (default: the track's "
-                   "-v2 id)")
+                   help="the env of zip: and module:function methods (default: the task's id)")
     p.add_argument("--trust-pickle", action="store_true",
                    help="allow zip: methods (SB3's loader unpickles them)")
     p.add_argument("--algo", default=None, choices=("ppo", "sac", "td3", "recurrent_ppo"),
@@ -40,7 +40,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--backend", default="local", choices=("local", "ray"))
     p.add_argument("--ray-address", default=None)
     p.add_argument("--out-dir", default=None,
-                   help="default: results/scores/<track>")
+                   help="default: results/scores/<task>")
     p.set_defaults(func=run_score)
 
     r = sub.add_parser(
@@ -56,12 +56,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
     b = sub.add_parser(
         "leaderboard", help="results/leaderboard.md from the shipped methods' scorecards",
-        description="Score the shipped methods of every track (experiments.shipped, "
+        description="Score the shipped methods of every task (experiments.leaderboard, "
         "resumable) unless --no-score, then write results/leaderboard.md (one row per method "
-        "and track) and results/PROTOCOL.md.", formatter_class=fmt)
-    b.add_argument("--tracks", nargs="+", default=list(TRACK_NAMES), choices=TRACK_NAMES)
+        "and task), leaderboard.png and results/PROTOCOL.md.", formatter_class=fmt)
+    b.add_argument("--tasks", nargs="+", default=list(TASKS), choices=list(TASKS))
     b.add_argument("--no-score", action="store_true",
-                   help="read the existing results/scores/<track>/score.json only")
+                   help="read the existing results/scores/<task>/score.json only")
     b.add_argument("--out", default="results", help="the results folder")
     b.set_defaults(func=run_leaderboard)
 
@@ -78,14 +78,18 @@ def run_score(args: argparse.Namespace) -> int:
         raise CliError(f"--seeds = {args.seeds}: allowed distinct integers >= 0")
     if args.out_dir == "":
         raise CliError("--out-dir: the output path is empty")
-    methods = parse_methods(args.methods, args.track, args.env_id, args.trust_pickle, args.algo)
-    out = Path(args.out_dir or f"results/scores/{args.track}")
-    res = score(args.track, methods, out, splits=args.splits, seeds=args.seeds,
+    try:
+        methods = parse_methods(args.methods, args.task, args.env_id, args.trust_pickle,
+                                args.algo)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    out = Path(args.out_dir or f"results/scores/{args.task}")
+    res = score(args.task, methods, out, splits=args.splits, seeds=args.seeds,
                 backend=args.backend,
                 backend_options={"address": args.ray_address} if args.backend == "ray"
                 else None)
     paths = write_outputs(res, out, command_line("score"))
-    print(f"{args.track}: {len(methods)} methods; {res.computed} units computed, {res.cached} "
+    print(f"{args.task}: {len(methods)} methods; {res.computed} units computed, {res.cached} "
           f"from the cache; {res.wall_s:.1f} s; wrote {paths['json']} and {paths['md']}")
     for name, splits in res.aggregates.items():
         print(f"  {name}: " + ", ".join(f"{s} success {a.success:.0%} IQM {a.iqm:.3f}"
@@ -104,7 +108,7 @@ def run_reference(args: argparse.Namespace) -> int:
 def run_leaderboard(args: argparse.Namespace) -> int:
     from experiments.leaderboard import write_leaderboard
 
-    paths = write_leaderboard(args.out, tracks=list(dict.fromkeys(args.tracks)),
+    paths = write_leaderboard(args.out, tasks=list(dict.fromkeys(args.tasks)),
                               score=not args.no_score, command=command_line("leaderboard"))
     print("wrote " + ", ".join(str(p) for p in paths))
     return 0

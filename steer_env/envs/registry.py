@@ -48,11 +48,12 @@ def env_id(track: str, version: str) -> str:
 # steering-wheel inertia and damping, freeplay and stick-slip inside the loop), 15 Nm per unit
 # of action at 20 Hz (the steering wheel's own mode is near 8 Hz: 5 Hz steps of torque could
 # not hold it)
+TORQUE_ID = "steer_env/ISO3888-2-Torque-v2"
 TORQUE_KWARGS: dict[str, object] = {**V2_KWARGS, "action_mode": "torque", "control_hz": 20.0}
 # id -> (track, the keywords beyond the track)
 _SPECS: dict[str, tuple[str, dict[str, object]]] = {
     **{env_id(track, v): (track, VERSION_KWARGS[v]) for v in VERSIONS for track in TRACK_NAMES},
-    "steer_env/ISO3888-2-Torque-v2": ("iso3888-2", TORQUE_KWARGS),
+    TORQUE_ID: ("iso3888-2", TORQUE_KWARGS),
 }
 # id -> track name
 ENV_IDS: dict[str, str] = {name: track for name, (track, _) in _SPECS.items()}
@@ -82,5 +83,5 @@ def register_envs() -> None:
         )
 
 
-__all__ = ["ENV_IDS", "TORQUE_KWARGS", "V1_KWARGS", "V2_KWARGS", "VERSIONS", "VERSION_KWARGS",
-           "env_id", "env_kwargs", "register_envs"]
+__all__ = ["ENV_IDS", "TORQUE_ID", "TORQUE_KWARGS", "V1_KWARGS", "V2_KWARGS", "VERSIONS",
+           "VERSION_KWARGS", "env_id", "env_kwargs", "register_envs"]
