@@ -1,7 +1,11 @@
-"""The report of the shipped agents (``results/agents/README.md`` and its figures): learning
-curves, the 3x3 grid per agent, and the cell-by-cell comparison with the optimised open-loop
-signals as ``steer-env grid`` measured them (``results/grid/<track>/grid.json``: the
-``optimum-cell`` controller, Fig. 12's diagonal where ``results/paper`` has the cell, and
+"""The report of the shipped agents (``results/agents/README.md`` and its figures).
+
+v2 (the benchmark's agents): per task, the learning curves of every method with their spread
+over seeds (median and the band between the best and the worst seed) against the open-loop
+reference, and each method's budget, wall time and final evaluation; their scores are the
+leaderboard's (``results/leaderboard.md``). v1 (history): learning curves, the 3x3 grid per
+agent, and the cell-by-cell comparison with the optimised open-loop signals as ``steer-env
+grid`` measured them (``results/grid/<track>/grid.json``: the ``optimum-cell`` controller and
 ``optimum-nominal``, the nominal optimum played on every cell).
 """
 
@@ -21,6 +25,7 @@ from steer_env.provenance import provenance
 from steer_env.quantities import FREEPLAY, FRICTION
 
 GRID = Path(__file__).resolve().parent.parent / "results" / "grid"
+REFERENCE = GRID.parent / "reference"
 TRACK_OF = {"steer_env/Overtaking-v1": "overtaking", "steer_env/ISO3888-1-v1": "iso3888-1",
             "steer_env/ISO3888-2-v1": "iso3888-2"}
 CELLS = [(fp, fr) for fp in FREEPLAY.paper_grid for fr in FRICTION.paper_grid]
@@ -93,6 +98,132 @@ def plot_curves(groups: dict[str, list[Path]], path: Path, command: str) -> None
     plt.close(fig)
 
 
+def reference_jw(track: str) -> float | None:
+    """The median reference Jw (``results/reference/<track>.json``, the best open-loop
+    signal per cell) over its cells inside the training box: the level the training-distribution
+    curves compare with."""
+    path = REFERENCE / f"{track}.json"
+    if not path.is_file():
+        return None
+    (f0, f1), (r0, r1) = FREEPLAY.default_range, FRICTION.default_range
+    refs = [c["jw_ref"] for c in json.loads(path.read_text())["cells"]
+            if f0 <= c["freeplay_rad"] <= f1 and r0 <= c["friction_nm"] <= r1
+            and c.get("jw_ref") is not None]
+    return float(np.median(refs)) if refs else None
+
+
+def _band(runs: list[list[dict[str, float]]], key: str) -> tuple[Any, Any, Any, Any]:
+    """Timesteps and the median, min and max over runs of ``key`` at the evaluations all
+    runs share (inf as NaN)."""
+    n = min(len(r) for r in runs)
+    t = np.array([r["timesteps"] for r in runs[0][:n]]) / 1e3
+    v = np.array([[row[key] for row in r[:n]] for r in runs], dtype=np.float64)
+    v[~np.isfinite(v)] = np.nan
+    import warnings
+
+    with warnings.catch_warnings():  # an evaluation where no seed succeeded: all NaN
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return t, np.nanmedian(v, 0), np.nanmin(v, 0), np.nanmax(v, 0)
+
+
+def plot_method_curves(methods: dict[str, list[Path]], path: Path, title: str, command: str,
+                       jw_ref: float | None) -> bool:
+    """Per method the median over seeds of the evaluation success rate and of the mean Jw of
+    the successes, with the band from the worst to the best seed; the reference Jw dashed."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    curves = {m: [rows for run in runs if (rows := read_curves(run))]
+              for m, runs in methods.items()}
+    curves = {m: c for m, c in curves.items() if c}
+    if not curves:
+        return False
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 4.2))
+    for i, (m, runs) in enumerate(curves.items()):
+        colour = f"C{i % 10}"
+        for ax, key in zip(axes, ("eval_success_rate", "eval_mean_jw_success"), strict=True):
+            t, med, lo, hi = _band(runs, key)
+            seeds = f"{len(runs)} seed" + ("s" if len(runs) > 1 else "")
+            ax.plot(t, med, color=colour, lw=1.5, label=f"{m} ({seeds})")
+            ax.fill_between(t, lo, hi, color=colour, alpha=0.18, lw=0)
+    if jw_ref is not None:
+        axes[1].axhline(jw_ref, color="k", ls="--", lw=1.0,
+                        label=f"open-loop reference, median {jw_ref:.3g}")
+    axes[0].set_ylim(-0.05, 1.05)
+    axes[0].set_ylabel("evaluation success rate (32 episodes)")
+    axes[1].set_yscale("log")
+    axes[1].set_ylabel("mean Jw of the successes")
+    for ax in axes:
+        ax.set_xlabel("env steps [k]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    axes[1].legend(fontsize=7)
+    fig.suptitle(f"{title}: median over seeds, band worst to best seed (made by: {command})",
+                 fontsize=8)
+    fig.tight_layout()
+    atomic_savefig(fig, path, dpi=100)
+    plt.close(fig)
+    return True
+
+
+def _final(rows: list[dict[str, float]]) -> tuple[float, float]:
+    last = rows[-1]
+    return last["eval_success_rate"], last["eval_mean_jw_success"]
+
+
+def _complete(run: Path) -> bool:
+    meta = run / "train.json"
+    return meta.is_file() and bool(json.loads(meta.read_text()).get("complete"))
+
+
+def v2_section(runs: Sequence[Any], root: Path, command: str) -> list[str]:
+    """The v2 part of the page: per task its curves figure and a table per method."""
+    from steer_env.envs.registry import ENV_IDS
+
+    tasks: dict[str, list[Any]] = {}
+    for r in runs:
+        if r.env_id.endswith("-v2"):
+            tasks.setdefault(r.env_id, []).append(r)
+    lines = ["## v2: the benchmark's agents", "",
+             "One budget in env steps per id for every method; the curves evaluate the "
+             "deterministic policy every 10k steps on 32 episodes drawn from the training "
+             "distribution (freeplay and friction as in training; a nominal method is "
+             "evaluated on its own nominal model). Scores on the protocol's four splits, with "
+             "intervals over seeds and the clearance: `results/leaderboard.md`.", ""]
+    for env_id, group in tasks.items():
+        track = ENV_IDS[env_id]
+        methods: dict[str, list[Path]] = {}
+        for r in group:
+            methods.setdefault(r.method, []).append(root / r.name)
+        slug = env_id.split("/")[-1].lower()
+        png = f"curves_{slug}.png"
+        finished = {m: [p for p in ps if _complete(p)] for m, ps in methods.items()}
+        drawn = plot_method_curves(finished, root / png, env_id, command, reference_jw(track))
+        lines += [f"### {env_id}", ""] + ([f"![learning curves]({png})", ""] if drawn else [])
+        lines += ["| method | algo | regime | mode | seeds trained / planned | steps each | "
+                  "wall [s] (2 cores, shared) | final eval success (median; min-max) | "
+                  "final eval Jw (median) |",
+                  "|---|---|---|---|---:|---:|---:|---:|---:|"]
+        for m, paths in methods.items():
+            r0 = next(r for r in group if r.method == m)
+            done = [(json.loads((p / "train.json").read_text()), read_curves(p))
+                    for p in finished[m]]
+            walls = [d[0]["wall_time_s"] for d in done if d[0].get("wall_time_s")]
+            finals = [_final(c) for _, c in done if c]
+            succ = [f[0] for f in finals]
+            jws = [f[1] for f in finals if math.isfinite(f[1])]
+            lines.append(
+                f"| {m} | {r0.algo} | {r0.regime} | {r0.mode} | {len(done)} / {len(paths)} | "
+                f"{r0.timesteps:,} | "
+                + (f"{min(walls):.0f}-{max(walls):.0f}" if walls else "-") + " | "
+                + (f"{np.median(succ):.0%}; {min(succ):.0%}-{max(succ):.0%}" if succ else "-")
+                + f" | {fmt(float(np.median(jws))) if jws else '-'} |")
+        lines.append("")
+    return lines
+
+
 def write_report(runs: Sequence[Any], root: Path) -> Path:
     """Write ``root/README.md`` and ``root/curves_*.png`` from the run directories."""
     command = "python -m agents.shipped report"
@@ -107,9 +238,13 @@ def write_report(runs: Sequence[Any], root: Path) -> Path:
              "ranges). Policies load from `params.pt` with `torch.load(weights_only=True)`: "
              "`steer-env evaluate results/agents/NAME`, `steer-env render --model "
              "results/agents/NAME`.", ""]
+    lines += v2_section(runs, root, command)
+    lines += ["## v1 (history)", "", "The agents of the v1 ids (v1's reward is blind below "
+              "10 cm of clearance: the v2 ids replace them), kept as they were trained.", ""]
     by_track: dict[str, list[Any]] = {}
     for r in runs:
-        by_track.setdefault(TRACK_OF[r.env_id], []).append(r)
+        if r.env_id in TRACK_OF:
+            by_track.setdefault(TRACK_OF[r.env_id], []).append(r)
     summary = ["| run | algo | regime | mode | steps | wall [s] | env steps/s | grid cells "
                "finished | draws finished | mean Jw / cell optimum |",
                "|---|---|---|---|---:|---:|---:|---:|---:|---:|"]
@@ -122,7 +257,7 @@ def write_report(runs: Sequence[Any], root: Path) -> Path:
         png = f"curves_{track}.png"
         if any((root / r.name / "curves.csv").is_file() for r in group):
             plot_curves(groups, root / png, command)
-        lines += [f"## {group[0].env_id}", "", f"![learning curves]({png})", ""]
+        lines += [f"### {group[0].env_id}", "", f"![learning curves]({png})", ""]
         head = "| freeplay [rad] | friction [Nm] |"
         sep = "|---:|---:|"
         if ol:
@@ -171,7 +306,7 @@ def write_report(runs: Sequence[Any], root: Path) -> Path:
             summary.append(f"| {r.name} | {r.algo} | {r.regime} | {r.mode} | {done:,} | "
                            f"{wall:.0f} | {done / wall if wall else float('nan'):,.0f} | "
                            f"{n_ok}/9 | {draws} | {mean_ratio} |")
-    lines += ["## Summary", "", "Wall time and env steps/s of the whole training (learner "
+    lines += ["### Summary (v1)", "", "Wall time and env steps/s of the whole training (learner "
               "included) on 2 cores, one torch and numba thread per run:", "", *summary, ""]
     path = root / "README.md"
     atomic_write_text(path, "\n".join(lines) + "\n")
