@@ -11,9 +11,10 @@ import pytest
 from test_env_v1 import ZERO, _extreme_policies, play, signal_policy
 
 import steer_env
+from experiments.alignment import episodes, false_ties, signal_variants, spearman
 from steer_env.envs import V1_KWARGS, env_kwargs
 from steer_env.envs.registry import V2_KWARGS
-from steer_env.signals import DEFAULT_SIGNALS, two_pulse_samples
+from steer_env.signals import two_pulse_samples
 
 V2_IDS = sorted(i for i in steer_env.ENV_IDS if i.endswith("-v2") and "Torque" not in i)
 TORQUE_ID = "steer_env/ISO3888-2-Torque-v2"
@@ -57,27 +58,6 @@ def test_reward_bounded_and_success_beats_every_violation(env_id):
     assert min(returns["success"]) >= -success_bound > max(returns["violation"])
 
 
-def _ranks(x: np.ndarray) -> np.ndarray:
-    return np.argsort(np.argsort(x)).astype(float)
-
-
-def _spearman(a: np.ndarray, b: np.ndarray) -> float:
-    return float(np.corrcoef(_ranks(a), _ranks(b))[0, 1])
-
-
-def _signal_variants(track: str, n: int, rng: np.random.Generator) -> list[np.ndarray]:
-    """The track's stored signal with its amplitudes and frequencies perturbed (a spread of
-    open-loop policies, most of them feasible, at all clearances)."""
-    base = np.array(DEFAULT_SIGNALS[track])
-    out = []
-    for _ in range(n):
-        x = base.copy()
-        x[[1, 4]] *= rng.uniform(0.97, 1.03, 2)
-        x[[2, 5]] *= rng.uniform(0.99, 1.01, 2)
-        out.append(x)
-    return out
-
-
 def _episodes(env_id: str, rng: np.random.Generator, n_signals: int = 24, n_driver: int = 6):
     """(Jw, return, the info at the end) of every feasible episode of a spread of policies:
     open-loop signals played through the env on random friction cells, the preview driver on
@@ -88,7 +68,7 @@ def _episodes(env_id: str, rng: np.random.Generator, n_signals: int = 24, n_driv
     u = env.unwrapped
     h = u.config.control_dt
     out = []
-    for k, x in enumerate(_signal_variants(u.config.track, n_signals, rng)):
+    for k, x in enumerate(signal_variants(u.config.track, n_signals, rng)):
         cell = {"freeplay_rad": 0.0, "friction_nm": float(rng.uniform(0.0, 8.1))}
 
         def pol(obs, step, x=x):  # psi at each step's end, as an angle action
@@ -119,11 +99,22 @@ def test_the_return_ranks_feasible_episodes_as_minus_jw(env_id):
     jw = np.array([e[0] for e in eps])
     ret = np.array([e[1] for e in eps])
     assert len(jw) >= 10 and jw.max() > 1.05 * jw.min()
-    assert _spearman(ret, -jw) >= 0.99
+    assert spearman(ret, -jw) >= 0.99
     np.testing.assert_allclose(ret, -np.log1p(jw), rtol=1e-12)
     order = np.argsort(jw)
     strictly = np.diff(jw[order]) > 0.0
     assert np.all(np.diff(ret[order])[strictly] < 0.0)
+
+
+def test_the_shipped_agents_episodes_rank_as_minus_jw_too():
+    """The alignment check with the shipped Overtaking-v2 agents beside open loops, noisy open
+    loops and the driver (experiments.alignment; the full figures: results/alignment.md)."""
+    eps = episodes("steer_env/Overtaking-v2", 2, np.random.default_rng(3))
+    sources = {e.source for e in eps}
+    assert {"agents", "signals", "driver"} <= sources, sources
+    jw = np.array([e.jw for e in eps])
+    ret = np.array([e.ret for e in eps])
+    assert spearman(ret, -jw) >= 0.99 and false_ties(eps) == 0
 
 
 def test_v1_was_blind_below_its_floor_where_v2_sees():
