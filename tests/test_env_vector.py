@@ -82,7 +82,7 @@ def vector_next_step_trajectories(venv, n_steps, actions):
     (70, {"action_mode": "torque"}),  # the threaded kernel (>= PARALLEL_MIN_ROWS rows)
     # every parameter drawn, a start offset: the autoreset's vectorised draw (> FEW_ROWS rows)
     (40, {"freeplay_range_rad": (0.0, 0.1), "friction_range_nm": (0.0, 8.1),
-          "speed_range_kmh": (35.0, 45.0), "start_offset_range_m": 0.3}),
+          "speed_range_kmh": (35.0, 45.0), "start_offset_range_m": 0.2}),
 ])
 def test_native_vector_env_matches_single_envs_bitwise(n_envs, kwargs):
     env_id = "steer_env/ISO3888-2-v0"

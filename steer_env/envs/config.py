@@ -204,7 +204,10 @@ class EnvConfig:
             happened. A heading beyond 90 degrees always ends the episode.
         start_offset_range_m: start-state perturbation: the car starts laterally offset by
             U(-r, r) [m] from the first gate's centre (0 = the paper's start; the draw is
-            made only when r > 0, so the random stream is unchanged otherwise).
+            made only when r > 0, so the random stream is unchanged otherwise). r must stay
+            below ``start_offset_limit_m`` (half the first gate's width less half the car's:
+            0.215 m on the ISO tracks and 0.85 m on overtaking for the default car), so every
+            episode starts with the body inside the gate.
         steering: base SteeringParams (freeplay and friction are replaced per episode).
         vehicle: VehicleParams of the car.
     """
@@ -288,6 +291,31 @@ class EnvConfig:
         if not isinstance(self.vehicle, VehicleParams):
             raise TypeError(f"{OWNER}.vehicle must be a VehicleParams, got "
                             f"{type(self.vehicle).__name__}")
+        # after the vehicle check: the limit needs the car's width
+        self._check_start_offset()
+
+    @property
+    def start_offset_limit_m(self) -> float:
+        """The largest start offset [m] that keeps the body inside the first gate: half the
+        gate's width less half the car's (the car starts heading 0, its rear at the gate's
+        start, so its clearance at reset is this less ``|offset|``)."""
+        g = self.make_track().segments[0]
+        return 0.5 * ((g.y_left_m - g.y_right_m) - self.vehicle.width_m)
+
+    def _check_start_offset(self) -> None:
+        """An offset drawn beyond the first gate's clearance would start the body over an edge:
+        the episode would end at its first step as a violation before any action counted (reward
+        0, the best return). Refused here, so every allowed draw starts feasible."""
+        r = self.start_offset_range_m
+        if r == 0.0:  # the paper's start: no track built
+            return
+        r_max = self.start_offset_limit_m
+        if not r < r_max:
+            raise ValueError(
+                f"{OWNER}.start_offset_range_m = {r!r} is out of range: allowed [0, {r_max:.6g}) "
+                f"on track {self.track!r} with a {self.vehicle.width_m:g} m wide car (half "
+                "the first gate's width less half the car's: a larger offset starts the body "
+                "over the gate's edge)")
 
     def _check_residual(self) -> tuple[float, ...] | None:
         r = self.residual_signal

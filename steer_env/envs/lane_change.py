@@ -149,7 +149,8 @@ class LaneChangeEnv(CoreAccessors, gym.Env[NDArray[np.float32], NDArray[np.float
 
     ## Starting state
 
-    Centred in the first gate (offset U(-r, r) with ``start_offset_range_m`` = r > 0), heading
+    Centred in the first gate (offset U(-r, r) with ``start_offset_range_m`` = r > 0, r below
+    ``EnvConfig.start_offset_limit_m``: the body starts inside the gate), heading
     0, the rear at the gate's start, at rest in yaw and steering (psi = phi = 0). Freeplay ~
     U(``freeplay_range_rad``) = U(0, 0.10) rad, kinetic friction ~ U(``friction_range_nm``) =
     U(0, 8.10) Nm, static = ``friction_static_ratio`` times kinetic, speed fixed (or ~
