@@ -62,10 +62,12 @@ def _seeds(prefix: str, n: int, **kw: Any) -> list[Run]:
 # curves (PPO on Overtaking-v2 succeeds from 50k steps on and keeps improving its Jw to 200k;
 # the ISO curricula end near 1M); >= 5 seeds where a run takes under 10 minutes here, 3 above
 # (SAC and TD3: about 17 minutes for 200k steps)
-# (SAC and TD3: about 17 minutes for 200k steps). The torque task steps at 20 Hz, four times
-# v1's rate: 2M steps (PPO with the curriculum first finishes every gate near 400k)
+# (SAC and TD3: about 17 minutes for 200k steps alone, 27 beside another run, yet 5 seeds: the
+# goal is every cell in 3 of 5; RecurrentPPO: about 12 minutes for 200k, an hour for 1M). The
+# torque task, at 20 Hz, has the ISO ids' 1M steps: PPO with the curriculum finishes every
+# gate from 500k on (seed 0; its Jw still falls after 1M: 183 at 1M, 114 at 1.5M)
 V2_BUDGET = {"overtaking": 200_000, "iso3888-1": 1_000_000, "iso3888-2": 1_000_000,
-             "iso3888-2-torque": 2_000_000}
+             "iso3888-2-torque": 1_000_000}
 NO_CURRICULUM = {"curriculum": None}
 _V2_IDS = {"overtaking": "steer_env/Overtaking-v2", "iso3888-1": "steer_env/ISO3888-1-v2",
            "iso3888-2": "steer_env/ISO3888-2-v2", "iso3888-2-torque": TORQUE_ID}
@@ -82,9 +84,9 @@ V2_RUNS: list[Run] = [
     *_v2("ppo", "overtaking", "ppo", 5),
     *_v2("ppo_nominal", "overtaking", "ppo", 5, env_kwargs=NOMINAL, regime="nominal"),
     *_v2("ppo_residual", "overtaking", "ppo", 5, env_kwargs=RESIDUAL, mode="residual"),
-    *_v2("rppo", "overtaking", "recurrent_ppo", 5),
-    *_v2("sac", "overtaking", "sac", 3),
-    *_v2("td3", "overtaking", "td3", 3),
+    *_v2("rppo", "overtaking", "recurrent_ppo", 3),
+    *_v2("sac", "overtaking", "sac", 5),
+    *_v2("td3", "overtaking", "td3", 5),
     *(run for track in ("iso3888-1", "iso3888-2") for run in (
         *_v2("ppo_curriculum", track, "ppo", 5),
         *_v2("ppo", track, "ppo", 5, overrides=NO_CURRICULUM),

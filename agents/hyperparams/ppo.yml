@@ -53,4 +53,3 @@ steer_env/ISO3888-2-v2:
   <<: *iso_v2
 steer_env/ISO3888-2-Torque-v2:  # 20 Hz torque steps
   <<: *iso_v2
-  n_timesteps: 2000000

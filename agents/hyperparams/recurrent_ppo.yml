@@ -18,15 +18,20 @@ default: &default
 steer_env/Overtaking-v1:
   <<: *default
   n_timesteps: 200000
-steer_env/Overtaking-v2:
+# v2: 4 epochs of 1024-sample minibatches instead of 10 of 512 (1.8x the env steps/s: 514
+# against 281 in two 20k-step probes side by side on ISO3888-2-v2, the tuning budget) so that
+# 1M steps fit in about half an hour
+steer_env/Overtaking-v2: &v2
   <<: *default
+  n_epochs: 4
+  batch_size: 1024
   n_timesteps: 200000
 steer_env/ISO3888-1-v2:
-  <<: *default
+  <<: *v2
   n_timesteps: 1000000
 steer_env/ISO3888-2-v2:
-  <<: *default
+  <<: *v2
   n_timesteps: 1000000
 steer_env/ISO3888-2-Torque-v2:
-  <<: *default
-  n_timesteps: 2000000
+  <<: *v2
+  n_timesteps: 1000000
