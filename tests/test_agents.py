@@ -365,3 +365,24 @@ def test_a_foreign_zip_needs_trust_pickle(tmp_path, capsys):
     err = _exit_2(["render", "--model", str(foreign), "--out", str(tmp_path / "x.gif")], capsys)
     assert "is an SB3 .zip" in err and "--trust-pickle" in err
     assert sorted(tmp_path.iterdir()) == [foreign]
+
+
+def test_no_v2_run_changes_the_task():
+    """Issue 22: every shipped v2 run trains on its id's task; what a method may switch on
+    (nominal training, the residual action, the curriculum via hyperparameters) is a method
+    option, never a reward or feasibility keyword; the committed runs' train.json agree."""
+    import json
+
+    from agents.shipped import ROOT, V2_RUNS
+
+    task_keys = {"reward_mode", "d_floor_m", "penalty_base", "penalty_progress",
+                 "a_y_limit_mps2", "terminate_on_violation", "control_hz", "action_mode",
+                 "track", "speed_kmh", "dt"}
+    options = {"freeplay_rad", "friction_nm", "residual_signal"}
+    assert len(V2_RUNS) >= 60
+    for r in V2_RUNS:
+        assert r.env_id.endswith("-v2"), r.name
+        assert set(r.env_kwargs) <= options and not set(r.env_kwargs) & task_keys, r.name
+        meta = ROOT / r.name / "train.json"
+        if meta.is_file():
+            assert json.loads(meta.read_text())["env_kwargs"] == r.env_kwargs, r.name
