@@ -9,8 +9,8 @@ score candidates by.
   kernel's continuous violation (integral of boundary penetration [m s] + integral of the a_y
   excess [m/s], the run simulated on after a breach) plus ``1 - progress`` for a run that ended
   early, so every infeasible candidate ranks behind every feasible one;
-- ``simulate_signal``: one signal through ``steer_env.simulate``, which reproduces the batch's
-  Jw exactly (``same_jw``).
+- ``simulate_signal``: one signal through ``steer_env.simulate_batch``, recorded, which
+  reproduces the batch's Jw exactly (``same_jw``).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from baselines.sinusoid import SignalBounds, TwoPulseFamily
 from steer_env.batch import KernelBatch, RunSpec, control_segments
 from steer_env.params import CriterionParams, SteeringParams, VehicleParams
-from steer_env.simulate import SimResult, make_run_spec, simulate
+from steer_env.simulate import SimResult, make_run_spec, simulate_batch
 from steer_env.tracks import Track
 
 # Infeasible candidates rank as MISS_OFFSET * (1 + miss): behind any feasible Jw below this.
@@ -61,10 +61,16 @@ class SignalFamily(Protocol):
 
 
 
+# the steering fields that the paper's grid varies (always in ``model_dict``)
+_GRID_STEERING = ("freeplay_rad", "friction_nm", "friction_static_nm")
+
+
 def model_dict(spec: RunSpec) -> dict[str, Any]:
-    """The parts of a run that the paper's grid varies, plus the track and speed, and every
-    vehicle field when the car is not the default one (so checkpoints keyed by this tell the
-    cars apart while the default car's keys stay as they were)."""
+    """The parts of a run that the paper's grid varies, plus the track and speed; and every
+    vehicle field when the car is not the default one, each other steering or criterion field
+    that differs from its default, the excitation and the steering lock when not the
+    default angle excitation (so checkpoints keyed by this tell the models apart while the
+    default model's keys stay as they were)."""
     out: dict[str, Any] = {
         "track": None if spec.track is None else spec.track.name,
         "speed_kmh": spec.speed_kmh,
@@ -75,6 +81,19 @@ def model_dict(spec: RunSpec) -> dict[str, Any]:
     }
     if spec.vehicle != VehicleParams():
         out["vehicle"] = dataclasses.asdict(spec.vehicle)
+    default_steering = SteeringParams()
+    for f in dataclasses.fields(SteeringParams):
+        value = getattr(spec.steering, f.name)
+        if f.name not in _GRID_STEERING and value != getattr(default_steering, f.name):
+            out[f"steering.{f.name}"] = value
+    default_criterion = CriterionParams()
+    for f in dataclasses.fields(CriterionParams):
+        value = getattr(spec.criterion, f.name)
+        if f.name != "a_y_limit_mps2" and value != getattr(default_criterion, f.name):
+            out[f"criterion.{f.name}"] = value
+    if spec.excitation != "angle":
+        out["excitation"] = spec.excitation
+        out["psi_max_rad"] = spec.psi_max_rad
     return out
 
 
@@ -148,20 +167,32 @@ def evaluate(
     if sig.shape[1] < n_seg + 1:  # hold the last value, as simulate does
         pad = np.repeat(sig[:, -1:], n_seg + 1 - sig.shape[1], axis=1)
         sig = np.concatenate([sig, pad], axis=1)
+    psi0, u = control_inputs(sig, specs, n_seg)
     batch = KernelBatch(specs, dt=dt)
-    batch.reset(psi0_rad=sig[:, 0])
-    batch.step(sig[:, 1:n_seg + 1], round(signal_dt / dt))
+    batch.reset(psi0_rad=psi0)
+    batch.step(u, round(signal_dt / dt))
     return batch_evaluation(batch, slice(None))
+
+
+def control_inputs(samples: NDArray[np.float64], specs: Sequence[RunSpec], n_seg: int
+                   ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The kernel's inputs of signals sampled at t = k * signal_dt, k = 0..n_seg (B, n_seg + 1),
+    as ``steer_env.simulate_batch`` makes them: in angle excitation the initial psi and the
+    angle at each control segment's end, in torque excitation psi0 = 0 and the torque at each
+    segment's start (held over it). Returns (psi0 (B,), u (B, n_seg))."""
+    torque = np.array([s.excitation == "torque" for s in specs])
+    psi0 = np.where(torque, 0.0, samples[:, 0])
+    u = np.where(torque[:, None], samples[:, :n_seg], samples[:, 1:n_seg + 1])
+    return psi0, u
 
 
 
 def simulate_signal(signal: Callable[[Any], Any], spec: RunSpec, signal_dt: float = 0.01,
                     dt: float = 1e-3) -> SimResult:
-    """``steer_env.simulate`` of a signal on a RunSpec's track, speed, car and criterion."""
+    """``steer_env.simulate_batch`` of one signal on a RunSpec (its track, speed, car,
+    criterion, excitation and steering lock), recorded."""
     assert spec.track is not None
-    return simulate(signal, track=spec.track, speed_kmh=spec.speed_kmh, steering=spec.steering,
-                    vehicle=spec.vehicle, dt=dt, signal_dt=signal_dt,
-                    criterion=spec.criterion)
+    return simulate_batch([signal], [spec], dt=dt, signal_dt=signal_dt, record=True).run(0)
 
 
 
@@ -170,6 +201,7 @@ __all__ = [
     "Evaluation",
     "SignalFamily",
     "batch_evaluation",
+    "control_inputs",
     "default_family",
     "evaluate",
     "make_spec",

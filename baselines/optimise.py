@@ -35,6 +35,7 @@ from baselines.evaluation import (
     Evaluation,
     SignalFamily,
     batch_evaluation,
+    control_inputs,
     default_family,
     evaluate,
     make_spec,
@@ -269,8 +270,7 @@ def optimise_many(
                 x = problems[sl.p].family.decode(np.array(sl.asked))
                 vals = problems[sl.p].family.samples(x, t_knots)
                 mask[sl.rows] = True
-                psi0[sl.rows] = vals[:, 0]
-                u[sl.rows] = vals[:, 1:]
+                psi0[sl.rows], u[sl.rows] = control_inputs(vals, specs[sl.rows], n_seg)
             batch.reset(mask, psi0_rad=psi0)  # rows of idle slots stay done: skipped
             batch.step(u, n_sub)
             ev = batch_evaluation(batch, slice(None))
@@ -313,8 +313,10 @@ def optimise_many(
         assert ub is not None
         x = pr.family.decode(ub[None, :])[0]
         nst = [sl for sl in slots if sl.p == ip]
-        results.append(_result(pr, x, cfg, evals[ip], max(sl.generations for sl in nst),
-                               sum(sl.restarts for sl in nst), wall, history[ip], resimulate))
+        results.append(optim_result(pr, x, cfg.signal_dt, cfg.dt, evals[ip],
+                                    max(sl.generations for sl in nst),
+                                    sum(sl.restarts for sl in nst), wall, history[ip],
+                                    resimulate))
     return results
 
 
@@ -367,16 +369,18 @@ def _screen(problems: list[Problem], cfg: OptimiseConfig, evals: NDArray[np.int6
     return starts
 
 
-def _result(pr: Problem, x: NDArray[np.float64], cfg: OptimiseConfig, evaluations: int,
-            generations: int, restarts: int, wall: float, history: list[float],
-            resimulate: bool) -> OptimResult:
+def optim_result(pr: Problem, x: NDArray[np.float64], signal_dt: float, dt: float,
+                 evaluations: int, generations: int, restarts: int, wall: float,
+                 history: list[float], resimulate: bool) -> OptimResult:
+    """The result of a problem whose best parameters are ``x``: evaluated once more (and with
+    ``resimulate`` through ``simulate_signal``, which must give the same Jw)."""
     fam = pr.family
-    ev = evaluate(sample_rows(fam, x[None, :], control_segments([pr.spec], cfg.signal_dt),
-                              cfg.signal_dt), [pr.spec], cfg.signal_dt, cfg.dt)
+    ev = evaluate(sample_rows(fam, x[None, :], control_segments([pr.spec], signal_dt),
+                              signal_dt), [pr.spec], signal_dt, dt)
     run = None
     d_min = math.nan
     if resimulate:
-        run = simulate_signal(fam.signal(x), pr.spec, cfg.signal_dt, cfg.dt)
+        run = simulate_signal(fam.signal(x), pr.spec, signal_dt, dt)
         d_min = run.d_min
         if not same_jw(run.jw, ev.jw[0]):
             raise RuntimeError(
@@ -399,8 +403,8 @@ def _result(pr: Problem, x: NDArray[np.float64], cfg: OptimiseConfig, evaluation
         wall_s=float(wall),
         run=run,
         spec=pr.spec,
-        signal_dt=cfg.signal_dt,
-        dt=cfg.dt,
+        signal_dt=signal_dt,
+        dt=dt,
         seed=pr.seed,
         history=history,
     )
@@ -441,6 +445,7 @@ __all__ = [
     "evaluate",
     "make_spec",
     "model_dict",
+    "optim_result",
     "optimise",
     "optimise_many",
     "rank_value",

@@ -36,7 +36,7 @@ from baselines.optimise import OptimiseConfig
 from baselines.sinusoid import SignalBounds, SymmetricTwoPulseFamily, TwoPulse, TwoPulseFamily
 from steer_env.batch import RunSpec, control_segments
 from steer_env.io import atomic_write_json
-from steer_env.params import SteeringParams
+from steer_env.params import SteeringParams, VehicleParams
 from steer_env.quantities import FREEPLAY, FRICTION
 from steer_env.simulate import TERM_NAMES
 
@@ -141,12 +141,16 @@ def optimise_robust(
     families: Sequence[str] = FAMILIES,
     x0: Sequence[TwoPulse] = (),
     progress: bool | str = False,
+    steering: SteeringParams | None = None,
+    vehicle: VehicleParams | None = None,
 ) -> RobustResult:
     """CMA-ES over the two-pulse signal for the worst or mean Jw over a freeplay [rad] x
     friction [Nm] grid (static = kinetic friction), ``families`` ('full', 'symmetric') searched
     side by side with ``config.n_starts`` instances per ranking (``SURROGATES``). ``x0``:
     signals (e.g. the per-model optima) screened with the random points, so that the result
-    is never worse than the best of them. Deterministic for a config seed and x0."""
+    is never worse than the best of them. ``steering``: the steering system's other fields
+    (None: the defaults; its freeplay and friction are the grid's); ``vehicle``: the car (None:
+    the default one). Deterministic for a config seed and x0."""
     cma = import_cma()
 
     if objective not in OBJECTIVES:
@@ -160,11 +164,15 @@ def optimise_robust(
     models = [(float(fp), float(fr)) for fp in freeplay_grid for fr in friction_grid]
     if not models:
         raise ValueError("the grid has no models")
-    specs: list[RunSpec] = [make_spec(track, speed_kmh, SteeringParams(
-        freeplay_rad=fp, friction_nm=fr)) for fp, fr in models]
+    base = SteeringParams() if steering is None else steering
+
+    def model(fp: float, fr: float, speed: float | None) -> RunSpec:
+        return make_spec(track, speed, base.replace(freeplay_rad=fp, friction_nm=fr,
+                                                    friction_static_nm=fr), vehicle)
+
+    specs: list[RunSpec] = [model(fp, fr, speed_kmh) for fp, fr in models]
     speed = specs[0].speed_kmh
-    widest = make_spec(track, speed, SteeringParams(freeplay_rad=max(freeplay_grid),
-                                                    friction_nm=max(friction_grid)))
+    widest = model(max(freeplay_grid), max(friction_grid), speed)
     bounds = SignalBounds.for_spec(widest)
     fams = {"full": TwoPulseFamily(bounds), "symmetric": SymmetricTwoPulseFamily(bounds)}
     n_models = len(specs)

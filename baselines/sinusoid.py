@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from steer_env.batch import RunSpec
 from steer_env.params import check_range
-from steer_env.signals import TWO_PULSE_LIMITS, two_pulse_samples
+from steer_env.signals import TORQUE_PULSE_LIMITS, TWO_PULSE_LIMITS, two_pulse_samples
 
 
 @dataclass(frozen=True)
@@ -89,6 +89,42 @@ class TwoPulse:
             Lobe(h1, self.a1_rad), Lobe(h1, -self.a1_rad), Hold(self.hold_s),
             Lobe(h2, -self.a2_rad), Lobe(h2, self.a2_rad),
         ))
+
+    def __call__(self, t: ArrayLike) -> NDArray[np.float64]:
+        return two_pulse_samples(self.as_array()[None, :], np.asarray(t, dtype=np.float64))[0]
+
+
+@dataclass(frozen=True)
+class TorquePulse:
+    """The two-pulse form as a driver torque on the steering wheel (torque excitation):
+    (t1 [s], A1 [Nm], f1 [Hz], t2 [s], A2 [Nm], f2 [Hz]), ``M_d(t)`` by the formula of
+    ``TwoPulse``. Callable: ``sig(t)`` with t [s] of any shape returns M_d [Nm]."""
+
+    t1_s: float
+    a1_nm: float
+    f1_hz: float
+    t2_s: float
+    a2_nm: float
+    f2_hz: float
+
+    def __post_init__(self) -> None:
+        for name, lo, hi in TORQUE_PULSE_LIMITS:
+            object.__setattr__(self, name, check_range("TorquePulse", name,
+                                                       getattr(self, name), lo, hi))
+
+    @classmethod
+    def from_array(cls, x: ArrayLike) -> TorquePulse:
+        """From (t1, A1, f1, t2, A2, f2), shape (6,)."""
+        v = np.asarray(x, dtype=np.float64).reshape(-1)
+        if v.size != 6:
+            raise ValueError(f"a TorquePulse needs 6 parameters, got {v.size}")
+        return cls(*(float(a) for a in v))
+
+    def as_array(self) -> NDArray[np.float64]:
+        return np.array(astuple(self), dtype=np.float64)
+
+    def as_dict(self) -> dict[str, float]:
+        return {name: float(getattr(self, name)) for name, _, _ in TORQUE_PULSE_LIMITS}
 
     def __call__(self, t: ArrayLike) -> NDArray[np.float64]:
         return two_pulse_samples(self.as_array()[None, :], np.asarray(t, dtype=np.float64))[0]
@@ -284,6 +320,61 @@ class SignalBounds:
         )
 
 
+@dataclass(frozen=True)
+class TorqueBounds:
+    """Physical bounds of a two-pulse driver torque (torque excitation) for one track and
+    speed: as ``SignalBounds`` with the amplitudes in Nm (``amplitude_max_nm``; the smallest is
+    ``AMPLITUDE_RANGE`` of it, searched on a log scale)."""
+
+    t_start_max_s: float
+    amplitude_max_nm: float
+    freq_min_hz: float
+    freq_max_hz: float
+    hold_max_s: float
+
+    def __post_init__(self) -> None:
+        check_range("TorqueBounds", "t_start_max_s", self.t_start_max_s, 0.0, 600.0)
+        check_range("TorqueBounds", "amplitude_max_nm", self.amplitude_max_nm, 1e-3, 200.0)
+        check_range("TorqueBounds", "freq_min_hz", self.freq_min_hz, 0.01, 20.0)
+        check_range("TorqueBounds", "freq_max_hz", self.freq_max_hz, self.freq_min_hz * 1.0001,
+                    20.0)
+        check_range("TorqueBounds", "hold_max_s", self.hold_max_s, 0.0, 600.0)
+
+    @property
+    def amplitude_min_nm(self) -> float:
+        return self.amplitude_max_nm * AMPLITUDE_RANGE
+
+    @classmethod
+    def for_spec(cls, spec: RunSpec, amplitude_factor: float = 2.5) -> TorqueBounds:
+        """Bounds from the track, speed, car and steering of a run; times and frequencies as
+        ``SignalBounds.for_spec``.
+
+        Amplitude: ``amplitude_factor`` times the driver torque of a pulse that reaches the a_y
+        limit: the steady torque of cornering there (aligning moment ``trail * F_yf`` with
+        ``F_yf = m a_lim l_r / L``, self-centring ``k_sc phi`` and static friction, all over
+        the gear ratio p) plus the viscous torque of the steering wheel and the wheels,
+        ``(c_psi + mu_phi / p^2) psi'``, for a pulse of the steady steering-wheel angle at one
+        pulse per half manoeuvre time (2 / T).
+        """
+        angle = SignalBounds.for_spec(spec)
+        veh, st = spec.vehicle, spec.steering
+        lim = spec.criterion.a_y_limit_mps2
+        phi = (veh.wheelbase_m / spec.speed_mps**2 + veh.understeer_gradient_rad_s2_per_m) * lim
+        f_yf = veh.mass_kg * lim * veh.l_rear_m / veh.wheelbase_m
+        p = st.gear_ratio
+        steady = (veh.trail_m * f_yf + st.centring_stiffness_nm_per_rad * phi
+                  + st.friction_static_nm) / p
+        viscous = ((st.steering_wheel_damping_nms_per_rad + st.damping_nms_per_rad / p**2)
+                   * 2.0 * math.pi * (2.0 / spec.nominal_time_s) * p * phi)
+        return cls(
+            t_start_max_s=angle.t_start_max_s,
+            amplitude_max_nm=min(amplitude_factor * (steady + viscous), 200.0),
+            freq_min_hz=angle.freq_min_hz,
+            freq_max_hz=angle.freq_max_hz,
+            hold_max_s=angle.hold_max_s,
+        )
+
+
 class TwoPulseFamily:
     """The default family on the unit cube: u = (t1, A1, f1, hold, A2, f2) scaled to bounds.
 
@@ -302,32 +393,39 @@ class TwoPulseFamily:
     def __init__(self, bounds: SignalBounds) -> None:
         self.bounds = bounds
 
+    @property
+    def amplitude_range(self) -> tuple[float, float]:
+        """The smallest and largest amplitude searched (steering-wheel rad)."""
+        return self.bounds.amplitude_min_rad, self.bounds.amplitude_max_rad
+
     def decode(self, u: ArrayLike) -> NDArray[np.float64]:
         """(B, 6) unit-cube points -> (B, 6) TwoPulse parameters (clipped to the cube first)."""
         b = self.bounds
+        a_lo, a_hi = self.amplitude_range
         u = np.clip(np.atleast_2d(np.asarray(u, dtype=np.float64)), 0.0, 1.0)
         if u.shape[1] != 6:
             raise ValueError(f"u must have 6 columns, got {u.shape}")
         t1 = u[:, 0] * b.t_start_max_s
-        a1 = _log_map(u[:, 1], b.amplitude_min_rad, b.amplitude_max_rad)
+        a1 = _log_map(u[:, 1], a_lo, a_hi)
         f1 = _log_map(u[:, 2], b.freq_min_hz, b.freq_max_hz)
         t2 = t1 + 0.5 / f1 + u[:, 3] * (0.5 / f1 + b.hold_max_s)
-        a2 = _log_map(u[:, 4], b.amplitude_min_rad, b.amplitude_max_rad)
+        a2 = _log_map(u[:, 4], a_lo, a_hi)
         f2 = _log_map(u[:, 5], b.freq_min_hz, b.freq_max_hz)
         return np.stack([t1, a1, f1, t2, a2, f2], axis=1)
 
     def encode(self, x: ArrayLike) -> NDArray[np.float64]:
         """Inverse of ``decode`` (may fall outside the cube if x is outside the bounds)."""
         b = self.bounds
+        a_lo, a_hi = self.amplitude_range
         x = np.atleast_2d(np.asarray(x, dtype=np.float64))
         t1, a1, f1, t2, a2, f2 = x.T
         gap = (t2 - t1 - 0.5 / f1) / (0.5 / f1 + b.hold_max_s)
         return np.stack([
             t1 / b.t_start_max_s if b.t_start_max_s > 0 else np.zeros_like(t1),
-            _log_unmap(a1, b.amplitude_min_rad, b.amplitude_max_rad),
+            _log_unmap(a1, a_lo, a_hi),
             _log_unmap(f1, b.freq_min_hz, b.freq_max_hz),
             gap,
-            _log_unmap(a2, b.amplitude_min_rad, b.amplitude_max_rad),
+            _log_unmap(a2, a_lo, a_hi),
             _log_unmap(f2, b.freq_min_hz, b.freq_max_hz),
         ], axis=1)
 
@@ -340,6 +438,30 @@ class TwoPulseFamily:
 
     def describe(self, x: ArrayLike) -> dict[str, float]:
         return TwoPulse.from_array(x).as_dict()
+
+
+class TorquePulseFamily(TwoPulseFamily):
+    """The two-pulse family as a driver torque (torque excitation): the same unit cube and
+    timing as ``TwoPulseFamily``, amplitudes in Nm within ``TorqueBounds``; its points are
+    ``TorquePulse`` signals."""
+
+    names = ("t1_s", "a1_nm", "f1_hz", "t2_s", "a2_nm", "f2_hz")
+
+    def __init__(self, bounds: TorqueBounds) -> None:
+        self.bounds = bounds  # type: ignore[assignment]
+
+    @property
+    def amplitude_range(self) -> tuple[float, float]:
+        """The smallest and largest amplitude searched (Nm)."""
+        b = self.bounds
+        assert isinstance(b, TorqueBounds)
+        return b.amplitude_min_nm, b.amplitude_max_nm
+
+    def signal(self, x: ArrayLike) -> TorquePulse:  # type: ignore[override]
+        return TorquePulse.from_array(x)
+
+    def describe(self, x: ArrayLike) -> dict[str, float]:
+        return TorquePulse.from_array(x).as_dict()
 
 
 class SequenceFamily:
@@ -421,6 +543,15 @@ class SymmetricTwoPulseFamily:
     def __init__(self, bounds: SignalBounds) -> None:
         self.bounds = bounds
         self._full = TwoPulseFamily(bounds)
+
+    @classmethod
+    def of(cls, full: TwoPulseFamily) -> SymmetricTwoPulseFamily:
+        """The symmetric subfamily of ``full`` (a ``TwoPulseFamily`` or ``TorquePulseFamily``:
+        its bounds, units and signals)."""
+        sym = cls.__new__(cls)
+        sym.bounds = full.bounds  # type: ignore[assignment]
+        sym._full = full
+        return sym
 
     def decode(self, u: ArrayLike) -> NDArray[np.float64]:
         """(B, 4) unit-cube points -> (B, 6) TwoPulse parameters."""

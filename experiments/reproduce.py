@@ -33,6 +33,7 @@ from typing import Any
 from baselines.controller import CellContext
 from baselines.named import DEFAULT_CONTROLLERS, PAPER_DIR
 from experiments.controllers import register_controller, resolve_controller
+from experiments.paper.parts import PARTS, run_part
 from steer_env.envs.registry import ENV_IDS
 from steer_env.params import VehicleParams
 from steer_env.quantities import FREEPLAY, FRICTION
@@ -46,6 +47,10 @@ REPRESENTATIVE_AGENTS = (
 )
 AGENTS_DIR = Path(__file__).resolve().parents[1] / "results" / "agents"
 PAPER_PARTS = ("fig12", "fig10", "speeds")
+# parts beside the reproduction (issue 25), run only when named: the ablations, the torque
+# excitation, the preset and the paper's recommendation tested
+EXTRA_PARTS = PARTS
+VEHICLES_DEFAULT = "single_track"
 ALGO_NAMES = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "recurrent_ppo": "recurrent PPO"}
 _RL_MODULES = {"ppo": ("torch", "stable_baselines3"), "sac": ("torch", "stable_baselines3"),
                "td3": ("torch", "stable_baselines3"),
@@ -57,21 +62,25 @@ def reproduce_paper(out: str | Path, *, seed: int = 0, parts: Sequence[str] = PA
                     manoeuvres: Sequence[str] = ("avoiding", "overtaking"),
                     force: bool = False, progress: bool = True, command: str,
                     log: Callable[[str], None] = print,
-                    vehicle: VehicleParams | None = None) -> dict[str, float]:
+                    vehicle: str = "single_track") -> dict[str, float]:
     """``steer-env reproduce-paper``: Fig. 12 per manoeuvre, Fig. 10, the speed check and the
-    paper README (when every part ran) into ``out``, with the car ``vehicle`` (None: the
-    default single-track car); returns the wall times [s] by part."""
+    paper README (when every part ran) into ``out``, with the car ``vehicle`` (a name of
+    ``steer_env.params.VEHICLES``); returns the wall times [s] by part."""
     from experiments import paper
+    from experiments.paper.variants import DEFAULT, Variant
     from steer_env.io import atomic_write_text
 
     out = Path(out)
     walls: dict[str, float] = {}
     fig12 = {}
+    default_car = vehicle == VEHICLES_DEFAULT
+    variant = DEFAULT if default_car else Variant(vehicle, f"the {vehicle} car", vehicle=vehicle)
+    car = None if default_car else VehicleParams.preset(vehicle)
     t0 = time.perf_counter()
     if "fig12" in parts:
         for m in manoeuvres:
             res = paper.run_fig12(m, out, seed=seed, progress=progress, force=force,
-                                  vehicle=vehicle)
+                                  variant=variant)
             for path in paper.write_fig12(res, out, command):
                 log(f"wrote {path}")
             fig12[m] = res
@@ -80,14 +89,21 @@ def reproduce_paper(out: str | Path, *, seed: int = 0, parts: Sequence[str] = PA
     fig10 = None
     if "fig10" in parts:
         fig10, walls["fig10"] = paper.run_fig10(out, seed=seed, progress=progress, force=force,
-                                                vehicle=vehicle)
+                                                vehicle=car)
         for path in paper.write_fig10(fig10, out, command, seed):
             log(f"wrote {path}")
     speeds = None
     if "speeds" in parts:
         speeds, walls["speeds"] = paper.run_speed_check(out, seed=seed, progress=progress,
-                                                        force=force, vehicle=vehicle)
+                                                        force=force, vehicle=car)
         log(f"wrote {paper.write_speed_check(speeds, out, command, seed)}")
+    for part in EXTRA_PARTS:
+        if part in parts:
+            t1 = time.perf_counter()
+            for path in run_part(part, out, seed=seed, progress=progress, force=force,
+                                 command=command, log=log):
+                log(f"wrote {path}")
+            walls[part] = time.perf_counter() - t1
     if set(fig12) == set(paper.MANOEUVRES) and fig10 is not None and speeds is not None:
         text = paper.readme_text(fig12, fig10, speeds, walls, command, seed,
                                  paper.compute_walls(out))

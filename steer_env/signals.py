@@ -22,6 +22,10 @@ TWO_PULSE_LIMITS: tuple[tuple[str, float, float], ...] = (
     ("a2_rad", -10.0, 10.0),
     ("f2_hz", 0.01, 20.0),
 )
+# ... and of a two-pulse driver torque (torque excitation), amplitudes in Nm
+TORQUE_PULSE_LIMITS: tuple[tuple[str, float, float], ...] = tuple(
+    (name.replace("_rad", "_nm"), *((-200.0, 200.0) if name.endswith("_rad") else (lo, hi)))
+    for name, lo, hi in TWO_PULSE_LIMITS)
 # Feasible two-pulse signals (t1, A1, f1, t2, A2, f2) for the default car at each track's
 # default speed, found with the CMA-ES optimiser (baselines.optimise, seed 0) on the nominal model
 # under a_y <= 3.9 m/s^2 (a 0.1 m/s^2 margin to the 4 m/s^2 limit), rounded to 3 decimals.

@@ -153,7 +153,7 @@ def test_transfer_candidates_compensate_freeplay() -> None:
 def test_fmt_and_neighbour_effects(fig12) -> None:
     res, _ = fig12
     assert paper.fmt_jw(math.inf) == "∞" and paper.fmt_jw(1.23456) == "1.235"
-    ne = paper.neighbour_effects(res.table)
+    ne = paper.neighbour_effects(res.table.jw)
     assert ne["freeplay"]["pairs"] == ne["friction"]["pairs"] == 54
     for v in ne.values():
         assert 0 <= v["flips"] + v["both_feasible"] <= 54

@@ -4,7 +4,9 @@ import json
 
 import numpy as np
 
-from experiments.paper.protocol import grid_family, manoeuvre_spec
+from experiments.paper.cells import grid_cells
+from experiments.paper.protocol import manoeuvre_spec
+from experiments.paper.variants import Variant
 from experiments.paper.vehicles import comparison_lines, write_vehicle_comparison
 from steer_env.params import VEHICLES, VehicleParams
 
@@ -13,14 +15,19 @@ def test_the_protocol_runs_the_car_it_is_given():
     twin = VehicleParams.preset("twin_track")
     assert manoeuvre_spec("avoiding").vehicle == VEHICLES["single_track"]
     assert manoeuvre_spec("avoiding", None, None, twin).vehicle is twin
-    assert grid_family("overtaking", None, twin).bounds is not None
+    v = Variant("twin_track", "the twin-track car", vehicle="twin_track")
+    assert v.spec("overtaking", grid_cells()[0]).vehicle == twin
+    assert v.family("overtaking").bounds is not None
 
 
 def _folder(tmp_path, name, jw):
     d = tmp_path / name
     d.mkdir()
     rows = [["∞" if not np.isfinite(v) else f"{v:.9f}" for v in row] for row in jw]
-    (d / "fig12_avoiding.json").write_text(json.dumps({"jw_signal_by_model": rows}))
+    cells = [{"params": {"a1_rad": 1.0}, "own_a_y_max_mps2": 3.9}] * 9
+    (d / "fig12_avoiding.json").write_text(json.dumps({
+        "jw_signal_by_model": rows, "cells": cells, "speed_kmh": 40.0,
+        "stages": [{"stage": "optimised", "wall_s": 1.0}], "provenance": {"command": "t"}}))
     return d
 
 

@@ -8,8 +8,8 @@ import argparse
 from baselines.named import DEFAULT_CONTROLLERS
 from experiments.cli.common import add_axis, command_line
 from experiments.paper.cells import MANOEUVRES
-from experiments.reproduce import PAPER_PARTS
-from steer_env.params import VEHICLES, VehicleParams
+from experiments.reproduce import EXTRA_PARTS, PAPER_PARTS
+from steer_env.params import VEHICLES
 from steer_env.quantities import FREEPLAY, FRICTION
 from steer_env.tracks import TRACK_NAMES
 
@@ -35,7 +35,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="the car (steer_env.params.VEHICLES); another than single_track also "
                         "writes OUT/COMPARISON.md: its Fig. 12 cells beside results/paper's")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--parts", nargs="+", default=list(PAPER_PARTS), choices=PAPER_PARTS)
+    p.add_argument("--parts", nargs="+", default=list(PAPER_PARTS),
+                   choices=PAPER_PARTS + EXTRA_PARTS,
+                   help="what to run: the reproduction (fig12, fig10, speeds: the default, "
+                   "which steer-env reproduce replays; together they write OUT/README.md, "
+                   "reading the other parts' pages from OUT) and, only when named (issue 25; "
+                   "each resumable, cached in its folders): ablations (the Fig. 12 protocol "
+                   "of each ablation, OUT/ablations/<name>/ and OUT/ablations.md), torque "
+                   "(torque excitation on both cars, OUT/torque/ and OUT/torque.md), preset "
+                   "(the preset of experiments.paper.preset, OUT/preset/ and OUT/preset.md), "
+                   "recommendation (the paper's advice tested, OUT/recommendation.md). Name "
+                   "the extra parts before the reproduction's to have the README include "
+                   "them in one run")
     p.add_argument("--manoeuvres", nargs="+", default=list(MANOEUVRES), choices=list(MANOEUVRES))
     p.add_argument("--force", action="store_true", help="ignore the cache and recompute")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -126,12 +137,18 @@ def run_paper(args: argparse.Namespace) -> int:
     from experiments.reproduce import reproduce_paper
 
     default_car = args.vehicle == "single_track"
+    extra = [p for p in args.parts if p in EXTRA_PARTS]
+    if extra and not default_car:
+        from experiments.cli.common import CliError
+
+        raise CliError(f"--parts {' '.join(extra)} runs only with --vehicle single_track "
+                       "(the variants name their own cars)")
     out = args.out or ("results/paper" if default_car else f"results/paper_{args.vehicle}")
     command = command_line("reproduce-paper")
     walls = reproduce_paper(out, seed=args.seed, parts=args.parts,
                             manoeuvres=args.manoeuvres, force=args.force,
                             progress=not args.no_progress, command=command,
-                            vehicle=None if default_car else VehicleParams.preset(args.vehicle))
+                            vehicle=args.vehicle)
     if not default_car:
         from experiments.paper.vehicles import write_vehicle_comparison
 

@@ -14,7 +14,7 @@ One job a module, imported one way only (each imports those below it, none above
 The names below are the package's public API (``steer-env reproduce-paper`` uses them).
 """
 
-from experiments.paper.analysis import neighbour_effects, paper_facts, pattern_stats
+from experiments.paper.analysis import paper_facts, pattern_stats
 from experiments.paper.cells import (
     INF_SIGN,
     MANOEUVRES,
@@ -23,6 +23,7 @@ from experiments.paper.cells import (
     grid_cells,
     model_index,
 )
+from experiments.paper.fidelity import neighbour_effects
 from experiments.paper.points import Fig10Point, compute_walls, run_fig10, run_speed_check
 from experiments.paper.protocol import (
     CrossTable,

@@ -10,7 +10,6 @@ stale.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -20,26 +19,25 @@ from numpy.typing import NDArray
 
 from baselines.optimise import OptimiseConfig
 from experiments.paper.cells import MANOEUVRES, model_index, signal_params
+from experiments.paper.fidelity import (
+    N_FREEPLAY,
+    N_FRICTION,
+    N_MODELS,
+    WEAK_FLIP_RATIO,
+    neighbour_effects,
+)
 from experiments.paper.points import Fig10Point
 from experiments.paper.protocol import CrossTable, Fig12Result, widest_cell
-from steer_env.quantities import FREEPLAY, FRICTION
+from experiments.paper.reference import paper_table
 
-# The paper's Fig. 12: Jw of the nominal optimum on the nominal model (its own 12-DOF car).
-PAPER_NOMINAL_JW = {"avoiding": 32.466, "overtaking": 4.659}
-# The paper's Fig. 12, nominal signal (No 1) row: friction 0 across freeplay 0 / 0.05 / 0.10, and
-# freeplay 0 across friction 0 / 4.05 / 8.10 (its own car and 12-DOF model).
-PAPER_NOMINAL_SIGNAL = {
-    "overtaking": {"freeplay": (4.659, 6.569, 32.148), "friction": (4.659, 4.659, 4.562)},
-    "avoiding": {"freeplay": (32.466, 32.506, 32.656), "friction": (32.466, 32.466, 32.469)},
-}
+# The paper's Fig. 12 (its own car and 12-DOF model; ``experiments.paper.reference``): Jw of
+# the nominal optimum on the nominal model, and the nominal signal's (No 1) printed Jw at
+# friction 0 across freeplay 0 / 0.05 / 0.10 and at freeplay 0 across friction 0 / 4.05 / 8.10.
+PAPER_NOMINAL_JW = {m: paper_table(m).nominal_jw for m in MANOEUVRES}
+PAPER_NOMINAL_SIGNAL = {m: {axis: paper_table(m).nominal_line(axis)
+                            for axis in ("freeplay", "friction")} for m in MANOEUVRES}
 # An optimum whose a_ymax is within this of the limit [m/s^2] has the constraint active.
 NEAR_LIMIT_MPS2 = 0.01
-# Friction is "weak" in a manoeuvre when its steps flip feasibility at most this fraction as
-# often as freeplay steps do.
-WEAK_FLIP_RATIO = 0.25
-N_FREEPLAY = len(FREEPLAY.paper_grid)
-N_FRICTION = len(FRICTION.paper_grid)
-N_MODELS = N_FREEPLAY * N_FRICTION
 # Signals optimised at zero freeplay: the first row of the grid (No 1 .. N_FRICTION), and the
 # evaluations of those and of the other signals on every model.
 N_ZERO_FREEPLAY = N_FRICTION
@@ -82,36 +80,6 @@ def pattern_stats(res: Fig12Result) -> dict[str, Any]:
         "other_signals_feasible": int(feas_count[N_ZERO_FREEPLAY:].sum()),
         "polished_cells": list(res.polished),
     }
-
-
-def neighbour_effects(table: CrossTable) -> dict[str, dict[str, float]]:
-    """How Jw changes between grid neighbours, for all nine signals.
-
-    Pairs of models that differ in one step of freeplay (same friction), or one step of friction
-    (same freeplay): 6 pairs per signal, 54 per parameter. ``flips``: pairs where feasibility
-    changes; ``median_rel_change``: median |dJw| / Jw over pairs feasible on both sides.
-    """
-    out: dict[str, dict[str, float]] = {}
-    for name, pairs in (
-        ("freeplay", [(model_index(i, j), model_index(i + 1, j))
-                      for i in range(N_FREEPLAY - 1) for j in range(N_FRICTION)]),
-        ("friction", [(model_index(i, j), model_index(i, j + 1))
-                      for i in range(N_FREEPLAY) for j in range(N_FRICTION - 1)]),
-    ):
-        flips = 0
-        rel = []
-        for s in range(table.jw.shape[0]):
-            for a, b in pairs:
-                fa, fb = table.feasible[s, a], table.feasible[s, b]
-                if fa != fb:
-                    flips += 1
-                elif fa and fb:
-                    ja, jb = table.jw[s, a], table.jw[s, b]
-                    rel.append(abs(jb - ja) / min(ja, jb))
-        out[name] = {"pairs": float(len(pairs) * table.jw.shape[0]), "flips": float(flips),
-                     "both_feasible": float(len(rel)),
-                     "median_rel_change": float(np.median(rel)) if rel else math.nan}
-    return out
 
 
 def failure_counts(table: CrossTable) -> dict[str, int]:
@@ -174,7 +142,8 @@ def manoeuvre_facts(res: Fig12Result) -> ManoeuvreFacts:
         a_y_limit_mps2=limit, nominal_jw=float(t.jw[0, 0]),
         nominal_terms=tuple(float(v) for v in t.terms[0, 0]),
         nominal_a_y_max=float(run.a_y_max), nominal_d_min=float(run.d_min),
-        pattern=pattern_stats(res), neighbours=neighbour_effects(t), failures=failure_counts(t),
+        pattern=pattern_stats(res), neighbours=neighbour_effects(t.jw),
+        failures=failure_counts(t),
         own_a_y_max=own_ay, near_limit=int(np.sum(own_ay > limit - NEAR_LIMIT_MPS2)),
         a1_by_freeplay=tuple(a1[model_index(i, 0)] for i in range(N_FREEPLAY)),
         zero_on_zero=int(zero[:, :N_FRICTION].sum()),
@@ -282,7 +251,6 @@ __all__ = [
     "PaperFacts",
     "failure_counts",
     "manoeuvre_facts",
-    "neighbour_effects",
     "paper_facts",
     "pattern_stats",
 ]

@@ -52,7 +52,8 @@ from baselines.evaluation import (
     simulate_signal,
 )
 from baselines.optimise import OptimiseConfig, OptimResult, Problem, optimise_many
-from baselines.sinusoid import SignalBounds, SymmetricTwoPulseFamily, TwoPulseFamily
+from baselines.simplex import SimplexConfig, optimise_grid_simplex
+from baselines.sinusoid import SymmetricTwoPulseFamily, TwoPulseFamily
 from experiments.paper.cells import (
     MANOEUVRES,
     GridCell,
@@ -68,6 +69,7 @@ from experiments.paper.checkpoint import (
     settings_key,
     vector,
 )
+from experiments.paper.variants import DEFAULT, Variant
 from steer_env.batch import RunSpec, control_segments
 from steer_env.params import VehicleParams
 from steer_env.simulate import SimResult
@@ -84,6 +86,10 @@ FIG12_CONFIGS = {
 POLISH_CONFIG = OptimiseConfig(popsize=10, n_starts=2, max_generations=30, n_screen=0,
                                sigma0=0.06, patience=10, min_restart_generations=100)
 POLISH_ROUNDS = 4
+# The 'paper_precision' variant's optimiser (``baselines.simplex``): a 3-level grid in the six
+# two-pulse parameters (729 signals), then a simplex of at most 200 simulations that stops at
+# 1 % of each parameter's range and 0.01 in Jw.
+SIMPLEX_CONFIG = SimplexConfig(levels=3, max_evaluations=200, xatol=0.01, fatol=0.01)
 # Bumped when the protocol changes in a way the settings do not show (invalidates checkpoints).
 PROTOCOL_VERSION = 7
 # Families searched in the first stage, per manoeuvre. In trial runs with both, the symmetric
@@ -127,13 +133,6 @@ def manoeuvre_spec(manoeuvre: str, cell: GridCell | None = None,
 def widest_cell() -> GridCell:
     """The grid's model with the largest dead zone (largest freeplay and friction)."""
     return grid_cells()[-1]
-
-
-def grid_family(manoeuvre: str, speed_kmh: float | None = None,
-                vehicle: VehicleParams | None = None) -> TwoPulseFamily:
-    """One two-pulse family for all nine models: bounds of the model with the largest dead zone."""
-    return TwoPulseFamily(SignalBounds.for_spec(manoeuvre_spec(manoeuvre, widest_cell(),
-                                                               speed_kmh, vehicle)))
 
 
 def with_seed(config: OptimiseConfig, seed: int) -> OptimiseConfig:
@@ -181,8 +180,8 @@ def cross_evaluate(params: Sequence[NDArray[np.float64]], specs: Sequence[RunSpe
 @dataclass
 class Fig12Result:
     """The protocol's outcome for one manoeuvre: the nine optima's parameters, their cross
-    table, their runs on their own models, the checkpointed stages, the wall time [s] and the
-    cells (No) that the polish improved."""
+    table, their runs on their own models, the checkpointed stages, the wall time [s], the
+    cells (No) that the polish improved and the protocol's variant."""
 
     manoeuvre: str
     speed_kmh: float
@@ -195,6 +194,7 @@ class Fig12Result:
     config: OptimiseConfig
     wall_s: float
     polished: list[int] = field(default_factory=list)
+    variant: Variant = DEFAULT
 
 
 _CELL_FIELDS = {"no": integer, "freeplay_rad": number, "friction_nm": number,
@@ -227,45 +227,64 @@ def run_fig12(
     manoeuvre: str,
     out_dir: str | Path,
     seed: int = 0,
-    speed_kmh: float | None = None,
     config: OptimiseConfig | None = None,
     polish: OptimiseConfig = POLISH_CONFIG,
     polish_rounds: int = POLISH_ROUNDS,
     progress: bool = False,
     force: bool = False,
     log: Callable[[str], None] = print,
-    vehicle: VehicleParams | None = None,
+    variant: Variant = DEFAULT,
+    simplex: SimplexConfig = SIMPLEX_CONFIG,
 ) -> Fig12Result:
     """Optimise psi_ij on the nine models, polish, and cross-evaluate (checkpointed).
 
     ``config``: the budget of the nine optimisations (default ``FIG12_CONFIGS[manoeuvre]``);
-    ``polish``: that of each polish round; ``vehicle``: the car (None: the default
-    single-track car).
+    ``polish``: that of each polish round; ``variant``: the models, criterion, excitation and
+    optimiser (``experiments.paper.variants``; default: the reproduction's). With the
+    variant's 'grid_simplex' optimiser, ``simplex`` is the budget of every optimisation and
+    one polish round (from the transfer candidates) is run.
     """
     t0 = time.perf_counter()
     config = config or FIG12_CONFIGS[manoeuvre]
+    use_simplex = variant.optimiser == "grid_simplex"
+    if use_simplex:
+        polish_rounds = min(polish_rounds, 1)
     cells = grid_cells()
-    speed = manoeuvre_spec(manoeuvre, None, speed_kmh).speed_kmh
-    specs = [manoeuvre_spec(manoeuvre, c, speed, vehicle) for c in cells]
-    fam = grid_family(manoeuvre, speed, vehicle)
-    sym = SymmetricTwoPulseFamily(fam.bounds)
+    speed = variant.speed_kmh(manoeuvre)
+    specs = [variant.spec(manoeuvre, c) for c in cells]
+    opt_specs = [variant.spec(manoeuvre, c, optimise=True) for c in cells]
+    fam = variant.family(manoeuvre)
+    sym = SymmetricTwoPulseFamily.of(fam)
+    extra: dict[str, Any] = {}
+    if opt_specs != specs:
+        extra["optimise_models"] = [model_dict(s) for s in opt_specs]
+    if use_simplex:
+        extra["optimiser"] = {"grid_simplex": simplex.as_dict()}
     ck = Checkpoint(Path(out_dir) / "cache" / f"fig12_{manoeuvre}.json", settings_key(
         part="fig12", version=PROTOCOL_VERSION, manoeuvre=manoeuvre, speed=speed, seed=seed,
         config=config.as_dict(), polish=polish.as_dict(), polish_rounds=polish_rounds,
-        bounds=fam.bounds.__dict__, models=[model_dict(s) for s in specs]), seed, log)
+        bounds=fam.bounds.__dict__, models=[model_dict(s) for s in specs], **extra), seed, log)
     stages: list[dict[str, Any]] = [] if force else ck.stages(_check_stage)
     cfg = with_seed(config, seed)
+
+    def optimise(problems: list[Problem], budget: OptimiseConfig, label: str
+                 ) -> list[OptimResult]:
+        if use_simplex:
+            return optimise_grid_simplex(problems, simplex)
+        return optimise_many(problems, budget, progress=label if progress else False,
+                             resimulate=False)
+
     if not stages:
         # each model twice, concurrently: the full 6-D family and the symmetric 4-D one (a
         # faster search that finds the narrow optima of the overtaking models with freeplay
         # and friction); the better of the two is the cell's optimum
         fams = {"full": fam, "symmetric": sym}
-        kinds = MAIN_FAMILIES[manoeuvre]
+        kinds = ("full",) if use_simplex else MAIN_FAMILIES[manoeuvre]
         problems = [Problem(spec=s, family=fams[kind], seed=problem_seed(seed, FIG12_KEY, 0, k,
                                                                           c.no), label=c.label)
-                    for k, kind in enumerate(kinds) for s, c in zip(specs, cells, strict=True)]
-        res = optimise_many(problems, cfg, progress=f"{manoeuvre}: 9 models" if progress
-                            else False, resimulate=False)
+                    for k, kind in enumerate(kinds)
+                    for s, c in zip(opt_specs, cells, strict=True)]
+        res = optimise(problems, cfg, f"{manoeuvre}: 9 models")
         best = _best_of(res, len(cells))
         stages.append({"stage": "optimised", "wall_s": res[0].wall_s, "families": list(kinds),
                        "symmetric_won": [c.no for c, r in zip(cells, best, strict=True)
@@ -274,7 +293,8 @@ def run_fig12(
         ck.save(stages=stages)
         log(f"{manoeuvre}: optimised 9 models in {res[0].wall_s:.1f} s")
     params = _stage_params(stages[-1])
-    table = cross_evaluate(params, specs, fam, cfg.signal_dt, cfg.dt)
+    # the polish compares signals as the optimisations see them (their a_y limit)
+    table = cross_evaluate(params, opt_specs, fam, cfg.signal_dt, cfg.dt)
     polished: list[int] = sorted({n for st in stages[1:] for n in st["improved"]})
     done_rounds = len(stages) - 1
     while done_rounds < polish_rounds:
@@ -292,14 +312,14 @@ def run_fig12(
             for m in need:
                 # the full family's unit-cube starts; the symmetric family's coordinates
                 # (t1, A, f, gap) are the first pulse's of them
-                u0 = fam.encode(transfer_candidates(params, cells, cells[m]))[:, :f.dim]
-                problems.append(Problem(spec=specs[m], family=f,
+                u0 = fam.encode(transfer_candidates(params, cells, cells[m],
+                                                    variant.excitation == "angle"))[:, :f.dim]
+                problems.append(Problem(spec=opt_specs[m], family=f,
                                         seed=problem_seed(seed, FIG12_KEY, done_rounds, k,
                                                           cells[m].no),
                                         label=cells[m].label, x0=u0))
-        res = _best_of(optimise_many(problems, pcfg, progress=f"{manoeuvre}: polish "
-                                     f"{done_rounds}" if progress else False,
-                                     resimulate=False), len(need))
+        res = _best_of(optimise(problems, pcfg, f"{manoeuvre}: polish {done_rounds}"),
+                       len(need))
         new_cells = [dict(c) for c in stages[-1]["cells"]]
         improved = []
         for m, r in zip(need, res, strict=True):
@@ -316,6 +336,8 @@ def run_fig12(
             f"{[cells[m].no for m in need]} in {res[0].wall_s:.1f} s, improved {improved}")
         polished = sorted(set(polished) | set(improved))
         params = _stage_params(stages[-1])
+        table = cross_evaluate(params, opt_specs, fam, cfg.signal_dt, cfg.dt)
+    if opt_specs != specs:
         table = cross_evaluate(params, specs, fam, cfg.signal_dt, cfg.dt)
     runs = [simulate_signal(fam.signal(p), s, cfg.signal_dt, cfg.dt)
             for p, s in zip(params, specs, strict=True)]
@@ -324,7 +346,7 @@ def run_fig12(
             raise RuntimeError(f"cell {i + 1}: simulate gave {r.jw!r}, the batch "
                                f"{table.jw[i, i]!r}")
     return Fig12Result(manoeuvre, speed, cells, params, table, runs, stages, fam, cfg,
-                       time.perf_counter() - t0, polished)
+                       time.perf_counter() - t0, polished, variant)
 
 
 def _is_symmetric(params: NDArray[np.float64]) -> bool:
@@ -338,17 +360,20 @@ def _stage_params(stage: Mapping[str, Any]) -> list[NDArray[np.float64]]:
 
 
 def transfer_candidates(params: Sequence[NDArray[np.float64]], cells: Sequence[GridCell],
-                        target: GridCell) -> NDArray[np.float64]:
-    """Starting signals for ``target``: every cell's optimum as it is; with both amplitudes
-    shifted by the freeplay difference (a dead zone of e0 eats about e0 of a pulse's amplitude:
-    the optima found grow by about that much); and the parameter-wise midpoint of every pair
-    of optima (a model between two others often has its optimum between theirs).
-    Shape (2 n + n (n - 1) / 2, 6).
+                        target: GridCell, compensate: bool = True) -> NDArray[np.float64]:
+    """Starting signals for ``target``: every cell's optimum as it is; with ``compensate``
+    (steering-wheel angle signals) also with both amplitudes shifted by the freeplay difference
+    (a dead zone of e0 eats about e0 of a pulse's amplitude: the optima found grow by about
+    that much); and the parameter-wise midpoint of every pair of optima (a model between two
+    others often has its optimum between theirs). Shape (2 n + n (n - 1) / 2, 6), without
+    ``compensate`` (n + n (n - 1) / 2, 6).
     """
     out = []
     ps = [np.asarray(p, dtype=np.float64) for p in params]
     for p, c in zip(ps, cells, strict=True):
         out.append(p)
+        if not compensate:
+            continue
         q = p.copy()
         shift = target.freeplay_rad - c.freeplay_rad
         for k in _AMPLITUDES:
@@ -394,7 +419,6 @@ __all__ = [
     "Fig12Result",
     "cells_to_polish",
     "cross_evaluate",
-    "grid_family",
     "manoeuvre_spec",
     "run_fig12",
     "transfer_candidates",

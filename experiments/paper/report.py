@@ -39,6 +39,7 @@ from experiments.paper.cells import INF_SIGN, MANOEUVRES, fmt_jw, model_index, p
 from experiments.paper.plots import plot_fig10, plot_fig11, plot_paths
 from experiments.paper.points import Fig10Point
 from experiments.paper.protocol import OUTLIER_FACTOR, Fig12Result
+from experiments.paper.variants import DEFAULT
 from steer_env.io import atomic_write_json, atomic_write_text
 from steer_env.provenance import provenance
 from steer_env.quantities import FREEPLAY, FRICTION
@@ -102,10 +103,12 @@ def _csv_header(command: str, seed: int, *what: Any) -> list[str]:
             "what: " + " ".join(str(w) for w in what)]
 
 
-def _signal_text(p: Sequence[float]) -> str:
+def _signal_text(res: Fig12Result, p: Sequence[float]) -> str:
+    """A two-pulse signal's parameters with their units (rad, or Nm in torque excitation)."""
     t1, a1, f1, t2, a2, f2 = (float(v) for v in p)
-    return (f"t1 {t1:.3f} s, A1 {a1:.3f} rad, f1 {f1:.3f} Hz; "
-            f"t2 {t2:.3f} s, A2 {a2:.3f} rad, f2 {f2:.3f} Hz")
+    unit = res.family.names[1].rpartition("_")[2]
+    return (f"t1 {t1:.3f} s, A1 {a1:.3f} {unit}, f1 {f1:.3f} Hz; "
+            f"t2 {t2:.3f} s, A2 {a2:.3f} {unit}, f2 {f2:.3f} Hz")
 
 
 # --- Fig. 12 -----------------------------------------------------------------------------------
@@ -134,7 +137,7 @@ def fig12_markdown(res: Fig12Result, command: str) -> str:
                 txt = fmt_jw(t.jw[s, m])
                 vals.append(f"**{txt}**" if m == s else txt)
             head = (f"| {cell.no} | {cell.freeplay_rad:.2f} | {cell.friction_nm:.2f} | "
-                    f"{_signal_text(res.params[s])} |") if j == 0 else "| | | | |"
+                    f"{_signal_text(res, res.params[s])} |") if j == 0 else "| | | | |"
             lines.append(f"{head} {fr:.2f} | " + " | ".join(vals) + " |")
     lines.append("")
     return "\n".join(lines)
@@ -143,8 +146,8 @@ def fig12_markdown(res: Fig12Result, command: str) -> str:
 def fig12_csv(res: Fig12Result, command: str) -> str:
     """The same layout as CSV: one row per (signal No, model friction), columns per freeplay."""
     t = res.table
-    rows: list[list[Any]] = [["no", "freeplay_rad", "friction_nm", "t1_s", "a1_rad", "f1_hz",
-                              "t2_s", "a2_rad", "f2_hz", "model_friction_nm"]
+    rows: list[list[Any]] = [["no", "freeplay_rad", "friction_nm", *res.family.names,
+                              "model_friction_nm"]
                              + [f"jw_model_freeplay_{fp:.2f}" for fp in FREEPLAY.paper_grid]]
     for s, cell in enumerate(res.cells):
         for j, fr in enumerate(FRICTION.paper_grid):
@@ -172,8 +175,10 @@ def fig12_long_csv(res: Fig12Result, command: str) -> str:
 def fig12_json(res: Fig12Result, command: str) -> dict[str, Any]:
     """Everything of one manoeuvre's result, with the pattern statistics."""
     t = res.table
+    variant = {} if res.variant == DEFAULT else {"variant": res.variant.describe()}
     return {
         "provenance": provenance(command, res.config.seed),
+        **variant,
         "manoeuvre": res.manoeuvre,
         "track": MANOEUVRES[res.manoeuvre],
         "speed_kmh": res.speed_kmh,
@@ -196,19 +201,20 @@ def fig12_json(res: Fig12Result, command: str) -> dict[str, Any]:
     }
 
 
-def write_fig12(res: Fig12Result, out_dir: str | Path, command: str) -> list[Path]:
-    """Tables (md, csv, long csv), the two plots and a JSON of one manoeuvre."""
+def write_fig12(res: Fig12Result, out_dir: str | Path, command: str,
+                plots: bool = True) -> list[Path]:
+    """Tables (md, csv, long csv), the two plots (with ``plots``) and a JSON of one
+    manoeuvre."""
     out = Path(out_dir)
     m = res.manoeuvre
     commit = short_commit()
-    return [
-        atomic_write_text(out / f"fig12_{m}.md", fig12_markdown(res, command)),
-        atomic_write_text(out / f"fig12_{m}.csv", fig12_csv(res, command)),
-        atomic_write_text(out / f"fig12_{m}_long.csv", fig12_long_csv(res, command)),
-        plot_fig11(res, out / f"fig11_{m}.png", command, commit),
-        plot_paths(res, out / f"paths_{m}.png", command, commit),
-        atomic_write_json(out / f"fig12_{m}.json", fig12_json(res, command)),
-    ]
+    paths = [atomic_write_text(out / f"fig12_{m}.md", fig12_markdown(res, command)),
+             atomic_write_text(out / f"fig12_{m}.csv", fig12_csv(res, command)),
+             atomic_write_text(out / f"fig12_{m}_long.csv", fig12_long_csv(res, command))]
+    if plots:
+        paths += [plot_fig11(res, out / f"fig11_{m}.png", command, commit),
+                  plot_paths(res, out / f"paths_{m}.png", command, commit)]
+    return [*paths, atomic_write_json(out / f"fig12_{m}.json", fig12_json(res, command))]
 
 
 # --- Fig. 10 and the speed check -----------------------------------------------------------------

@@ -8,25 +8,21 @@ feasibility flips, and the own optima.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
-from experiments.paper.cells import parse_jw
+from experiments.paper.summary import load_fig12
 
 NAME = "COMPARISON.md"
 
 
 def _table(folder: Path, manoeuvre: str) -> NDArray[np.float64] | None:
     """Fig. 12's 9 x 9 Jw (signal of model s on model m), or None if the folder lacks it."""
-    path = folder / f"fig12_{manoeuvre}.json"
-    if not path.is_file():
-        return None
-    rows = json.loads(path.read_text())["jw_signal_by_model"]
-    return np.array([[parse_jw(v) for v in row] for row in rows])
+    summary = load_fig12(folder, manoeuvre)
+    return None if summary is None else summary.jw
 
 
 def _cells(pairs: list[tuple[int, int]]) -> str:
