@@ -86,6 +86,11 @@ def reproduce_paper(out: str | Path, *, seed: int = 0, parts: Sequence[str] = PA
             fig12[m] = res
             walls[f"fig12_{m}"] = res.wall_s
         walls["fig12"] = time.perf_counter() - t0
+        if default_car and set(fig12) == set(paper.MANOEUVRES):
+            from experiments.paper.sidebyside import write_side_by_side
+
+            path = write_side_by_side(out, {m: r.table.jw for m, r in fig12.items()}, command)
+            log(f"wrote {path}")
     fig10 = None
     if "fig10" in parts:
         fig10, walls["fig10"] = paper.run_fig10(out, seed=seed, progress=progress, force=force,
@@ -105,8 +110,7 @@ def reproduce_paper(out: str | Path, *, seed: int = 0, parts: Sequence[str] = PA
                 log(f"wrote {path}")
             walls[part] = time.perf_counter() - t1
     if set(fig12) == set(paper.MANOEUVRES) and fig10 is not None and speeds is not None:
-        text = paper.readme_text(fig12, fig10, speeds, walls, command, seed,
-                                 paper.compute_walls(out))
+        text = paper.readme_text(out, fig12, fig10, speeds, walls, command, seed)
         log(f"wrote {atomic_write_text(out / 'README.md', text)}")
     else:
         log("README.md not written: it needs all parts and both manoeuvres")

@@ -24,6 +24,7 @@ from experiments.paper.fidelity import (
     PROPERTIES,
     Standing,
     agreement,
+    properties,
     table_stats,
     verdict,
 )
@@ -83,38 +84,47 @@ def test_the_statistics_of_the_paper_s_overtaking_table():
     own = np.diag(jw)
     assert s.nominal_penalty[model_index(2, 0) - 1] == pytest.approx(32.148 / own[6] - 1)
     assert s.own_by_freeplay == (own[0], own[3], own[6])
-    assert all(s.properties.values())
+    assert all(properties(s, "overtaking").values())
 
 
-def test_a_diagonal_table_holds_no_property_but_friction_weak_when_nothing_flips_friction():
+def test_a_diagonal_table_holds_only_the_flat_growths_of_avoiding():
     diag = np.full((9, 9), np.inf)
     np.fill_diagonal(diag, 2.0)
     s = table_stats(diag)
     assert s.nominal_feasible_others == 0 and math.isinf(s.worst_penalty)
     assert s.flips_freeplay == _flips_by_brute_force(diag, 0)
-    assert not s.properties["nominal_robust"] and not s.properties["freeplay_costs"]
+    av, ot = properties(s, "avoiding"), properties(s, "overtaking")
+    assert not av["nominal_robust"] and not av["nominal_near_optimal"]
+    assert av["freeplay_growth"] and av["friction_growth"]  # flat, as the paper's avoiding
+    assert not ot["freeplay_growth"] and ot["friction_growth"]  # not the paper's 7.5
     # an optimiser that failed (no feasible own optimum) says nothing about the pattern
-    assert not any(table_stats(np.full((9, 9), np.inf)).properties.values())
+    assert not any(properties(table_stats(np.full((9, 9), np.inf)), "avoiding").values())
 
 
-def test_growth_follows_the_own_optima():
+@pytest.mark.parametrize("fp_growth, like", [(3.0, False), (7.0, True), (9.0, True),
+                                              (10.0, False)])
+def test_growth_follows_the_own_optima(fp_growth, like):
     jw = np.full((9, 9), 10.0)
     for k, (i, j) in enumerate(COORDS):
-        jw[k, k] = 10.0 * (1.0 + i) * (1.0 + 0.1 * j)  # freeplay triples, friction +20 %
+        jw[k, k] = 10.0 * fp_growth ** (i / 2) * (1.0 + 0.1 * j)  # friction: +20 %
     s = table_stats(jw)
-    assert s.growth_freeplay == pytest.approx(3.0) and s.growth_friction == pytest.approx(1.2)
-    assert s.properties["freeplay_costs"]
+    assert s.growth_freeplay == pytest.approx(fp_growth)
+    assert s.growth_friction == pytest.approx(1.2)
+    assert properties(s, "overtaking")["freeplay_growth"] is like
+    assert properties(s, "overtaking")["friction_growth"]  # 1.2 against the paper's 1.01
     assert agreement(jw, reference.paper_table("avoiding").jw) == 81
 
 
 def test_the_verdict_counts_properties_then_agreement():
-    base = Standing(held=2, agreement=60, n_properties=8)
-    assert verdict(Standing(3, 0, 8), base) == "toward"
-    assert verdict(Standing(1, 160, 8), base) == "away"
-    assert verdict(Standing(2, 60 + AGREEMENT_STEP, 8), base) == "toward"
-    assert verdict(Standing(2, 60 - AGREEMENT_STEP, 8), base) == "away"
-    assert verdict(Standing(2, 61, 8), base) == "no clear change"
-    assert Standing(8, 0, 8).reproduces and len(PROPERTIES) == 4
+    base = Standing(held=2, agreement=60, n_properties=10)
+    step = AGREEMENT_STEP
+    assert verdict(Standing(3, 60 - step + 1, 10), base) == "toward"
+    assert verdict(Standing(3, 60 - step, 10), base) == "no clear change"  # more held, worse
+    assert verdict(Standing(1, 60 + step - 1, 10), base) == "away"
+    assert verdict(Standing(2, 60 + step, 10), base) == "toward"
+    assert verdict(Standing(2, 60 - step, 10), base) == "away"
+    assert verdict(Standing(2, 61, 10), base) == "no clear change"
+    assert Standing(10, 0, 10).reproduces and len(PROPERTIES) == 5
 
 
 # --- variants and their runs ----------------------------------------------------------------------

@@ -24,8 +24,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "8.10} Nm, apply each optimum to all 9 models and write Fig. 12's tables (markdown, "
         "CSV), the nine signals (Fig. 11 style) and paths; Fig. 10 (optimal amplitude and "
         "frequency against corridor length and speed, overtaking); the speed check of the "
-        "avoiding manoeuvre; and a README setting the pattern beside the paper's. Resumable: "
-        "finished stages are cached under OUT/cache and reused when the settings match.",
+        "avoiding manoeuvre; and a README setting the pattern beside the paper's (with "
+        "fig12_vs_paper.md: our tables beside the paper's transcribed ones). The --parts "
+        "ablations / torque / preset / recommendation test why our tables differ (issue 25). "
+        "Resumable: finished stages are cached under OUT/cache (a variant's under its folder) "
+        "and reused when the settings match.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("--out", default=None,
@@ -44,9 +47,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    "of each ablation, OUT/ablations/<name>/ and OUT/ablations.md), torque "
                    "(torque excitation on both cars, OUT/torque/ and OUT/torque.md), preset "
                    "(the preset of experiments.paper.preset, OUT/preset/ and OUT/preset.md), "
-                   "recommendation (the paper's advice tested, OUT/recommendation.md). Name "
-                   "the extra parts before the reproduction's to have the README include "
-                   "them in one run")
+                   "recommendation (the paper's advice tested on the default car and the "
+                   "preset, OUT/recommendation.md; after preset). The README is written when "
+                   "fig12, fig10 and speeds run, after the other parts named with them, and "
+                   "its discussion reads every part's results found in OUT. From scratch: "
+                   "ablations ~20 min, torque ~8, preset ~3, recommendation ~11 on 2 cores; "
+                   "--vehicle other than single_track only with fig12/fig10/speeds")
     p.add_argument("--manoeuvres", nargs="+", default=list(MANOEUVRES), choices=list(MANOEUVRES))
     p.add_argument("--force", action="store_true", help="ignore the cache and recompute")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")

@@ -25,6 +25,7 @@ from experiments.paper.fidelity import (
     Standing,
     TableStats,
     agreement,
+    properties,
     standing,
     table_stats,
     verdict,
@@ -164,8 +165,9 @@ STATS_HEADER = ["No 1 feasible on the other 8", "No 1's worst penalty vs own opt
 
 def _row_cells(row: Row, m: str) -> list[str]:
     s = row.stats[m]
-    held = "".join("y" if v else "-" for v in s.properties.values())
-    return [*stats_cells(s), f"{row.agreement[m]}", f"{s.held} ({held})"]
+    props = properties(s, m)
+    return [*stats_cells(s), f"{row.agreement[m]}",
+            f"{sum(props.values())} ({''.join('y' if v else '-' for v in props.values())})"]
 
 
 def comparison_markdown(cmp: Comparison, title: str, command: str,
@@ -195,9 +197,10 @@ def comparison_markdown(cmp: Comparison, title: str, command: str,
     base = cmp.default.standing
     n = base.n_properties
     lines += ["## Verdicts", "",
-              f"Against the default: more properties held (of {n}, both manoeuvres), or as "
-              f"many and at least {AGREEMENT_STEP} more cells (of 162) agreeing with the "
-              "paper's feasibility, is 'toward' the paper's pattern; the reverse 'away'.", "",
+              f"Against the default: more properties held (of {n}, both manoeuvres) without "
+              f"losing {AGREEMENT_STEP} cells (of 162) agreeing with the paper's feasibility, "
+              f"or as many properties and at least {AGREEMENT_STEP} more agreeing cells, is "
+              "'toward' the paper's pattern; the reverse 'away'; else 'no clear change'.", "",
               f"| table | hypothesis | properties held (of {n}) | agreement (of 162) | "
               "nominal A1 avoiding / overtaking | verdict | compute time [s] | folder |",
               "|---|---|---:|---:|---|---|---:|---|"]
@@ -238,7 +241,7 @@ def comparison_json(cmp: Comparison, command: str) -> dict[str, Any]:
                              "reproduces": r.standing.reproduces},
                 "verdict": cmp.verdicts.get(r.name),
                 "manoeuvres": {m: {**{k: _finite(v) for k, v in r.stats[m].__dict__.items()},
-                                   "properties": r.stats[m].properties,
+                                   "properties": properties(r.stats[m], m),
                                    "agreement": r.agreement[m]} for m in MANOEUVRES}}
 
     return {"provenance": provenance(command, 0), "paper": row(cmp.paper),

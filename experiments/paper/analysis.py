@@ -23,7 +23,6 @@ from experiments.paper.fidelity import (
     N_FREEPLAY,
     N_FRICTION,
     N_MODELS,
-    WEAK_FLIP_RATIO,
     neighbour_effects,
 )
 from experiments.paper.points import Fig10Point
@@ -190,9 +189,7 @@ class PaperFacts:
     """Everything the README quotes: per manoeuvre the ``ManoeuvreFacts``; the speed check's
     records and the speeds [km/h] with a feasible run; Fig. 10 by speed, its corridor lengths
     [m] and feasible points; the model (car width [m], self-centring stiffness [N m/rad], the
-    widest cell's friction gap M_T0S / (p K) [rad] with its M_T0S [Nm], p and K [Nm/rad], the
-    largest freeplay [rad], the overtaking corridor and transition lengths [m]); and the
-    conclusions drawn (``friction_weak`` per manoeuvre, ``zero_freeplay_more_feasible``)."""
+    overtaking corridor and transition lengths [m])."""
 
     manoeuvres: dict[str, ManoeuvreFacts]
     speeds: list[dict[str, Any]]
@@ -203,15 +200,8 @@ class PaperFacts:
     fig10_points: int
     car_width_m: float
     centring_nm_per_rad: float
-    friction_static_nm: float
-    gear_ratio: float
-    gear_stiffness_nm_per_rad: float
-    friction_gap_rad: float
-    freeplay_max_rad: float
     corridor_m: float
     transition_m: float
-    friction_weak: dict[str, bool]
-    zero_freeplay_more_feasible: bool
 
 
 def paper_facts(fig12: Mapping[str, Fig12Result], fig10: Sequence[Fig10Point],
@@ -224,23 +214,13 @@ def paper_facts(fig12: Mapping[str, Fig12Result], fig10: Sequence[Fig10Point],
     assert track is not None
     transitions = [s.x_end_m - s.x_start_m for s in track.segments if not s.is_gate]
     corridor = track.gates[len(track.gates) // 2]
-    more = all(f.pattern["zero_freeplay_signals_feasible"] / N_ZERO_EVALUATIONS
-               > f.pattern["other_signals_feasible"] / N_OTHER_EVALUATIONS
-               for f in facts.values())
     return PaperFacts(
         manoeuvres=facts, speeds=[dict(p) for p in speeds],
         feasible_speeds=[float(p["speed_kmh"]) for p in speeds if p["feasible"]],
         fig10=fig10_rows(fig10), fig10_corridors_m=sorted({p.corridor_m for p in fig10}),
         fig10_feasible=sum(p.feasible for p in fig10), fig10_points=len(fig10),
         car_width_m=car.width_m, centring_nm_per_rad=steering.centring_stiffness_nm_per_rad,
-        friction_static_nm=steering.friction_static_nm, gear_ratio=steering.gear_ratio,
-        gear_stiffness_nm_per_rad=steering.stiffness_nm_per_rad,
-        friction_gap_rad=steering.friction_gap_rad, freeplay_max_rad=steering.freeplay_rad,
-        corridor_m=corridor.x_end_m - corridor.x_start_m, transition_m=max(transitions),
-        friction_weak={m: f.neighbours["friction"]["flips"]
-                       <= WEAK_FLIP_RATIO * f.neighbours["freeplay"]["flips"]
-                       for m, f in facts.items()},
-        zero_freeplay_more_feasible=more)
+        corridor_m=corridor.x_end_m - corridor.x_start_m, transition_m=max(transitions))
 
 
 __all__ = [

@@ -1,13 +1,13 @@
 """How far a Fig. 12 table is from the paper's pattern: the statistics of one 9 x 9 Jw table
 (signal No s on model No m, inf where infeasible) that apply alike to ours and to the paper's
-(``experiments.paper.reference``), the pattern's properties and the verdict on a change. A
-table whose own optima are not all feasible holds none of the properties.
+(``experiments.paper.reference``), the pattern's properties and the verdict on a change.
 
 The paper's pattern, as its tables show it (issue 25): the nominal signal (No 1) stays
 feasible on all eight other models, within a fraction of a per cent of each model's own
-optimum; re-optimising does not remove the cost of freeplay (the own optima grow with freeplay,
-hardly with friction); and freeplay, not friction, decides feasibility. Each is one property
-(``PROPERTIES``), computed by ``TableStats.properties``; one definition each:
+optimum; re-optimising on a model does not remove what freeplay costs there (overtaking: the
+own optima grow sevenfold with freeplay), while friction hardly changes them; and freeplay,
+not friction, decides feasibility. Each is one property (``PROPERTIES``, by ``properties``
+against the paper's table of the same manoeuvre); one definition each:
 
 - ``nominal_penalty``: per other model m, Jw(No 1 on m) / Jw(No m on m) - 1 (inf where No 1 is
   infeasible on m);
@@ -16,17 +16,22 @@ hardly with friction); and freeplay, not friction, decides feasibility. Each is 
 - flips: grid-neighbour pairs (one step of one parameter) whose feasibility differs, over all
   nine signals (``neighbour_effects``);
 - agreement with another table: the cells (of 81) whose feasibility is the same in both.
+
+A table whose own optima are not all feasible holds none of the properties (the optimiser
+failed somewhere, and the table says nothing of the pattern).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 from numpy.typing import NDArray
 
 from experiments.paper.cells import model_index
+from experiments.paper.reference import paper_table
 from steer_env.quantities import FREEPLAY, FRICTION
 
 N_FREEPLAY = len(FREEPLAY.paper_grid)
@@ -37,16 +42,21 @@ NEAR_OPTIMAL = 0.01
 # Friction is "weak" when its steps flip feasibility at most this fraction as often as freeplay
 # steps do.
 WEAK_FLIP_RATIO = 0.25
-# A change moves a table toward the paper's pattern when it holds more of the properties, or
-# as many and agrees with the paper's feasibility on at least this many more of the cells of
-# both manoeuvres (and away from it the other way round).
-AGREEMENT_STEP = 5
+# A growth is the paper's when within this factor of it (both ways): the optimiser's own
+# scatter of an optimum is a few per cent, the paper's overtaking growth with freeplay 7.5.
+GROWTH_FACTOR = 1.25
+# A change moves the tables toward the paper's pattern when it holds more of the properties
+# without losing this many agreeing cells (of both manoeuvres), or as many properties and at
+# least this many more agreeing cells (5 % of the 162); away from it the other way round.
+AGREEMENT_STEP = 8
 PROPERTIES = {
     "nominal_robust": "the nominal signal No 1 is feasible on all eight other models",
     "nominal_near_optimal": f"No 1 is within {NEAR_OPTIMAL:.0%} of every other model's own "
                             "optimum",
-    "freeplay_costs": "the own optima grow more with freeplay than with friction (re-optimising "
-                      "does not remove freeplay's cost)",
+    "freeplay_growth": "the own optima grow with freeplay as the paper's do (within a factor "
+                       f"{GROWTH_FACTOR:g})",
+    "friction_growth": "the own optima grow with friction as the paper's do (within a factor "
+                       f"{GROWTH_FACTOR:g})",
     "friction_weak": f"friction steps flip feasibility at most {WEAK_FLIP_RATIO:g} times as often "
                      "as freeplay steps",
 }
@@ -127,24 +137,6 @@ class TableStats:
         on one of them)."""
         return max(self.nominal_penalty)
 
-    @property
-    def properties(self) -> dict[str, bool]:
-        """Which of the paper's pattern's ``PROPERTIES`` this table has; none unless every
-        model's own optimum is feasible (else the optimiser failed somewhere, and the table
-        says nothing of the pattern)."""
-        whole = self.own_feasible == N_MODELS
-        return {
-            "nominal_robust": whole and self.nominal_feasible_others == N_MODELS - 1,
-            "nominal_near_optimal": whole and self.worst_penalty <= NEAR_OPTIMAL,
-            "freeplay_costs": whole and self.growth_freeplay > self.growth_friction,
-            "friction_weak": whole and (self.flips_friction
-                                        <= WEAK_FLIP_RATIO * self.flips_freeplay),
-        }
-
-    @property
-    def held(self) -> int:
-        return sum(self.properties.values())
-
 
 def table_stats(jw: NDArray[np.float64]) -> TableStats:
     """The statistics of a 9 x 9 Jw table (signal s on model m)."""
@@ -174,6 +166,37 @@ def table_stats(jw: NDArray[np.float64]) -> TableStats:
         pairs=int(ne["freeplay"]["pairs"]))
 
 
+def _like(g: float, reference: float) -> bool:
+    """A growth within ``GROWTH_FACTOR`` of the paper's (never when either is not finite)."""
+    if not (math.isfinite(g) and math.isfinite(reference)):
+        return False
+    return max(g / reference, reference / g) <= GROWTH_FACTOR
+
+
+@cache
+def paper_stats(manoeuvre: str) -> TableStats:
+    """The statistics of the paper's own table of ``manoeuvre``."""
+    return table_stats(paper_table(manoeuvre).jw)
+
+
+def properties(s: TableStats, manoeuvre: str) -> dict[str, bool]:
+    """Which of ``PROPERTIES`` a table of ``manoeuvre`` has (against the paper's table)."""
+    p = paper_stats(manoeuvre)
+    whole = s.own_feasible == N_MODELS
+    return {
+        "nominal_robust": whole and s.nominal_feasible_others == N_MODELS - 1,
+        "nominal_near_optimal": whole and s.worst_penalty <= NEAR_OPTIMAL,
+        "freeplay_growth": whole and _like(s.growth_freeplay, p.growth_freeplay),
+        "friction_growth": whole and _like(s.growth_friction, p.growth_friction),
+        "friction_weak": whole and s.flips_friction <= WEAK_FLIP_RATIO * s.flips_freeplay,
+    }
+
+
+def held(s: TableStats, manoeuvre: str) -> int:
+    """How many of ``PROPERTIES`` a table of ``manoeuvre`` has."""
+    return sum(properties(s, manoeuvre).values())
+
+
 def agreement(jw: NDArray[np.float64], other: NDArray[np.float64]) -> int:
     """The cells (of 81) whose feasibility is the same in two tables."""
     return int(np.sum(np.isfinite(jw) == np.isfinite(other)))
@@ -197,7 +220,7 @@ class Standing:
 def standing(stats: dict[str, TableStats], agreements: dict[str, int]) -> Standing:
     """The standing of one table per manoeuvre (``stats`` and their ``agreements`` with the
     paper's, by manoeuvre)."""
-    return Standing(held=sum(s.held for s in stats.values()),
+    return Standing(held=sum(held(s, m) for m, s in stats.items()),
                     agreement=sum(agreements.values()),
                     n_properties=len(PROPERTIES) * len(stats))
 
@@ -206,18 +229,18 @@ VERDICTS = ("toward", "away", "no clear change")
 
 
 def verdict(change: Standing, base: Standing) -> str:
-    """Whether ``change`` moves the tables toward the paper's pattern against ``base``: more
-    properties held, or as many and ``AGREEMENT_STEP`` more agreeing cells ('toward'); fewer,
-    or as many and that many fewer ('away'); else 'no clear change'."""
-    if change.held != base.held:
-        return VERDICTS[0] if change.held > base.held else VERDICTS[1]
-    if change.agreement >= base.agreement + AGREEMENT_STEP:
+    """Whether ``change`` moves the tables toward the paper's pattern against ``base``:
+    'toward' with more properties held and fewer than ``AGREEMENT_STEP`` agreeing cells lost,
+    or as many properties and at least that many cells gained; 'away' the other way round;
+    else 'no clear change'."""
+    dh, da = change.held - base.held, change.agreement - base.agreement
+    if (dh > 0 and da > -AGREEMENT_STEP) or (dh == 0 and da >= AGREEMENT_STEP):
         return VERDICTS[0]
-    if change.agreement <= base.agreement - AGREEMENT_STEP:
+    if (dh < 0 and da < AGREEMENT_STEP) or (dh == 0 and da <= -AGREEMENT_STEP):
         return VERDICTS[1]
     return VERDICTS[2]
 
 
-__all__ = ["AGREEMENT_STEP", "NEAR_OPTIMAL", "PROPERTIES", "VERDICTS", "WEAK_FLIP_RATIO",
-           "Standing", "TableStats", "agreement", "neighbour_effects", "standing",
-           "table_stats", "verdict"]
+__all__ = ["AGREEMENT_STEP", "GROWTH_FACTOR", "NEAR_OPTIMAL", "PROPERTIES", "VERDICTS",
+           "WEAK_FLIP_RATIO", "Standing", "TableStats", "agreement", "held", "neighbour_effects",
+           "paper_stats", "properties", "standing", "table_stats", "verdict"]

@@ -40,5 +40,8 @@ PAPER_LIKE = Variant(
               ("damping_nms_per_rad", damping_for(GEAR_RATIO, STIFFNESS_NM_PER_RAD))),
     speeds_kmh=(("avoiding", AVOIDING_SPEED_KMH),))
 PRESETS = (PAPER_LIKE,)
+# the ablations (``experiments.paper.variants.ABLATIONS``) whose changes ``PAPER_LIKE`` combines
+COMBINES = ("ratio_x4", "stiff", "slower")
 
-__all__ = ["AVOIDING_SPEED_KMH", "GEAR_RATIO", "PAPER_LIKE", "PRESETS", "STIFFNESS_NM_PER_RAD"]
+__all__ = ["AVOIDING_SPEED_KMH", "COMBINES", "GEAR_RATIO", "PAPER_LIKE", "PRESETS",
+           "STIFFNESS_NM_PER_RAD"]

@@ -32,7 +32,6 @@ from experiments.paper.analysis import (
     PAPER_NOMINAL_SIGNAL,
     ManoeuvreFacts,
     PaperFacts,
-    paper_facts,
     pattern_stats,
 )
 from experiments.paper.cells import INF_SIGN, MANOEUVRES, fmt_jw, model_index, parse_jw
@@ -54,19 +53,6 @@ _RUN_LINE = Template(
     "random screening points, then $n_starts CMA-ES instances of population $popsize for at "
     "most $max_generations generations, over $families (the polish rounds then work in the "
     "full family).")
-# The README's conclusions, by what the analysis found.
-_FRICTION_WEAK = {
-    ("avoiding", True): "yes, as the paper says.",
-    ("avoiding", False): "no, unlike the paper: a friction step flips feasibility in $flips "
-                         "neighbour pairs.",
-    ("overtaking", True): "also, by the flip count above.",
-    ("overtaking", False): "less so than in the paper: a friction step flips feasibility in "
-                           "$flips neighbour pairs.",
-}
-_ZERO_FREEPLAY = {
-    True: "holds in the sense that these signals are feasible more often than the others,",
-    False: "does not clearly hold here,",
-}
 _WORDS = ("zero", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten",
           "eleven", "twelve")
 
@@ -106,7 +92,7 @@ def _csv_header(command: str, seed: int, *what: Any) -> list[str]:
 def _signal_text(res: Fig12Result, p: Sequence[float]) -> str:
     """A two-pulse signal's parameters with their units (rad, or Nm in torque excitation)."""
     t1, a1, f1, t2, a2, f2 = (float(v) for v in p)
-    unit = res.family.names[1].rpartition("_")[2]
+    unit = {"rad": "rad", "nm": "Nm"}[res.family.names[1].rpartition("_")[2]]
     return (f"t1 {t1:.3f} s, A1 {a1:.3f} {unit}, f1 {f1:.3f} Hz; "
             f"t2 {t2:.3f} s, A2 {a2:.3f} {unit}, f2 {f2:.3f} Hz")
 
@@ -319,21 +305,24 @@ def _fig10_row(row: Any) -> str:
 
 
 def readme_from_facts(facts: PaperFacts, walls: Mapping[str, float], command: str, seed: int,
-                      compute_walls: Mapping[str, float] | None = None) -> str:
-    """results/paper/README.md from the analysis; see ``readme_text``."""
+                      compute_walls: Mapping[str, float] | None = None, discussion: str = "",
+                      part_walls: Mapping[str, float] | None = None) -> str:
+    """results/paper/README.md from the analysis: ``walls`` of this invocation [s],
+    ``compute_walls`` those recorded when each cached part was computed [s], ``discussion``
+    its generated discussion (``experiments.paper.discussion``) and ``part_walls`` the
+    compute times [s] of the extra parts."""
     prov = provenance(command, seed)
     av, ot = facts.manoeuvres["avoiding"], facts.manoeuvres["overtaking"]
-    share = {m: (f.pattern["zero_freeplay_signals_feasible"] / N_ZERO_EVALUATIONS,
-                 f.pattern["other_signals_feasible"] / N_OTHER_EVALUATIONS)
-             for m, f in facts.manoeuvres.items()}
-    weak = {m: Template(_FRICTION_WEAK[(m, facts.friction_weak[m])]).substitute(
-        flips=f"{f.neighbours['friction']['flips']:.0f}") for m, f in facts.manoeuvres.items()}
     wall_lines = [f"- Fig. 12 {m}, when computed: "
                   + " + ".join(f"{s} {w:.1f} s" for s, w in f.stage_walls) + "."
                   for m, f in facts.manoeuvres.items()]
     if compute_walls:
         wall_lines.append("- When computed: " + ", ".join(
             f"{k} {v:.1f} s" for k, v in compute_walls.items()) + ".")
+    if part_walls:
+        wall_lines.append("- The other parts (`--parts ...`), when computed (the sum of their "
+                          "stages): " + ", ".join(f"{k} {v:.0f} s"
+                                                  for k, v in part_walls.items()) + ".")
     wall_lines.append("- This invocation (cached stages cost almost nothing): "
                       + ", ".join(f"{k} {v:.1f} s" for k, v in walls.items()) + ".")
     c0 = av.config
@@ -362,55 +351,8 @@ def readme_from_facts(facts: PaperFacts, walls: Mapping[str, float], command: st
                                    for f in facts.manoeuvres.values()).removesuffix("\n"),
         fig10_rows="\n".join(_fig10_row(r) for r in facts.fig10),
         fig10_corridors=", ".join(f"{x:g}" for x in facts.fig10_corridors_m),
-        transition=f"{facts.transition_m:g}",
-        av_fp_flips=f"{av.neighbours['freeplay']['flips']:.0f}",
-        av_fr_flips=f"{av.neighbours['friction']['flips']:.0f}",
-        ot_fp_flips=f"{ot.neighbours['freeplay']['flips']:.0f}",
-        ot_fr_flips=f"{ot.neighbours['friction']['flips']:.0f}",
-        friction_static=f"{facts.friction_static_nm:g}", gear_ratio=f"{facts.gear_ratio:g}",
-        gear_stiffness=f"{facts.gear_stiffness_nm_per_rad:g}",
-        friction_gap=f"{facts.friction_gap_rad:.3f}",
-        # "N times less": the whole times the gap fits into the largest freeplay
-        gap_ratio=math.floor(facts.freeplay_max_rad / facts.friction_gap_rad),
-        avoiding_friction_weak=weak["avoiding"], overtaking_friction_weak=weak["overtaking"],
-        av_near_limit=av.near_limit, a_y_limit=f"{av.a_y_limit_mps2:g}",
-        av_failures=_outcomes(av.failures), ot_failures=_outcomes(ot.failures),
-        ot_amplitudes=f"{ot.amplitude_range[0]:.2f}-{ot.amplitude_range[1]:.2f}",
-        av_zero=av.pattern["zero_freeplay_signals_feasible"],
-        ot_zero=ot.pattern["zero_freeplay_signals_feasible"],
-        av_other=av.pattern["other_signals_feasible"],
-        ot_other=ot.pattern["other_signals_feasible"],
-        n_zero_evals=N_ZERO_EVALUATIONS, n_other_evals=N_OTHER_EVALUATIONS,
-        av_zero_share=f"{share['avoiding'][0]:.0%}", ot_zero_share=f"{share['overtaking'][0]:.0%}",
-        av_other_share=f"{share['avoiding'][1]:.0%}",
-        ot_other_share=f"{share['overtaking'][1]:.0%}",
-        av_zero_on_zero=av.zero_on_zero, ot_zero_on_zero=ot.zero_on_zero,
-        n_zero_on_zero=N_ZERO_ON_ZERO,
-        av_zero_on_freeplay=av.zero_on_freeplay, ot_zero_on_freeplay=ot.zero_on_freeplay,
-        n_zero_on_freeplay=N_ZERO_ON_FREEPLAY,
-        zero_freeplay_verdict=_ZERO_FREEPLAY[facts.zero_freeplay_more_feasible],
-        car_width=f"{facts.car_width_m:g}",
-        speed_scale=", ".join(f"{p['speed_kmh']:g} km/h {fmt_jw(parse_jw(p['jw']), 1)}"
-                              for p in facts.speeds),
-        paper_avoiding_jw=PAPER_NOMINAL_JW["avoiding"], wall_lines="\n".join(wall_lines))
-
-
-def readme_text(
-    fig12: Mapping[str, Fig12Result],
-    fig10: Sequence[Fig10Point],
-    speeds: Sequence[Mapping[str, Any]],
-    walls: Mapping[str, float],
-    command: str,
-    seed: int,
-    compute_walls: Mapping[str, float] | None = None,
-) -> str:
-    """results/paper/README.md: every number in it comes from the results written beside it.
-
-    ``walls``: wall times of this invocation [s]; ``compute_walls``: those recorded when each
-    cached part was computed [s].
-    """
-    return readme_from_facts(paper_facts(fig12, fig10, speeds), walls, command, seed,
-                             compute_walls)
+        transition=f"{facts.transition_m:g}", discussion=discussion,
+        wall_lines="\n".join(wall_lines))
 
 
 __all__ = [
@@ -418,7 +360,7 @@ __all__ = [
     "fig12_json",
     "fig12_long_csv",
     "fig12_markdown",
-    "readme_text",
+    "readme_from_facts",
     "short_commit",
     "write_fig10",
     "write_fig12",

@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 
 from experiments.paper.ablations import STATS_HEADER, stats_cells
 from experiments.paper.cells import MANOEUVRES, fmt_jw, grid_cells, model_index
-from experiments.paper.fidelity import PROPERTIES, agreement, table_stats
+from experiments.paper.fidelity import PROPERTIES, agreement, properties, table_stats
 from experiments.paper.reference import DATA, paper_table, source
 from experiments.paper.report import short_commit
 from steer_env.quantities import FREEPLAY, FRICTION
@@ -50,9 +50,9 @@ def side_by_side_lines(manoeuvre: str, jw: NDArray[np.float64]) -> list[str]:
     lines.append("| No 1's penalty on models No 2-9 | "
                  + " / ".join(_pct(v) for v in so.nominal_penalty) + " | "
                  + " / ".join(_pct(v) for v in sp.nominal_penalty) + " |")
-    for k, v in so.properties.items():
-        lines.append(f"| `{k}` | {'yes' if v else 'no'} | "
-                     f"{'yes' if sp.properties[k] else 'no'} |")
+    po, pp = properties(so, manoeuvre), properties(sp, manoeuvre)
+    for k, v in po.items():
+        lines.append(f"| `{k}` | {'yes' if v else 'no'} | {'yes' if pp[k] else 'no'} |")
     lines.append(f"| cells whose feasibility agrees (of {jw.size}) | {agreement(jw, pap.jw)} | "
                  f"{jw.size} |")
     notes = [f"- Paper, No {d.no} at friction {d.friction_nm:.2f} ({DOUBT_MARK}): {d.why}."

@@ -99,8 +99,8 @@ def answer_sentence(eff: dict[tuple[str, str, str], Effect]) -> str:
             if t is None or a is None:
                 continue
             wins = [k for k, v in t.friction_wins.items() if v]
-            parts.append(f"{car} {m}: {t.answer} under torque ({', '.join(wins) or 'none'} "
-                         f"of flips / growth / nominal signal), {a.answer} under angle")
+            parts.append(f"{car} {m}: {t.answer} under torque (friction ahead in "
+                         f"{', '.join(wins) or 'none'} of the three), {a.answer} under angle")
     return "; ".join(parts) + "." if parts else "not computed yet."
 
 
