@@ -156,7 +156,9 @@ def _phrase_preset(r: Row) -> str:
     if full:
         return (f"So it reproduces the paper's {' and '.join(full)} pattern, and no "
                 "combination of this model class that we ran reproduces the other.")
-    return "So no combination of this model class that we ran reproduces the pattern."
+    best = max(MANOEUVRES, key=lambda m: _held(r, m))
+    return (f"So no combination that we ran reproduces the pattern in full; the closest is "
+            f"{best} ({_held(r, best)} of {len(PROPERTIES)} properties).")
 
 
 def _torque_rows(eff: Mapping[tuple[str, str, str], Effect]) -> str:
