@@ -115,8 +115,9 @@ def _group(cmp: Comparison, verdict: str) -> str:
     return ", ".join(names) or "none"
 
 
-def _reach(rows: Sequence[Row]) -> str:
-    """Which properties no angle-excitation table holds, per manoeuvre."""
+def _reach(rows: Sequence[Row], n_ablations: int, preset: bool) -> str:
+    """Which properties no angle-excitation table (``rows``: the default's, the ablations',
+    the preset's) holds, per manoeuvre."""
     parts = []
     for m in MANOEUVRES:
         never = [k for k in PROPERTIES
@@ -124,8 +125,8 @@ def _reach(rows: Sequence[Row]) -> str:
         best = max(rows, key=lambda r: _held(r, m))
         parts.append(f"in {m} {', '.join(f'`{k}`' for k in never) or 'none'} (the most "
                      f"properties, {_held(best, m)} of {len(PROPERTIES)}: `{best.name}`)")
-    return (f"Over the default, the {len(rows) - 1} other tables of this page and the preset, "
-            "no table holds " + "; ".join(parts) + ".")
+    which = f"the default, the {n_ablations} ablations" + (" and the preset" if preset else "")
+    return f"Of {which}, no table holds " + "; ".join(parts) + "."
 
 
 def _preset_text(pre: Comparison | None, base: Row) -> tuple[str, Row | None]:
@@ -340,7 +341,8 @@ def discussion_text(out: str | Path, facts: PaperFacts) -> str:
                       "'toward'; the reverse 'away'; else 'no clear change'."),
         n_props=len(PROPERTIES), ablation_rows=_ablation_rows(cmp),
         toward=_group(cmp, "toward"), away=_group(cmp, "away"),
-        unchanged=_group(cmp, "no clear change"), property_reach=_reach(rows),
+        unchanged=_group(cmp, "no clear change"),
+        property_reach=_reach(rows, len(cmp.rows), preset is not None),
         chain_torque="K luz(psi - p phi, a + b), 1/K = 1/K_column + 1/K_gear",
         preset_text=preset_text,
         torque_text=(f"Answer per car and manoeuvre ('yes' when friction beats freeplay in "
