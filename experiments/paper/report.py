@@ -32,13 +32,13 @@ from experiments.paper.analysis import (
     PAPER_NOMINAL_SIGNAL,
     ManoeuvreFacts,
     PaperFacts,
-    paper_facts,
     pattern_stats,
 )
 from experiments.paper.cells import INF_SIGN, MANOEUVRES, fmt_jw, model_index, parse_jw
 from experiments.paper.plots import plot_fig10, plot_fig11, plot_paths
 from experiments.paper.points import Fig10Point
 from experiments.paper.protocol import OUTLIER_FACTOR, Fig12Result
+from experiments.paper.variants import DEFAULT
 from steer_env.io import atomic_write_json, atomic_write_text
 from steer_env.provenance import provenance
 from steer_env.quantities import FREEPLAY, FRICTION
@@ -53,19 +53,6 @@ _RUN_LINE = Template(
     "random screening points, then $n_starts CMA-ES instances of population $popsize for at "
     "most $max_generations generations, over $families (the polish rounds then work in the "
     "full family).")
-# The README's conclusions, by what the analysis found.
-_FRICTION_WEAK = {
-    ("avoiding", True): "yes, as the paper says.",
-    ("avoiding", False): "no, unlike the paper: a friction step flips feasibility in $flips "
-                         "neighbour pairs.",
-    ("overtaking", True): "also, by the flip count above.",
-    ("overtaking", False): "less so than in the paper: a friction step flips feasibility in "
-                           "$flips neighbour pairs.",
-}
-_ZERO_FREEPLAY = {
-    True: "holds in the sense that these signals are feasible more often than the others,",
-    False: "does not clearly hold here,",
-}
 _WORDS = ("zero", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten",
           "eleven", "twelve")
 
@@ -102,10 +89,12 @@ def _csv_header(command: str, seed: int, *what: Any) -> list[str]:
             "what: " + " ".join(str(w) for w in what)]
 
 
-def _signal_text(p: Sequence[float]) -> str:
+def _signal_text(res: Fig12Result, p: Sequence[float]) -> str:
+    """A two-pulse signal's parameters with their units (rad, or Nm in torque excitation)."""
     t1, a1, f1, t2, a2, f2 = (float(v) for v in p)
-    return (f"t1 {t1:.3f} s, A1 {a1:.3f} rad, f1 {f1:.3f} Hz; "
-            f"t2 {t2:.3f} s, A2 {a2:.3f} rad, f2 {f2:.3f} Hz")
+    unit = {"rad": "rad", "nm": "Nm"}[res.family.names[1].rpartition("_")[2]]
+    return (f"t1 {t1:.3f} s, A1 {a1:.3f} {unit}, f1 {f1:.3f} Hz; "
+            f"t2 {t2:.3f} s, A2 {a2:.3f} {unit}, f2 {f2:.3f} Hz")
 
 
 # --- Fig. 12 -----------------------------------------------------------------------------------
@@ -134,7 +123,7 @@ def fig12_markdown(res: Fig12Result, command: str) -> str:
                 txt = fmt_jw(t.jw[s, m])
                 vals.append(f"**{txt}**" if m == s else txt)
             head = (f"| {cell.no} | {cell.freeplay_rad:.2f} | {cell.friction_nm:.2f} | "
-                    f"{_signal_text(res.params[s])} |") if j == 0 else "| | | | |"
+                    f"{_signal_text(res, res.params[s])} |") if j == 0 else "| | | | |"
             lines.append(f"{head} {fr:.2f} | " + " | ".join(vals) + " |")
     lines.append("")
     return "\n".join(lines)
@@ -143,8 +132,8 @@ def fig12_markdown(res: Fig12Result, command: str) -> str:
 def fig12_csv(res: Fig12Result, command: str) -> str:
     """The same layout as CSV: one row per (signal No, model friction), columns per freeplay."""
     t = res.table
-    rows: list[list[Any]] = [["no", "freeplay_rad", "friction_nm", "t1_s", "a1_rad", "f1_hz",
-                              "t2_s", "a2_rad", "f2_hz", "model_friction_nm"]
+    rows: list[list[Any]] = [["no", "freeplay_rad", "friction_nm", *res.family.names,
+                              "model_friction_nm"]
                              + [f"jw_model_freeplay_{fp:.2f}" for fp in FREEPLAY.paper_grid]]
     for s, cell in enumerate(res.cells):
         for j, fr in enumerate(FRICTION.paper_grid):
@@ -172,8 +161,10 @@ def fig12_long_csv(res: Fig12Result, command: str) -> str:
 def fig12_json(res: Fig12Result, command: str) -> dict[str, Any]:
     """Everything of one manoeuvre's result, with the pattern statistics."""
     t = res.table
+    variant = {} if res.variant == DEFAULT else {"variant": res.variant.describe()}
     return {
         "provenance": provenance(command, res.config.seed),
+        **variant,
         "manoeuvre": res.manoeuvre,
         "track": MANOEUVRES[res.manoeuvre],
         "speed_kmh": res.speed_kmh,
@@ -196,19 +187,20 @@ def fig12_json(res: Fig12Result, command: str) -> dict[str, Any]:
     }
 
 
-def write_fig12(res: Fig12Result, out_dir: str | Path, command: str) -> list[Path]:
-    """Tables (md, csv, long csv), the two plots and a JSON of one manoeuvre."""
+def write_fig12(res: Fig12Result, out_dir: str | Path, command: str,
+                plots: bool = True) -> list[Path]:
+    """Tables (md, csv, long csv), the two plots (with ``plots``) and a JSON of one
+    manoeuvre."""
     out = Path(out_dir)
     m = res.manoeuvre
     commit = short_commit()
-    return [
-        atomic_write_text(out / f"fig12_{m}.md", fig12_markdown(res, command)),
-        atomic_write_text(out / f"fig12_{m}.csv", fig12_csv(res, command)),
-        atomic_write_text(out / f"fig12_{m}_long.csv", fig12_long_csv(res, command)),
-        plot_fig11(res, out / f"fig11_{m}.png", command, commit),
-        plot_paths(res, out / f"paths_{m}.png", command, commit),
-        atomic_write_json(out / f"fig12_{m}.json", fig12_json(res, command)),
-    ]
+    paths = [atomic_write_text(out / f"fig12_{m}.md", fig12_markdown(res, command)),
+             atomic_write_text(out / f"fig12_{m}.csv", fig12_csv(res, command)),
+             atomic_write_text(out / f"fig12_{m}_long.csv", fig12_long_csv(res, command))]
+    if plots:
+        paths += [plot_fig11(res, out / f"fig11_{m}.png", command, commit),
+                  plot_paths(res, out / f"paths_{m}.png", command, commit)]
+    return [*paths, atomic_write_json(out / f"fig12_{m}.json", fig12_json(res, command))]
 
 
 # --- Fig. 10 and the speed check -----------------------------------------------------------------
@@ -313,21 +305,24 @@ def _fig10_row(row: Any) -> str:
 
 
 def readme_from_facts(facts: PaperFacts, walls: Mapping[str, float], command: str, seed: int,
-                      compute_walls: Mapping[str, float] | None = None) -> str:
-    """results/paper/README.md from the analysis; see ``readme_text``."""
+                      compute_walls: Mapping[str, float] | None = None, discussion: str = "",
+                      part_walls: Mapping[str, float] | None = None) -> str:
+    """results/paper/README.md from the analysis: ``walls`` of this invocation [s],
+    ``compute_walls`` those recorded when each cached part was computed [s], ``discussion``
+    its generated discussion (``experiments.paper.discussion``) and ``part_walls`` the
+    compute times [s] of the extra parts."""
     prov = provenance(command, seed)
     av, ot = facts.manoeuvres["avoiding"], facts.manoeuvres["overtaking"]
-    share = {m: (f.pattern["zero_freeplay_signals_feasible"] / N_ZERO_EVALUATIONS,
-                 f.pattern["other_signals_feasible"] / N_OTHER_EVALUATIONS)
-             for m, f in facts.manoeuvres.items()}
-    weak = {m: Template(_FRICTION_WEAK[(m, facts.friction_weak[m])]).substitute(
-        flips=f"{f.neighbours['friction']['flips']:.0f}") for m, f in facts.manoeuvres.items()}
     wall_lines = [f"- Fig. 12 {m}, when computed: "
                   + " + ".join(f"{s} {w:.1f} s" for s, w in f.stage_walls) + "."
                   for m, f in facts.manoeuvres.items()]
     if compute_walls:
         wall_lines.append("- When computed: " + ", ".join(
             f"{k} {v:.1f} s" for k, v in compute_walls.items()) + ".")
+    if part_walls:
+        wall_lines.append("- The other parts (`--parts ...`), when computed (the sum of their "
+                          "stages): " + ", ".join(f"{k} {v:.0f} s"
+                                                  for k, v in part_walls.items()) + ".")
     wall_lines.append("- This invocation (cached stages cost almost nothing): "
                       + ", ".join(f"{k} {v:.1f} s" for k, v in walls.items()) + ".")
     c0 = av.config
@@ -356,55 +351,8 @@ def readme_from_facts(facts: PaperFacts, walls: Mapping[str, float], command: st
                                    for f in facts.manoeuvres.values()).removesuffix("\n"),
         fig10_rows="\n".join(_fig10_row(r) for r in facts.fig10),
         fig10_corridors=", ".join(f"{x:g}" for x in facts.fig10_corridors_m),
-        transition=f"{facts.transition_m:g}",
-        av_fp_flips=f"{av.neighbours['freeplay']['flips']:.0f}",
-        av_fr_flips=f"{av.neighbours['friction']['flips']:.0f}",
-        ot_fp_flips=f"{ot.neighbours['freeplay']['flips']:.0f}",
-        ot_fr_flips=f"{ot.neighbours['friction']['flips']:.0f}",
-        friction_static=f"{facts.friction_static_nm:g}", gear_ratio=f"{facts.gear_ratio:g}",
-        gear_stiffness=f"{facts.gear_stiffness_nm_per_rad:g}",
-        friction_gap=f"{facts.friction_gap_rad:.3f}",
-        # "N times less": the whole times the gap fits into the largest freeplay
-        gap_ratio=math.floor(facts.freeplay_max_rad / facts.friction_gap_rad),
-        avoiding_friction_weak=weak["avoiding"], overtaking_friction_weak=weak["overtaking"],
-        av_near_limit=av.near_limit, a_y_limit=f"{av.a_y_limit_mps2:g}",
-        av_failures=_outcomes(av.failures), ot_failures=_outcomes(ot.failures),
-        ot_amplitudes=f"{ot.amplitude_range[0]:.2f}-{ot.amplitude_range[1]:.2f}",
-        av_zero=av.pattern["zero_freeplay_signals_feasible"],
-        ot_zero=ot.pattern["zero_freeplay_signals_feasible"],
-        av_other=av.pattern["other_signals_feasible"],
-        ot_other=ot.pattern["other_signals_feasible"],
-        n_zero_evals=N_ZERO_EVALUATIONS, n_other_evals=N_OTHER_EVALUATIONS,
-        av_zero_share=f"{share['avoiding'][0]:.0%}", ot_zero_share=f"{share['overtaking'][0]:.0%}",
-        av_other_share=f"{share['avoiding'][1]:.0%}",
-        ot_other_share=f"{share['overtaking'][1]:.0%}",
-        av_zero_on_zero=av.zero_on_zero, ot_zero_on_zero=ot.zero_on_zero,
-        n_zero_on_zero=N_ZERO_ON_ZERO,
-        av_zero_on_freeplay=av.zero_on_freeplay, ot_zero_on_freeplay=ot.zero_on_freeplay,
-        n_zero_on_freeplay=N_ZERO_ON_FREEPLAY,
-        zero_freeplay_verdict=_ZERO_FREEPLAY[facts.zero_freeplay_more_feasible],
-        car_width=f"{facts.car_width_m:g}",
-        speed_scale=", ".join(f"{p['speed_kmh']:g} km/h {fmt_jw(parse_jw(p['jw']), 1)}"
-                              for p in facts.speeds),
-        paper_avoiding_jw=PAPER_NOMINAL_JW["avoiding"], wall_lines="\n".join(wall_lines))
-
-
-def readme_text(
-    fig12: Mapping[str, Fig12Result],
-    fig10: Sequence[Fig10Point],
-    speeds: Sequence[Mapping[str, Any]],
-    walls: Mapping[str, float],
-    command: str,
-    seed: int,
-    compute_walls: Mapping[str, float] | None = None,
-) -> str:
-    """results/paper/README.md: every number in it comes from the results written beside it.
-
-    ``walls``: wall times of this invocation [s]; ``compute_walls``: those recorded when each
-    cached part was computed [s].
-    """
-    return readme_from_facts(paper_facts(fig12, fig10, speeds), walls, command, seed,
-                             compute_walls)
+        transition=f"{facts.transition_m:g}", discussion=discussion,
+        wall_lines="\n".join(wall_lines))
 
 
 __all__ = [
@@ -412,7 +360,7 @@ __all__ = [
     "fig12_json",
     "fig12_long_csv",
     "fig12_markdown",
-    "readme_text",
+    "readme_from_facts",
     "short_commit",
     "write_fig10",
     "write_fig12",
