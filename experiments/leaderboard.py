@@ -3,7 +3,8 @@ method, from the scorecards ``results/scores/<task>/score.json`` (``steer-env sc
 ``experiments.score``).
 
 What is shipped (``shipped_methods``): on the steering-angle tasks the named controllers that
-do not learn (``baselines.named.DEFAULT_CONTROLLERS``), and on every task each trained method
+do not learn (``baselines.named.DEFAULT_CONTROLLERS`` but ``optimum-cell``, each cell's own
+optimum, which the reference already is: score 1), and on every task each trained method
 of ``agents.shipped.RUNS`` on the task's env id, its seeds grouped (name less ``_s<seed>``);
 runs of older versions stay in ``results/agents`` as history. Two methods whose every unit
 outcome is the same are shown as one row, with the reason.
@@ -41,7 +42,9 @@ def shipped_methods(task_name: str, agents_dir: Path = AGENTS_DIR) -> list[str]:
         meta = run / "train.json"
         if meta.is_file() and json.loads(meta.read_text(encoding="utf-8")).get("complete"):
             groups.setdefault(r.method, []).append(str(run))
-    named = list(DEFAULT_CONTROLLERS) if the_task.angle_controllers else []
+    # each cell's own optimum is what the score divides by (the reference): 1.0 by definition
+    named = [c for c in DEFAULT_CONTROLLERS if c != "optimum-cell"] \
+        if the_task.angle_controllers else []
     return [*named, *(f"{m}={','.join(runs)}" for m, runs in groups.items())]
 
 
