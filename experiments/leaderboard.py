@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from experiments.protocol import MARGIN_M, SPLIT_TEXT, SPLITS, TASKS, docs, task
+from experiments.protocol import MARGIN_M, SPLIT_TEXT, SPLITS, TASKS, docs, iqm_text, task
 from steer_env.io import atomic_write_text
 from steer_env.provenance import provenance
 from steer_env.tracks import TRACK_NAMES
@@ -113,7 +113,7 @@ def track_tables(data: dict[str, Any]) -> list[str]:
         cells = []
         for s in splits:
             jw = a[s]["median_jw"]
-            cells.append(f"{a[s]['iqm']:.3f} [{a[s]['ci_low']:.3f}, {a[s]['ci_high']:.3f}]; "
+            cells.append(f"{iqm_text(a[s])}; "
                          f"Jw {'-' if jw is None else f'{jw:.4g}'}")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     notes = [n for _, _, n in rows if n]
@@ -194,7 +194,7 @@ def leaderboard_text(scores: Sequence[dict[str, Any]], command: str) -> str:
     prov = provenance(command, 0)
     lines = ["# Leaderboard", "",
              f"Written by `{command}` (commit `{prov['commit']}`, {prov['created_utc']}) from "
-             "`results/scores/<track>/score.json` (`steer-env score`); the protocol, its "
+             "`results/scores/<task>/score.json` (`steer-env score`); the protocol, its "
              "splits and metrics: `PROTOCOL.md`. Splits: "
              + "; ".join(f"**{s}** {SPLIT_TEXT[s]}" for s in SPLITS) + ".", "",
              "![score against clearance](leaderboard.png)", ""]
@@ -292,11 +292,11 @@ def headline_sentences(scores: Sequence[dict[str, Any]]) -> list[str]:
         g = m["splits"]["grid"]
         o = m["splits"].get("out_of_range")
         text = (f"**{data['task']}**: best on the grid by IQM score **{label}** "
-                f"{g['iqm']:.3f} [{g['ci_low']:.3f}, {g['ci_high']:.3f}] over {g['n_seeds']} "
-                f"seed(s), clearance {100 * (g['median_d_min_m'] or math.nan):.1f} cm")
+                f"{iqm_text(g)}" + (f" over {g['n_seeds']} seeds" if g["n_seeds"] > 1 else "")
+                + f", clearance {100 * (g['median_d_min_m'] or math.nan):.1f} cm")
         if rest:
             r = rest[0][1]["splits"]["grid"]
-            text += f"; next {rest[0][0]} {r['iqm']:.3f} [{r['ci_low']:.3f}, {r['ci_high']:.3f}]"
+            text += f"; next {rest[0][0]} {iqm_text(r)}"
         if o is not None:
             best_o = max(((lab, mm["splits"]["out_of_range"]) for lab, mm, _ in
                           merged_methods(data)), key=lambda x: (x[1]["success"], x[1]["iqm"]))

@@ -207,6 +207,14 @@ def aggregate(split: str, scores: NDArray[np.float64], success: NDArray[np.bool_
     )
 
 
+def iqm_text(a: Mapping[str, Any]) -> str:
+    """How every page shows an aggregate's IQM score: with its interval over seeds, or, for a
+    single run (a named controller, one seed), saying there is none."""
+    if a["n_seeds"] < 2:
+        return f"{a['iqm']:.3f} (1 run: no interval)"
+    return f"{a['iqm']:.3f} [{a['ci_low']:.3f}, {a['ci_high']:.3f}]"
+
+
 def performance_profile(scores: NDArray[np.float64], taus: NDArray[np.float64]
                         ) -> NDArray[np.float64]:
     """The fraction of runs (cells x seeds) whose score is at least each tau."""
@@ -247,5 +255,5 @@ def by_split(track: str) -> Mapping[str, tuple[Cell, ...]]:
 
 __all__ = ["BOOTSTRAP_REPS", "CONFIDENCE", "HELD_OUT", "MARGIN_M", "SPLITS", "SPLIT_TEXT",
            "TASKS", "TRAIN_DRAWS", "TRAIN_SEED", "Aggregate", "Task", "aggregate", "all_cells",
-           "by_split", "docs", "margin_success", "performance_profile", "score", "split_cells",
-           "task"]
+           "by_split", "docs", "iqm_text", "margin_success", "performance_profile", "score",
+           "split_cells", "task"]

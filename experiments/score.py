@@ -417,8 +417,8 @@ def markdown(data: Mapping[str, Any], command: str) -> str:
         for m in data["methods"]:
             a = m["splits"][split]
             lines.append(f"| {m['name']} | {a['n_seeds']} | {a['success']:.1%} | "
-                         f"{a['margin_success']:.1%} | {a['iqm']:.3f} [{a['ci_low']:.3f}, "
-                         f"{a['ci_high']:.3f}] | {_fmt(a['median_jw'])} | "
+                         f"{a['margin_success']:.1%} | {protocol.iqm_text(a)} | "
+                         f"{_fmt(a['median_jw'])} | "
                          f"{_cm(a['median_d_min_m'])} | {_fmt(a['median_a_y_max_mps2'])} |")
         lines.append("")
     return "\n".join(lines)

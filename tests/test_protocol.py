@@ -217,7 +217,7 @@ def test_the_leaderboard_reads_its_numbers_back_from_the_scores(tmp_path):
     for m in data["methods"]:
         for s in ("grid", "held_out"):
             a = m["splits"][s]
-            assert f"{a['iqm']:.3f} [{a['ci_low']:.3f}, {a['ci_high']:.3f}]" in text
+            assert protocol.iqm_text(a) in text
             assert f"{100 * a['success']:.0f}% / {100 * a['margin_success']:.0f}%" in text
     opt = next(m for m in data["methods"] if m["name"] == "optimum-cell")
     assert opt["splits"]["grid"]["iqm"] <= 1.0 + 1e-9  # the reference is the best found
