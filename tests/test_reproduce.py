@@ -19,7 +19,7 @@ from experiments.cli import build_parser, main
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "results" / "paper"
-AGENT = "ppo_overtaking_rand_s0"
+AGENT = "ppo_overtaking_v2_s0"
 HAVE_RL = all(importlib.util.find_spec(m) is not None for m in ("torch", "stable_baselines3"))
 FP, FR = (0.0, 0.05), (0.0, 4.05)
 
