@@ -168,9 +168,8 @@ def plot_method_curves(methods: dict[str, list[Path]], path: Path, title: str, c
     return True
 
 
-def _final(rows: list[dict[str, float]]) -> tuple[float, float]:
-    last = rows[-1]
-    return last["eval_success_rate"], last["eval_mean_jw_success"]
+def _final(rows: list[dict[str, float]]) -> float:
+    return rows[-1]["eval_success_rate"]
 
 
 def _complete(run: Path) -> bool:
@@ -190,8 +189,8 @@ def v2_section(runs: Sequence[Any], root: Path, command: str) -> list[str]:
              "One budget in env steps per id for every method; the curves evaluate the "
              "deterministic policy every 10k steps on 32 episodes drawn from the training "
              "distribution (freeplay and friction as in training; a nominal method is "
-             "evaluated on its own nominal model). Scores on the protocol's four splits, with "
-             "intervals over seeds and the clearance: `results/leaderboard.md`.", ""]
+             "evaluated on its own nominal model). Jw, scores and clearances on the protocol's "
+             "four splits, with intervals over seeds: `results/leaderboard.md`.", ""]
     for env_id, group in tasks.items():
         track = ENV_IDS[env_id]
         methods: dict[str, list[Path]] = {}
@@ -203,23 +202,21 @@ def v2_section(runs: Sequence[Any], root: Path, command: str) -> list[str]:
         drawn = plot_method_curves(finished, root / png, env_id, command, reference_jw(track))
         lines += [f"### {env_id}", ""] + ([f"![learning curves]({png})", ""] if drawn else [])
         lines += ["| method | algo | regime | mode | seeds trained / planned | steps each | "
-                  "wall [s] (2 cores, shared) | final eval success (median; min-max) | "
-                  "final eval Jw (median) |",
-                  "|---|---|---|---|---:|---:|---:|---:|---:|"]
+                  "wall [s] (2 cores, shared) | final eval success (median; min-max) |",
+                  "|---|---|---|---|---:|---:|---:|---:|"]
         for m, paths in methods.items():
             r0 = next(r for r in group if r.method == m)
             done = [(json.loads((p / "train.json").read_text()), read_curves(p))
                     for p in finished[m]]
             walls = [d[0]["wall_time_s"] for d in done if d[0].get("wall_time_s")]
             finals = [_final(c) for _, c in done if c]
-            succ = [f[0] for f in finals]
-            jws = [f[1] for f in finals if math.isfinite(f[1])]
+            succ = finals
             lines.append(
                 f"| {m} | {r0.algo} | {r0.regime} | {r0.mode} | {len(done)} / {len(paths)} | "
                 f"{r0.timesteps:,} | "
                 + (f"{min(walls):.0f}-{max(walls):.0f}" if walls else "-") + " | "
                 + (f"{np.median(succ):.0%}; {min(succ):.0%}-{max(succ):.0%}" if succ else "-")
-                + f" | {fmt(float(np.median(jws))) if jws else '-'} |")
+                + " |")
         lines.append("")
     return lines
 

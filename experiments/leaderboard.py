@@ -85,6 +85,14 @@ def _training(m: dict[str, Any]) -> tuple[str, str, str, str]:
     return "/".join(f"{s:,}" for s in steps), wall, sps, ", ".join(commits)
 
 
+def jw_text(a: dict[str, Any]) -> str:
+    """A split's median Jw with the clearance and a_ymax beside it (over the feasible runs)."""
+    if a["median_jw"] is None:
+        return "no feasible run"
+    return (f"Jw {a['median_jw']:.4g}, d_min {100 * a['median_d_min_m']:.1f} cm, "
+            f"a_ymax {a['median_a_y_max_mps2']:.2f}")
+
+
 def track_tables(data: dict[str, Any]) -> list[str]:
     """The two tables of one track: success per split with training facts, scores per split."""
     splits = [s for s in SPLITS if s in data["protocol"]["splits"]]
@@ -106,16 +114,13 @@ def track_tables(data: dict[str, Any]) -> list[str]:
         lines.append(f"| {label} | {a[splits[0]]['n_seeds']} | " + " | ".join(cells)
                      + f" | {dmed} | {steps} | {wall} | {sps} | {commit} |")
     lines += ["", "IQM of the normalised score Jw_ref / Jw (0 when infeasible) over cells x "
-              "seeds, [95 % stratified bootstrap interval]; median Jw of the feasible runs:", "",
+              "seeds, [95 % stratified bootstrap interval]; medians over the feasible runs of "
+              "Jw, the clearance d_min [cm] and a_ymax [m/s^2]:", "",
               "| method | " + " | ".join(splits) + " |", "|---|" + "---|" * len(splits)]
     for label, m, _ in rows:
         a = m["splits"]
-        cells = []
-        for s in splits:
-            jw = a[s]["median_jw"]
-            cells.append(f"{iqm_text(a[s])}; "
-                         f"Jw {'-' if jw is None else f'{jw:.4g}'}")
-        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+        lines.append(f"| {label} | " + " | ".join(f"{iqm_text(a[s])}; {jw_text(a[s])}"
+                                                  for s in splits) + " |")
     notes = [n for _, _, n in rows if n]
     if notes:
         lines += ["", "Shown as one row: " + "; ".join(notes) + " (no single signal is "
@@ -197,7 +202,10 @@ def leaderboard_text(scores: Sequence[dict[str, Any]], command: str) -> str:
              "`results/scores/<task>/score.json` (`steer-env score`); the protocol, its "
              "splits and metrics: `PROTOCOL.md`. Splits: "
              + "; ".join(f"**{s}** {SPLIT_TEXT[s]}" for s in SPLITS) + ".", "",
-             "![score against clearance](leaderboard.png)", ""]
+             "![score against clearance](leaderboard.png)", "",
+             "Performance profiles (rliable: the fraction of runs, cells x seeds, scoring "
+             "above tau, 95 % bootstrap bands over seeds), inside the training box and out of "
+             "range:", "", "![performance profiles](leaderboard_profiles.png)", ""]
     for data in scores:
         lines += track_tables(data) + axis_table(data)
     return "\n".join(lines)
@@ -252,6 +260,69 @@ def score_figure(scores: Sequence[dict[str, Any]], path: Path, note: str = "") -
     return path
 
 
+IN_BOX = ("train", "grid", "held_out")
+
+
+def profile_figure(scores: Sequence[dict[str, Any]], path: Path, note: str = "") -> Path:
+    """Performance profiles (rliable): per task, the fraction of a method's runs (cells x
+    seeds) scoring above tau, with 95 % bootstrap bands, inside the training box (the train,
+    grid and held-out cells) and outside it."""
+    import warnings
+
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from rliable import library
+
+    from steer_env.io import atomic_savefig
+
+    taus = np.linspace(0.0, 1.5, 61)
+    fig, axes = plt.subplots(2, len(scores), figsize=(4.6 * len(scores), 7.4), squeeze=False)
+    for j, data in enumerate(scores):
+        for i, (title, splits) in enumerate((("inside the box", IN_BOX),
+                                             ("out of range", ("out_of_range",)))):
+            ax = axes[i, j]
+            for k, (label, m, _) in enumerate(merged_methods(data)):
+                cells = {s: {(c["freeplay_rad"], c["friction_nm"]) for c in split_cells_of(
+                    data, s)} for s in splits}
+                want = set().union(*cells.values())
+                members = sorted({c["member"] for c in m["cells"]})
+                runs = np.array([[c["score"] for c in m["cells"] if c["member"] == b
+                                  and (c["freeplay_rad"], c["friction_nm"]) in want]
+                                 for b in members], dtype=np.float64)
+                if runs.size == 0:
+                    continue
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", FutureWarning)
+                    prof, ci = library.create_performance_profile(
+                        {label: runs}, taus, reps=200 if runs.shape[0] > 1 else 1)
+                colour = f"C{k % 10}"
+                ax.plot(taus, prof[label], color=colour, lw=1.4, label=label)
+                if runs.shape[0] > 1:
+                    ax.fill_between(taus, ci[label][0], ci[label][1], color=colour, alpha=0.15,
+                                    lw=0)
+            ax.set_title(f"{data['task']}: {title}", fontsize=10)
+            ax.set_xlabel("score tau (Jw_ref / Jw)", fontsize=9)
+            ax.set_ylabel("fraction of runs scoring > tau", fontsize=9)
+            ax.set_ylim(-0.02, 1.02)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=6)
+    fig.suptitle(note, fontsize=8)
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
+    atomic_savefig(fig, path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def split_cells_of(data: dict[str, Any], split: str) -> list[Any]:
+    """The cells of ``split`` for the task of a score.json."""
+    from experiments.protocol import split_cells
+
+    return [c._asdict() for c in split_cells(data["track"], split)]
+
+
 def _kind(m: dict[str, Any]) -> str:
     kinds = {b["kind"] for b in m["members"]}
     if kinds <= {"named"}:
@@ -278,7 +349,8 @@ def write_leaderboard(out: str | Path = "results", tasks: Sequence[str] = tuple(
         datas.append(load_score(sdir / "score.json"))
     paths = [atomic_write_text(out / "leaderboard.md", leaderboard_text(datas, command)),
              atomic_write_text(out / "PROTOCOL.md", docs(TRACK_NAMES)),
-             score_figure(datas, out / "leaderboard.png", note=f"made by: {command}")]
+             score_figure(datas, out / "leaderboard.png", note=f"made by: {command}"),
+             profile_figure(datas, out / "leaderboard_profiles.png", note=f"made by: {command}")]
     return paths
 
 
@@ -308,5 +380,16 @@ def headline_sentences(scores: Sequence[dict[str, Any]]) -> list[str]:
     return out
 
 
-__all__ = ["axis_effects", "axis_table", "best_rows", "headline_sentences", "leaderboard_text",
-           "merged_methods", "shipped_methods", "track_tables", "write_leaderboard"]
+__all__ = [
+    "axis_effects",
+    "axis_table",
+    "best_rows",
+    "headline_sentences",
+    "jw_text",
+    "leaderboard_text",
+    "merged_methods",
+    "profile_figure",
+    "shipped_methods",
+    "track_tables",
+    "write_leaderboard",
+]

@@ -219,6 +219,11 @@ def test_the_leaderboard_reads_its_numbers_back_from_the_scores(tmp_path):
             a = m["splits"][s]
             assert protocol.iqm_text(a) in text
             assert f"{100 * a['success']:.0f}% / {100 * a['margin_success']:.0f}%" in text
+    # every Jw on the page has the clearance and a_ymax beside it
+    import re
+
+    assert re.findall(r"Jw [0-9.e+]+", text)
+    assert not re.findall(r"Jw [0-9.e+]++(?!, d_min [0-9.]+ cm, a_ymax [0-9.]+)", text)
     opt = next(m for m in data["methods"] if m["name"] == "optimum-cell")
     assert opt["splits"]["grid"]["iqm"] <= 1.0 + 1e-9  # the reference is the best found
 
