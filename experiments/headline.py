@@ -1,5 +1,5 @@
-"""The numbers behind ``results/README.md``'s headline: per track and controller, how many grid
-cells it finishes, its Jw against the per-cell optimised open-loop signal, and whether the
+"""The numbers behind ``results/README.md``'s 3x3 section: per track and controller, how many
+grid cells it finishes, its score against the best open-loop signal per cell, and whether the
 closed-loop controllers finish where the nominal open-loop optimum breaks (the paper's Fig. 12
 off-diagonal infeasibility).
 
@@ -10,11 +10,10 @@ are written by ``experiments.results_readme`` from them, so no conclusion is fix
 Definitions (every Jw is the paper's criterion, dimensionless; inf = infeasible):
 
 - a controller *finishes* a cell when every episode there succeeds (success rate 1);
-- the *reference* of a cell is the per-cell optimised open-loop Jw: the ``optimum-cell``
-  controller's Jw in the same sweep when it ran, else the row's ``jw_optimum_cell`` (Fig. 12's
-  diagonal from ``results/paper``);
-- *regret* = Jw - reference, and the *Jw ratio* = (mean Jw) / (mean reference), both over the
-  cells the controller finishes whose reference is finite;
+- the *score* of a cell, its IQM over the grid and the medians of Jw, clearance d_min and
+  a_ymax over the finished cells are the benchmark protocol's (``experiments.protocol``: score
+  = Jw_ref / Jw, 0 when infeasible, Jw_ref from the reference table
+  ``results/reference/<track>.json``), the same numbers the leaderboard's grid split has;
 - *kinds*: ``open-loop`` (optimum-nominal, optimum-cell, robust-worst, robust-mean),
   ``driver`` (the preview driver) and ``agent`` (a trained policy); driver and agents are
   *closed-loop*.
@@ -24,16 +23,18 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from experiments import protocol
 from steer_env.quantities import Cell
 
 OPEN_LOOP = ("optimum-nominal", "optimum-cell", "robust-worst", "robust-mean")
 NOMINAL = "optimum-nominal"
-CELL_OPTIMUM = "optimum-cell"
 DRIVER = "driver"
 ROBUST = ("robust-worst", "robust-mean")
 
@@ -73,11 +74,11 @@ class ControllerSummary:
     kind: str
     n_cells: int
     finished: int
-    mean_jw: float | None
+    median_jw: float | None
     worst_jw: float
-    mean_regret: float | None
-    jw_ratio: float | None
-    ratio_cells: int
+    median_d_min_m: float | None
+    median_a_y_max_mps2: float | None
+    score_iqm: float | None  # None when a cell has no reference
     finished_where_nominal_fails: int | None
     finished_cells: list[Cell] = field(default_factory=list)
 
@@ -109,9 +110,21 @@ class TrackSummary:
         return [c for c in self.controllers if c.closed_loop]
 
 
-def summarise_track(rows: Sequence[Mapping[str, Any]], spec: Mapping[str, Any] | None = None
-                    ) -> TrackSummary:
-    """The summary of one track's grid rows (``grid.json`` rows, Jw as floats with inf)."""
+def _reference(track: str) -> tuple[Callable[[Cell], float | None], str]:
+    from experiments.reference import Reference
+
+    table = Reference.load(track)
+
+    def jw_ref(cell: Cell) -> float | None:
+        return table.jw.get(cell)
+
+    return jw_ref, f"`results/reference/{track}.json` (the best open-loop signal per cell)"
+
+
+def summarise_track(rows: Sequence[Mapping[str, Any]], spec: Mapping[str, Any] | None = None,
+                    jw_ref: Callable[[Cell], float | None] | None = None) -> TrackSummary:
+    """The summary of one track's grid rows (``grid.json`` rows, Jw as floats with inf);
+    ``jw_ref``: the reference Jw of a cell (default: the track's reference table)."""
     if not rows:
         raise ValueError("no grid rows to summarise")
     tracks = {r["track"] for r in rows}
@@ -124,16 +137,13 @@ def summarise_track(rows: Sequence[Mapping[str, Any]], spec: Mapping[str, Any] |
         missing = [c for c in cells if (n, c) not in by]
         if missing:
             raise ValueError(f"controller {n!r} has no row for cells {missing}")
-    ref: dict[Cell, float] = {}
-    if CELL_OPTIMUM in names:
-        source = f"the `{CELL_OPTIMUM}` controller's Jw in this sweep"
-        ref = {c: float(by[(CELL_OPTIMUM, c)]["jw"]) for c in cells}
+    track = next(iter(tracks))
+    if jw_ref is None:
+        jw_ref, source = _reference(track)
     else:
-        source = "Fig. 12's diagonal (`jw_optimum_cell`, results/paper)"
-        for c in cells:
-            v = by[(names[0], c)].get("jw_optimum_cell")
-            if v is not None:
-                ref[c] = float(v)
+        source = "the given reference"
+    ref = {c: jw_ref(c) for c in cells}
+    scored = all(v is not None for v in ref.values())
     nominal_fails = None
     if NOMINAL in names:
         nominal_fails = [c for c in cells if by[(NOMINAL, c)]["success_rate"] < 1.0]
@@ -141,30 +151,33 @@ def summarise_track(rows: Sequence[Mapping[str, Any]], spec: Mapping[str, Any] |
     for n in names:
         rs = [by[(n, c)] for c in cells]
         done = [c for c, r in zip(cells, rs, strict=True) if r["success_rate"] >= 1.0]
-        jws = [float(by[(n, c)]["jw"]) for c in done]
-        paired = [(float(by[(n, c)]["jw"]), ref[c]) for c in done
-                  if c in ref and math.isfinite(ref[c])]
-        mean_ref = sum(b for _, b in paired) / len(paired) if paired else None
+        ok = np.array([[r["success_rate"] >= 1.0 for r in rs]])
+        jw = [[float(r["jw"]) for r in rs]]
+        scores = np.array([[protocol.score(j, bool(s), ref[c] if ref[c] is not None
+                                           else math.inf)
+                            for j, s, c in zip(jw[0], ok[0], cells, strict=True)]])
+        d_min = [[r.get("d_min_m") for r in rs]]
+        a = protocol.aggregate("grid", scores, ok,
+                               np.array([[protocol.margin_success(bool(s), d)
+                                          for s, d in zip(ok[0], d_min[0], strict=True)]]),
+                               d_min, jw, [[r.get("a_y_max_mps2") for r in rs]])
         out.append(ControllerSummary(
             controller=n, kind=kind_of(n), n_cells=len(cells), finished=len(done),
-            mean_jw=sum(jws) / len(jws) if jws else None,
-            worst_jw=max(float(r["jw"]) for r in rs),
-            mean_regret=(sum(a - b for a, b in paired) / len(paired)) if paired else None,
-            jw_ratio=(sum(a for a, _ in paired) / len(paired)) / mean_ref
-            if paired and mean_ref else None,
-            ratio_cells=len(paired),
+            median_jw=a.median_jw, worst_jw=max(float(r["jw"]) for r in rs),
+            median_d_min_m=a.median_d_min_m, median_a_y_max_mps2=a.median_a_y_max_mps2,
+            score_iqm=a.iqm if scored else None,
             finished_where_nominal_fails=None if nominal_fails is None
             else sum(c in done for c in nominal_fails),
             finished_cells=done,
         ))
     spec = dict(spec or {})
     return TrackSummary(
-        track=next(iter(tracks)),
+        track=track,
         speed_kmh=list(spec.get("speed_kmh", sorted({c[0] for c in cells}))),
         freeplay_rad=list(spec.get("freeplay_rad", sorted({c[2] for c in cells}))),
         friction_nm=list(spec.get("friction_nm", sorted({c[3] for c in cells}))),
         n_cells=len(cells), controllers=out, nominal_fails=nominal_fails, reference=source,
-        reference_cells=sum(math.isfinite(v) for v in ref.values()),
+        reference_cells=sum(v is not None and math.isfinite(v) for v in ref.values()),
     )
 
 
@@ -178,7 +191,7 @@ class Finding:
     ``closed_all_finish`` / ``closed_any_finish``: of those cells, how many every / at least
     one closed-loop controller of the track finishes; ``where_fails``: (track, controller,
     kind, finished, of) for every controller on a track where the nominal optimum breaks;
-    ``closed_ratios``: (track, controller, kind, Jw ratio) of the closed-loop controllers;
+    ``closed_scores``: (track, controller, kind, IQM score) of the closed-loop controllers;
     ``verdict``: ``"yes"`` (every closed-loop controller finishes every such cell of its track),
     ``"partly"`` (some such cell is finished by a closed-loop controller, not all by all),
     ``"no"`` (none is), ``"untested"`` (the nominal optimum never breaks, or no closed-loop
@@ -195,7 +208,7 @@ class Finding:
     closed_finished_total: int
     closed_cells_total: int
     where_fails: list[tuple[str, str, str, int, int]]
-    closed_ratios: list[tuple[str, str, str, float]]
+    closed_scores: list[tuple[str, str, str, float]]
     verdict: str
 
     def kind_where_fails(self, kind: str) -> tuple[int, int]:
@@ -216,14 +229,14 @@ class Finding:
         rows = [(k, m) for _, c, _, k, m in self.where_fails if c == name]
         return sum(k for k, _ in rows), sum(m for _, m in rows)
 
-    def ratio_range(self, kind: str | None = None) -> tuple[float, float] | None:
-        """(min, max) Jw ratio of the closed-loop controllers (of ``kind``)."""
-        vals = [r for _, _, kd, r in self.closed_ratios if kind is None or kd == kind]
+    def score_range(self, kind: str | None = None) -> tuple[float, float] | None:
+        """(min, max) IQM score of the closed-loop controllers (of ``kind``)."""
+        vals = [r for _, _, kd, r in self.closed_scores if kind is None or kd == kind]
         return (min(vals), max(vals)) if vals else None
 
     @property
-    def ratio_median(self) -> float | None:
-        vals = sorted(r for *_, r in self.closed_ratios)
+    def score_median(self) -> float | None:
+        vals = sorted(r for *_, r in self.closed_scores)
         if not vals:
             return None
         k = len(vals) // 2
@@ -236,7 +249,7 @@ def finding(tracks: Iterable[TrackSummary]) -> Finding:
     n_cells = sum(t.n_cells for t in ts)
     nominal_finished = nominal_fails = with_fp = all_ = any_ = 0
     where: list[tuple[str, str, str, int, int]] = []
-    ratios: list[tuple[str, str, str, float]] = []
+    scores: list[tuple[str, str, str, float]] = []
     closed_names: list[str] = []
     closed_done = closed_cells = 0
     has_nominal = False
@@ -246,8 +259,8 @@ def finding(tracks: Iterable[TrackSummary]) -> Finding:
         closed_names += [c.controller for c in closed if c.controller not in closed_names]
         closed_done += sum(c.finished for c in closed)
         closed_cells += sum(c.n_cells for c in closed)
-        ratios += [(t.track, c.controller, c.kind, c.jw_ratio) for c in closed
-                   if c.jw_ratio is not None]
+        scores += [(t.track, c.controller, c.kind, c.score_iqm) for c in closed
+                   if c.score_iqm is not None]
         if nom is None or t.nominal_fails is None:
             continue
         has_nominal = True
@@ -274,7 +287,7 @@ def finding(tracks: Iterable[TrackSummary]) -> Finding:
                    nominal_fails_with_freeplay=with_fp, closed_loop=closed_names,
                    closed_all_finish=all_, closed_any_finish=any_,
                    closed_finished_total=closed_done, closed_cells_total=closed_cells,
-                   where_fails=where, closed_ratios=ratios, verdict=verdict)
+                   where_fails=where, closed_scores=scores, verdict=verdict)
 
 
 def summarise_grid_file(path: str | Path) -> TrackSummary:

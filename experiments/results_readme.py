@@ -32,8 +32,12 @@ def fmt_jw(v: float | None) -> str:
     return f"{v:.4g}"
 
 
-def fmt_ratio(v: float | None) -> str:
-    return "-" if v is None else f"{v:.2f}x"
+def fmt_score(v: float | None) -> str:
+    return "-" if v is None else f"{v:.3f}"
+
+
+def fmt_cm(v: float | None) -> str:
+    return "-" if v is None else f"{100 * v:.1f}"
 
 
 def _cells_text(cells: Sequence[Cell]) -> str:
@@ -54,7 +58,7 @@ def _speed(t: TrackSummary) -> str:
 # --- the words ------------------------------------------------------------------------------------
 def track_sentence(t: TrackSummary) -> str:
     """One track's finding: cells finished by closed-loop control where the nominal open-loop
-    optimum finishes how many, at what Jw cost against the per-cell optimum."""
+    optimum finishes how many, and their scores against the best open-loop signal per cell."""
     n = t.n_cells
     nom = t.get(NOMINAL)
     closed = t.closed_loop
@@ -71,11 +75,11 @@ def track_sentence(t: TrackSummary) -> str:
             part += (f"; of the {len(fails)} cells it breaks on, "
                      + _and([f"{c.controller} finishes {c.finished_where_nominal_fails}"
                              for c in closed]))
-    cost = [c for c in closed if c.jw_ratio is not None]
+    cost = [c for c in closed if c.score_iqm is not None]
     if cost:
-        part += ("; at a mean Jw cost of "
-                 + _and([f"{fmt_ratio(c.jw_ratio)} ({c.controller})" for c in cost])
-                 + " the per-cell optimum")
+        part += ("; IQM scores " + _and([f"{fmt_score(c.score_iqm)} ({c.controller}, "
+                                          f"d_min {fmt_cm(c.median_d_min_m)} cm)"
+                                          for c in cost]))
     return f"{head}: {part}."
 
 
@@ -118,22 +122,23 @@ def finding_sentences(f: Finding) -> list[str]:
         out.append(f"Over all tracks the closed-loop controllers finish "
                    f"{f.closed_finished_total} of their {f.closed_cells_total} cell runs; the "
                    f"nominal open-loop optimum {f.nominal_finished} of {f.n_cells}.")
-    if f.ratio_range() is not None:
+    if f.score_range() is not None:
         parts = []
         for k in ("driver", "agent"):
-            rng = f.ratio_range(k)
+            rng = f.score_range(k)
             if rng is None:
                 continue
-            span = fmt_ratio(rng[0]) if rng[0] == rng[1] else \
-                f"{fmt_ratio(rng[0])} to {fmt_ratio(rng[1])}"
-            who = "the driver's" if k == "driver" else "the RL agents'"
-            parts.append(f"{who} {span}" if parts else f"{who} mean Jw is {span}")
-        text = (f"The cost is in Jw: over the cells they finish, {_and(parts)} the per-cell "
-                f"optimised open-loop signal's (median over the closed-loop controllers "
-                f"{fmt_ratio(f.ratio_median)})")
-        better = [f"{c} on {t} ({fmt_ratio(r)})" for t, c, _, r in f.closed_ratios if r < 1.0]
-        text += (f"; below 1, i.e. better than the per-cell optimum: {_and(better)}." if better
-                 else "; none is below 1 (better than the per-cell optimum).")
+            span = fmt_score(rng[0]) if rng[0] == rng[1] else \
+                f"{fmt_score(rng[0])} to {fmt_score(rng[1])}"
+            who = "the driver" if k == "driver" else "the RL agents"
+            parts.append(f"{who} {span}")
+        text = (f"The cost is in Jw: the IQM score over the grid (Jw_ref / Jw, 0 where "
+                f"infeasible; 1 = the best open-loop signal found for each cell) is "
+                f"{_and(parts)} (median over the closed-loop controllers "
+                f"{fmt_score(f.score_median)})")
+        better = [f"{c} on {t} ({fmt_score(r)})" for t, c, _, r in f.closed_scores if r > 1.0]
+        text += (f"; above 1, i.e. better than the best open-loop signal: {_and(better)}."
+                 if better else "; none is above 1 (better than the best open-loop signal).")
         out.append(text)
     robust = _robust_sentence(f)
     if robust:
@@ -171,12 +176,13 @@ def _robust_sentence(f: Finding) -> str:
 # --- tables ---------------------------------------------------------------------------------------
 def comparison_table(tracks: Sequence[TrackSummary], labels: Mapping[str, str] | None = None
                      ) -> str:
-    """The headline table: per track and controller, cells finished, finished where the
-    nominal optimum breaks, mean / worst Jw, mean regret and the Jw ratio."""
+    """The 3x3 table: per track and controller, cells finished, finished where the nominal
+    optimum breaks, the medians of Jw, d_min and a_ymax over the finished cells, the worst Jw
+    and the IQM score."""
     labels = dict(labels or {})
     lines = ["| track | controller | kind | cells finished | finished where the nominal "
-             "optimum breaks | mean Jw (finished cells) | worst Jw | mean regret | Jw / "
-             "per-cell optimum |", "|---|---|---|---:|---:|---:|---:|---:|---:|"]
+             "optimum breaks | median Jw (finished cells) | median d_min [cm] | median a_ymax "
+             "[m/s^2] | worst Jw | IQM score |", "|---|---|---|---:|---:|---:|---:|---:|---:|---:|"]
     for t in tracks:
         n_fail = None if t.nominal_fails is None else len(t.nominal_fails)
         for c in t.controllers:
@@ -184,9 +190,11 @@ def comparison_table(tracks: Sequence[TrackSummary], labels: Mapping[str, str] |
                 f"{c.controller} ({labels[c.controller]})"
             where = "-" if not n_fail or c.controller == NOMINAL else \
                 f"{c.finished_where_nominal_fails} of {n_fail}"
+            ay = "-" if c.median_a_y_max_mps2 is None else f"{c.median_a_y_max_mps2:.2f}"
             lines.append(f"| {t.track} | {name} | {KIND_LABEL[c.kind]} | {c.finished} of "
-                         f"{c.n_cells} | {where} | {fmt_jw(c.mean_jw)} | {fmt_jw(c.worst_jw)} "
-                         f"| {fmt_jw(c.mean_regret)} | {fmt_ratio(c.jw_ratio)} |")
+                         f"{c.n_cells} | {where} | {fmt_jw(c.median_jw)} | "
+                         f"{fmt_cm(c.median_d_min_m)} | {ay} | {fmt_jw(c.worst_jw)} | "
+                         f"{fmt_score(c.score_iqm)} |")
     return "\n".join(lines) + "\n"
 
 
@@ -206,8 +214,8 @@ def breaks_table(t: TrackSummary) -> str:
 
 # --- the figure -----------------------------------------------------------------------------------
 def headline_figure(tracks: Sequence[TrackSummary], path: str | Path, note: str = "") -> Path:
-    """Per track (columns): cells finished per controller (top) and the Jw ratio to the
-    per-cell optimum (bottom, log scale), bars coloured by kind."""
+    """Per track (columns): cells finished per controller (top) and its IQM score against its
+    median clearance (bottom: score against clearance), coloured by kind."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -234,18 +242,17 @@ def headline_figure(tracks: Sequence[TrackSummary], path: str | Path, note: str 
         ax.set_xlabel(f"cells finished (of {t.n_cells}; dotted: nominal optimum)", fontsize=8)
         ax.set_title(f"{t.track}, {_speed(t)}", fontsize=10)
         ax = axes[1, k]
-        vals = [c.jw_ratio for c in t.controllers]
-        ax.barh(y, [v if v is not None else 0.0 for v in vals], color=colours)
+        for c, colour in zip(t.controllers, colours, strict=True):
+            if c.score_iqm is None or c.median_d_min_m is None:
+                continue
+            ax.plot(100 * c.median_d_min_m, c.score_iqm, "o", color=colour, ms=6)
+            ax.annotate(c.controller, (100 * c.median_d_min_m, c.score_iqm), fontsize=6,
+                        xytext=(3, 2), textcoords="offset points")
+        ax.axhline(1.0, color="k", ls=":", lw=1)
         ax.set_xscale("log")
-        ax.axvline(1.0, color="k", ls=":", lw=1)
-        for yi, v in zip(y, vals, strict=True):
-            ax.text(v if v else 1.0, yi, " -" if v is None else f" {v:.2f}x", va="center",
-                    fontsize=7)
-        ax.set_yticks(y, names, fontsize=7)
-        ax.set_xlabel("mean Jw / per-cell optimum (finished cells)", fontsize=8)
-        finite = [v for v in vals if v]
-        if finite:
-            ax.set_xlim(min(0.5, min(finite) / 1.5), max(finite) * 4)
+        ax.set_xlabel("median clearance d_min [cm] (finished cells)", fontsize=8)
+        ax.set_ylabel("IQM score (Jw_ref / Jw)", fontsize=8)
+        ax.grid(alpha=0.3)
     handles = [Patch(color=KIND_COLOUR[k], label=KIND_LABEL[k]) for k in KIND_COLOUR]
     fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=8, frameon=False)
     fig.suptitle("Open-loop vs closed-loop control over the freeplay x friction grid",
@@ -284,10 +291,11 @@ def readme_text(tracks: Sequence[TrackSummary], fnd: Finding, *, links: Mapping[
     lines += [f"- {track_sentence(t)}" for t in tracks]
     lines += ["", f"![headline]({figure})", "",
               "Finished: every episode of the cell succeeds (no gate or road edge touched, "
-              "a_y <= 4 m/s^2). Jw: the paper's criterion (∞ = infeasible); regret = Jw - "
-              "the per-cell optimised open-loop Jw, and Jw / per-cell optimum = the ratio of "
-              "their means, both over the cells the controller finishes. Reference per "
-              "track: " + "; ".join(f"{t.track}: {t.reference}" for t in tracks) + ".", "",
+              "a_y <= 4 m/s^2). Jw: the paper's criterion (∞ = infeasible); the score, its "
+              "IQM over the grid's cells and the medians are the protocol's "
+              "([PROTOCOL.md](PROTOCOL.md)): score = Jw_ref / Jw, 0 where infeasible, "
+              "Jw_ref per track from " + "; ".join(f"{t.track}: {t.reference}" for t in tracks)
+              + ". One seed per agent here; the leaderboard has every seed.", "",
               comparison_table(tracks, labels),
               f"Grids: {grid}; one episode per cell (all controllers here are deterministic).",
               ""]
@@ -320,8 +328,9 @@ __all__ = [
     "breaks_table",
     "comparison_table",
     "finding_sentences",
+    "fmt_cm",
     "fmt_jw",
-    "fmt_ratio",
+    "fmt_score",
     "headline_figure",
     "readme_text",
     "track_sentence",

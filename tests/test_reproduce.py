@@ -13,9 +13,12 @@ import shutil
 from pathlib import Path
 
 import pytest
+from scipy.stats import trim_mean
 
-from experiments import headline, reproduce, results_readme
+from experiments import headline, protocol, reproduce, results_readme
 from experiments.cli import build_parser, main
+from experiments.reference import Reference
+from steer_env.quantities import Cell
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "results" / "paper"
@@ -87,8 +90,10 @@ def test_generated_sentences_match_the_numbers(job):
     fails = [c for c in cells if c not in ok["optimum-nominal"]]
     assert fails  # Fig. 12: the nominal overtaking signal breaks with freeplay
     drv = ok["driver"]
-    ratio = (sum(rows[("driver", *c)]["jw"] for c in drv) / len(drv)) / \
-        (sum(rows[("driver", *c)]["jw_optimum_cell"] for c in drv) / len(drv))
+    ref = Reference.load("overtaking")
+    scores = [protocol.score(rows[("driver", *c)]["jw"], c in drv,
+                             ref.jw_ref(Cell(80.0, 1.0, *c))) for c in cells]
+    iqm = float(trim_mean(scores, 0.25))
     closed = "4 (driver)" + (f" and 4 ({AGENT})" if HAVE_RL and all(
         rows[(AGENT, *c)]["success_rate"] == 1.0 for c in cells) else "")
     if HAVE_RL and closed == "4 (driver)":
@@ -96,7 +101,7 @@ def test_generated_sentences_match_the_numbers(job):
     sentence = (f"**overtaking** (80 km/h, 4 cells): closed-loop control finishes {closed} of 4 "
                 f"cells where the nominal open-loop optimum finishes {len(ok['optimum-nominal'])}")
     assert sentence in text
-    assert f"{ratio:.2f}x (driver)" in text
+    assert f"IQM scores {iqm:.3f} (driver, d_min" in text
     if len(drv) == 4:  # the driver finishes every cell: "yes"
         assert res.finding.verdict == "yes"
         assert (f"Closed-loop control removes the open-loop optimum's freeplay sensitivity on "
@@ -130,7 +135,8 @@ def _synthetic(finish: dict[str, set[tuple[float, float]]], jw: float = 2.0) -> 
                              "static_ratio": 1.0, "freeplay_rad": fp, "friction_nm": fr,
                              "success_rate": 1.0 if ok else 0.0,
                              "jw": (jw if name != "optimum-nominal" else 3.0) if ok
-                             else math.inf, "jw_optimum_cell": 1.0})
+                             else math.inf, "d_min_m": 0.1 if ok else None,
+                             "a_y_max_mps2": 3.0 if ok else None})
     return rows
 
 
@@ -151,27 +157,34 @@ NO_FP = {(0.0, fr) for fr in FR}
      "the nominal open-loop optimum finishes every cell"),
 ])
 def test_templates_follow_the_numbers(finish, verdict, words):
-    t = headline.summarise_track(_synthetic(finish))
+    t = headline.summarise_track(_synthetic(finish), jw_ref=lambda cell: 1.0)
     f = headline.finding([t])
     assert f.verdict == verdict
     text = " ".join(results_readme.finding_sentences(f))
     assert words in text
-    if verdict != "untested":
-        assert "2.00x" in text  # jw 2 against a per-cell optimum of 1
     drv = t.get("driver")
-    assert drv.finished == len(finish["driver"]) and drv.jw_ratio == pytest.approx(2.0)
-    assert drv.mean_regret == pytest.approx(1.0)
+    # jw 2 against a reference of 1: 0.5 on each finished cell, 0 elsewhere; IQM of the four
+    scores = [0.5 if c in finish["driver"] else 0.0 for c in sorted(ALL)]
+    assert drv.score_iqm == pytest.approx(trim_mean(scores, 0.25))
+    if verdict != "untested":
+        assert f"the driver {drv.score_iqm:.3f}" in text
+    assert drv.finished == len(finish["driver"]) and drv.median_jw == 2.0
+    assert drv.median_d_min_m == 0.1 and drv.median_a_y_max_mps2 == 3.0
     table = results_readme.comparison_table([t])
     assert f"| overtaking | driver | closed-loop (driver) | {drv.finished} of 4 |" in table
+    assert f"| 2 | 10.0 | 3.00 | {results_readme.fmt_jw(drv.worst_jw)} | " \
+           f"{drv.score_iqm:.3f} |" in table
 
 
-def test_reference_prefers_the_per_cell_controller():
-    rows = _synthetic({"optimum-nominal": NO_FP, "optimum-cell": ALL, "driver": ALL}, jw=4.0)
-    for r in rows:
-        if r["controller"] == "optimum-cell":
-            r["jw"] = 2.0
+def test_the_grid_score_is_the_protocols():
+    """Without a given reference the track's reference table scores the grid, as on the
+    leaderboard's grid split."""
+    rows = _synthetic({"optimum-nominal": NO_FP, "driver": ALL}, jw=4.0)
     t = headline.summarise_track(rows)
-    assert "optimum-cell" in t.reference and t.get("driver").jw_ratio == pytest.approx(2.0)
+    ref = Reference.load("overtaking")
+    scores = [ref.jw_ref(Cell(80.0, 1.0, *c)) / 4.0 for c in sorted(ALL)]
+    assert "results/reference/overtaking.json" in t.reference
+    assert t.get("driver").score_iqm == pytest.approx(trim_mean(scores, 0.25))
 
 
 def test_agents_need_a_run_and_the_rl_extra(tmp_path, monkeypatch):
