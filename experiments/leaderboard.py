@@ -195,6 +195,33 @@ def axis_table(data: dict[str, Any]) -> list[str]:
     return [*lines, ""]
 
 
+TERMS = ("jw_steering", "jw_precision", "jw_comfort")
+
+
+def terms_table(data: dict[str, Any], split: str = "grid") -> list[str]:
+    """Where each method's Jw goes on ``split``: the medians over its feasible runs of the
+    criterion's three terms (steering effort w1, precision w2 kappa_max^2 from the clearance,
+    comfort w3 a_ymax^2) and the share of precision."""
+    from experiments.protocol import split_cells
+
+    want = {(c.freeplay_rad, c.friction_nm) for c in split_cells(data["track"], split)}
+    lines = [f"Where the Jw goes on the {split} split: medians over the feasible runs of Jw's "
+             "three terms (steering effort, precision = w2 / d_min^2, comfort = w3 a_ymax^2):",
+             "", "| method | steering | precision | comfort | precision share |",
+             "|---|---:|---:|---:|---:|"]
+    for label, m, _ in merged_methods(data):
+        rows = [c for c in m["cells"] if c["success"] == 1.0 and c.get("jw_precision") is not
+                None and (c["freeplay_rad"], c["friction_nm"]) in want]
+        if not rows:
+            lines.append(f"| {label} | - | - | - | - |")
+            continue
+        med = {k: sorted(c[k] for c in rows)[len(rows) // 2] for k in TERMS}
+        share = sorted(c["jw_precision"] / c["jw"] for c in rows)[len(rows) // 2]
+        lines.append(f"| {label} | {med['jw_steering']:.3g} | {med['jw_precision']:.3g} | "
+                     f"{med['jw_comfort']:.3g} | {share:.0%} |")
+    return [*lines, ""]
+
+
 def leaderboard_text(scores: Sequence[dict[str, Any]], command: str) -> str:
     prov = provenance(command, 0)
     lines = ["# Leaderboard", "",
@@ -207,7 +234,7 @@ def leaderboard_text(scores: Sequence[dict[str, Any]], command: str) -> str:
              "above tau, 95 % bootstrap bands over seeds), inside the training box and out of "
              "range:", "", "![performance profiles](leaderboard_profiles.png)", ""]
     for data in scores:
-        lines += track_tables(data) + axis_table(data)
+        lines += track_tables(data) + axis_table(data) + terms_table(data)
     return "\n".join(lines)
 
 
@@ -381,6 +408,7 @@ def headline_sentences(scores: Sequence[dict[str, Any]]) -> list[str]:
 
 
 __all__ = [
+    "TERMS",
     "axis_effects",
     "axis_table",
     "best_rows",
@@ -390,6 +418,7 @@ __all__ = [
     "merged_methods",
     "profile_figure",
     "shipped_methods",
+    "terms_table",
     "track_tables",
     "write_leaderboard",
 ]

@@ -329,9 +329,15 @@ def _outcome(unit: Mapping[str, Any], jw_ref: float | None) -> dict[str, Any]:
     sc = [protocol.score(j, s, ref) for j, s in zip(jws, ok, strict=True)]
     mg = [protocol.margin_success(s, e["d_min_m"]) for s, e in zip(ok, eps, strict=True)]
     feas = [e for e in eps if e["success"]]
+
+    def term(k: str) -> float | None:  # Jw's three terms, means over the feasible episodes
+        return float(np.mean([e[k] for e in feas])) if feas and k in feas[0] else None
+
     return {"success": float(np.mean(ok)), "margin": float(np.mean(mg)),
             "score": float(np.mean(sc)),
             "jw": float(np.mean(jws)) if all(ok) else math.inf,
+            "jw_steering": term("steering"), "jw_precision": term("precision"),
+            "jw_comfort": term("comfort"),
             "d_min_m": float(np.mean([e["d_min_m"] for e in feas])) if feas else None,
             "a_y_max_mps2": float(np.mean([e["a_y_max_mps2"] for e in feas])) if feas else None}
 
