@@ -94,14 +94,14 @@ V2_RUNS: list[Run] = [
              overrides=NO_CURRICULUM),
         *_v2("ppo_residual", track, "ppo", 5, env_kwargs=RESIDUAL, mode="residual",
              overrides=NO_CURRICULUM),
-        *_v2("rppo", track, "recurrent_ppo", 3),
+        *_v2("rppo_curriculum", track, "recurrent_ppo", 3),
     )),
     # torque: no residual variant (its stored signal is a steering-wheel angle)
     *_v2("ppo_curriculum", "iso3888-2-torque", "ppo", 3),
     *_v2("ppo", "iso3888-2-torque", "ppo", 3, overrides=NO_CURRICULUM),
     *_v2("ppo_nominal", "iso3888-2-torque", "ppo", 3, env_kwargs=NOMINAL, regime="nominal",
          overrides=NO_CURRICULUM),
-    *_v2("rppo", "iso3888-2-torque", "recurrent_ppo", 3),
+    *_v2("rppo_curriculum", "iso3888-2-torque", "recurrent_ppo", 3),
 ]
 
 # v1: the agents of issues 13-19, kept as history (results/agents, their eval.* and report)

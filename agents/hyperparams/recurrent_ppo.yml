@@ -26,12 +26,13 @@ steer_env/Overtaking-v2: &v2
   n_epochs: 4
   batch_size: 1024
   n_timesteps: 200000
-steer_env/ISO3888-1-v2:
+# the ISO ids and the torque id with PPO's gate curriculum (PPO without it finishes nothing)
+steer_env/ISO3888-1-v2: &iso_v2
   <<: *v2
   n_timesteps: 1000000
+  callback:
+    - agents.curriculum.GateCurriculum: {gate_widen_m: 1.0, success_threshold: 0.8, step_m: 0.1}
 steer_env/ISO3888-2-v2:
-  <<: *v2
-  n_timesteps: 1000000
+  <<: *iso_v2
 steer_env/ISO3888-2-Torque-v2:
-  <<: *v2
-  n_timesteps: 1000000
+  <<: *iso_v2
