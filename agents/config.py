@@ -122,6 +122,114 @@ def _check_kind(algo: str, name: str, value: Any, default: Any) -> None:
         raise ValueError(f"{algo} hyperparameter {name} = {value!r} must be {kind}")
 
 
+# keywords steer-env train sets itself (the run's seed, the CPU, its own logging): given as a
+# hyperparameter they would conflict with it or write outside the run directory
+TRAINER_OWNED = {
+    "seed": "use --seed (the run's seed, recorded in train.json)",
+    "device": "the policies train on the CPU (small networks: a GPU only adds transfers)",
+    "verbose": "steer-env train reports through its progress bar and curves.csv",
+    "tensorboard_log": "use --tensorboard (its logs go to RUN/tb, inside the run directory)",
+    "env": "the env comes from --env-id and --env-kwargs",
+}
+# keywords whose values are Python objects (classes, noise processes): no YAML gives them
+OBJECT_KEYWORDS = ("rollout_buffer_class", "rollout_buffer_kwargs", "replay_buffer_class",
+                   "replay_buffer_kwargs", "action_noise")
+# allowed ranges of the numeric keywords: (low, high, low excluded)
+RANGES: dict[str, tuple[float, float, bool]] = {
+    "learning_rate": (0.0, 1.0, True), "n_steps": (1, 10**7, False),
+    "batch_size": (1, 10**7, False), "n_epochs": (1, 10**4, False), "gamma": (0.0, 1.0, False),
+    "gae_lambda": (0.0, 1.0, False), "clip_range": (0.0, 10.0, True),
+    "clip_range_vf": (0.0, 10.0, True), "ent_coef": (0.0, 10.0, False),
+    "vf_coef": (0.0, 100.0, False), "max_grad_norm": (0.0, 1e6, True),
+    "sde_sample_freq": (-1, 10**7, False), "target_kl": (0.0, 10.0, True),
+    "stats_window_size": (1, 10**6, False), "buffer_size": (1, 10**8, False),
+    "learning_starts": (0, 10**9, False), "tau": (0.0, 1.0, True),
+    "gradient_steps": (-1, 10**6, False), "target_update_interval": (1, 10**7, False),
+    "policy_delay": (1, 10**4, False), "target_policy_noise": (0.0, 10.0, False),
+    "target_noise_clip": (0.0, 10.0, False),
+}
+# activation_fn by name (a YAML cannot hold a torch class; build_model maps the name)
+ACTIVATIONS = {"tanh": "Tanh", "relu": "ReLU", "elu": "ELU", "leaky_relu": "LeakyReLU",
+               "gelu": "GELU", "silu": "SiLU"}
+# the policy constructor's arguments that the algorithm passes itself
+_POLICY_OWN = ("self", "observation_space", "action_space", "lr_schedule")
+
+
+def _check_range(algo: str, name: str, value: Any) -> None:
+    """A numeric hyperparameter within ``RANGES`` (after its kind was checked)."""
+    lo, hi, open_lo = RANGES[name]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+            not math.isfinite(value):
+        raise ValueError(f"{algo} hyperparameter {name} = {value!r} must be a finite number")
+    if (value <= lo if open_lo else value < lo) or value > hi or (
+            name == "gradient_steps" and value == 0):
+        low = f"({lo:g}" if open_lo else f"[{lo:g}"
+        extra = " (or -1: as many as steps collected; not 0)" \
+            if name == "gradient_steps" else ""
+        raise ValueError(f"{algo} hyperparameter {name} = {value!r} is out of range: "
+                         f"allowed {low}, {hi:g}]{extra}")
+
+
+def _check_ent_coef(algo: str, value: Any) -> None:
+    """SAC's ent_coef: a number >= 0, 'auto' or 'auto_<initial value>'."""
+    if isinstance(value, str):
+        ok = value == "auto" or (value.startswith("auto_") and _is_positive(value[5:]))
+        if not ok:
+            raise ValueError(f"{algo} hyperparameter ent_coef = {value!r} is not allowed: a "
+                             "number >= 0, 'auto' or 'auto_<initial value>'")
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not \
+            math.isfinite(value):
+        raise ValueError(f"{algo} hyperparameter ent_coef = {value!r} must be a number >= 0 or "
+                         "'auto'")
+    _check_range(algo, "ent_coef", value)
+
+
+def _is_positive(text: str) -> bool:
+    try:
+        return math.isfinite(float(text)) and float(text) > 0.0
+    except ValueError:
+        return False
+
+
+def _check_net_arch(v: Any) -> bool:
+    def layers(x: Any) -> bool:
+        return isinstance(x, list) and all(
+            isinstance(n, int) and not isinstance(n, bool) and 1 <= n <= 65536 for n in x)
+
+    return layers(v) or (isinstance(v, dict) and bool(v) and set(v) <= {"pi", "vf", "qf"}
+                         and all(layers(x) for x in v.values()))
+
+
+def check_policy_kwargs(algo: str, policy_cls: type, kwargs: Any) -> None:
+    """``policy_kwargs`` against the policy class's constructor: known keys only, each of its
+    default's kind; ``net_arch`` a list of layer sizes (or {pi, vf / qf: lists}),
+    ``activation_fn`` a name of ``ACTIVATIONS``; class-valued keywords refused."""
+    params = inspect.signature(policy_cls.__init__).parameters
+    allowed = {k: p.default for k, p in params.items() if k not in _POLICY_OWN}
+    where = f"{algo} policy_kwargs"
+    for name, value in kwargs.items():
+        if name not in allowed:
+            raise ValueError(f"{where}: unknown key {name!r}; allowed: {sorted(allowed)}")
+        default = allowed[name]
+        if name == "net_arch":
+            if not _check_net_arch(value):
+                raise ValueError(f"{where}: net_arch = {value!r} must be a list of layer sizes "
+                                 "(integers in [1, 65536]) or a mapping {pi: [...], vf: [...]}")
+        elif name == "activation_fn":
+            if value not in ACTIVATIONS:
+                raise ValueError(f"{where}: activation_fn = {value!r} is not allowed: use one "
+                                 f"of {sorted(ACTIVATIONS)}")
+        elif isinstance(default, type) or name.endswith("_class"):
+            raise ValueError(f"{where}: {name} takes a Python class, which a YAML or the "
+                             "command line cannot give; leave it at its default")
+        elif name.endswith("_kwargs"):
+            if not isinstance(value, dict):
+                raise ValueError(f"{where}: {name} = {value!r} must be a mapping")
+        else:
+            _check_kind(where, name, value, default)
+
+
 @dataclass(frozen=True)
 class AgentConfig:
     """What ``train`` needs besides the env: the algorithm and its keywords."""
@@ -148,13 +256,65 @@ class AgentConfig:
         if self.curriculum is not None:
             check_curriculum(self.curriculum)
         params = inspect.signature(cls.__init__).parameters
-        allowed = set(params) - {"self", "policy", "env"}
+        allowed = {k for k in params if not k.startswith("_")} - {"self", "policy",
+                                                                  *TRAINER_OWNED}
+        for name in self.algo_kwargs:
+            if name in TRAINER_OWNED:
+                raise ValueError(f"{self.algo} hyperparameter {name} is set by steer-env train: "
+                                 f"{TRAINER_OWNED[name]}")
+            if name.startswith("_"):
+                raise ValueError(f"{self.algo} hyperparameter {name} is a private keyword of "
+                                 f"{cls.__name__}, not a hyperparameter")
+            if name in OBJECT_KEYWORDS:
+                raise ValueError(f"{self.algo} hyperparameter {name} takes a Python object, "
+                                 "which a YAML or the command line cannot give")
         unknown = sorted(set(self.algo_kwargs) - allowed)
         if unknown:
             raise ValueError(f"unknown {self.algo} hyperparameter(s) {unknown}; allowed: "
-                             f"{sorted(allowed)} and {[*_OWN_KEYS, 'callback']}")
+                             f"{sorted(allowed - set(OBJECT_KEYWORDS))} and "
+                             f"{[*_OWN_KEYS, 'callback']}")
+        policies = getattr(cls, "policy_aliases", {})
+        if self.policy not in policies:
+            raise ValueError(f"policy = {self.policy!r} is not a policy of {self.algo}: use one "
+                             f"of {sorted(policies)}")
         for name, value in self.algo_kwargs.items():
+            if name == "ent_coef" and isinstance(params[name].default, str):
+                _check_ent_coef(self.algo, value)
+                continue
+            if name == "target_entropy":
+                if value != "auto" and (isinstance(value, bool) or not isinstance(
+                        value, (int, float)) or not math.isfinite(value)):
+                    raise ValueError(f"{self.algo} hyperparameter target_entropy = {value!r} "
+                                     "must be 'auto' or a finite number")
+                continue
             _check_kind(self.algo, name, value, params[name].default)
+            if name == "train_freq":
+                n = value[0] if isinstance(value, (list, tuple)) else value
+                if n < 1:
+                    raise ValueError(f"{self.algo} hyperparameter train_freq = {value!r} is out "
+                                     "of range: allowed integers >= 1 (or [n >= 1, unit])")
+            if name in RANGES and value is not None:
+                _check_range(self.algo, name, value)
+            if name == "policy_kwargs":
+                check_policy_kwargs(self.algo, policies[self.policy], value)
+        self._check_batch()
+
+    def _check_batch(self) -> None:
+        """What SB3 asserts only once the model is built: an on-policy rollout of more than
+        one step, and a mini-batch of at least two for the advantage normalisation."""
+        if self.algo not in ("ppo", "recurrent_ppo"):
+            return
+        kw = self.algo_kwargs
+        cls = algo_class(self.algo)
+        defaults = inspect.signature(cls.__init__).parameters
+        n_steps = kw.get("n_steps", defaults["n_steps"].default)
+        batch = kw.get("batch_size", defaults["batch_size"].default)
+        if n_steps * self.n_envs < 2:
+            raise ValueError(f"{self.algo}: n_steps x n_envs = {n_steps} x {self.n_envs} must "
+                             "be at least 2 (one rollout of one step cannot be learned from)")
+        if batch < 2:
+            raise ValueError(f"{self.algo} hyperparameter batch_size = {batch} is out of range: "
+                             "allowed [2, 1e7] (the advantages are normalised per mini-batch)")
 
     @classmethod
     def from_dict(cls, algo: str, block: dict[str, Any]) -> AgentConfig:
@@ -181,7 +341,17 @@ def load_config(algo: str, env_id: str, path: str | Path | None = None,
     p = Path(path) if path is not None else HYPERPARAMS_DIR / f"{algo.lower()}.yml"
     if not p.is_file():
         raise ValueError(f"hyperparameter file {str(p)!r} does not exist")
-    data = yaml.safe_load(p.read_text()) or {}
+    try:
+        data = yaml.safe_load(p.read_text(encoding="utf-8")) or {}
+    except yaml.YAMLError as exc:
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ValueError(f"{p}: not a hyperparameter file steer-env train reads ({problem}"
+                         f"{where}); plain YAML only: tags such as !!python/object are refused"
+                         ) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{p}: unreadable ({exc})") from None
     if not isinstance(data, dict):
         raise ValueError(f"{p}: expected a mapping of env ids to hyperparameters")
     block = {**(data.get("default") or {}), **(data.get(env_id) or {})}

@@ -30,8 +30,8 @@ from agents.policy_io import read_meta
 from baselines.controller import CellContext, PolicyController
 from baselines.rollout import make_env, run_cell, run_episode, summarise_cell
 from steer_env.envs.registry import ENV_IDS
-from steer_env.io import atomic_savefig, atomic_write_json, atomic_write_text
-from steer_env.provenance import provenance
+from steer_env.io import atomic_savefig, atomic_write_json, atomic_write_text, output_dir
+from steer_env.provenance import provenance, provenance_line
 from steer_env.quantities import FREEPLAY, FRICTION, Cell
 from steer_env.tracks import DEFAULT_SPEED_KMH
 
@@ -82,6 +82,11 @@ def evaluate(
         raise ValueError(f"draws = {draws} is out of range: allowed [0, 100000]")
     if not freeplay_grid or not friction_grid:
         raise ValueError("the freeplay and friction grids must not be empty")
+    for q, grid in ((FREEPLAY, freeplay_grid), (FRICTION, friction_grid)):
+        twice = sorted({float(v) for v in grid if list(grid).count(v) > 1})
+        if twice:  # a value given twice would run (and be reported) twice
+            raise ValueError(f"{q.flag}: {twice} given twice")
+    out = run if out_dir is None else output_dir("--out-dir", out_dir)
     if not meta.get("complete", False):
         warnings.warn(f"{run}: the run is incomplete ({meta.get('timesteps_done', 0)} of "
                       f"{meta.get('timesteps_total')} steps); evaluating its last checkpoint",
@@ -116,7 +121,6 @@ def evaluate(
                         "failures": s["failures"], "seed": first}
     for env in envs.values():
         env.close()
-    out = Path(out_dir) if out_dir is not None else run
     write_tables(cells, meta, out, seed, episodes, draw_summary)
     if plot and worst is not None:
         plot_episode(ctrl, meta, worst[1], out / "eval_worst.png", seed)
@@ -178,6 +182,7 @@ def write_tables(cells: list[CellResult], meta: dict[str, Any], out: Path, seed:
                   f"{'∞' if jw is None else f'{jw:.3f}'}."]
     atomic_write_text(out / "eval.md", "\n".join(lines) + "\n")
     buf = io.StringIO()
+    buf.write(provenance_line(prov["command"]) + "\n")
     w = csv.writer(buf)
     w.writerow(["freeplay_rad", "friction_nm", "episodes", "success_rate", "mean_return",
                 "jw_feasible_mean"])

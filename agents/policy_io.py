@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.config import AgentConfig, algo_class
+from agents.config import ACTIVATIONS, AgentConfig, algo_class
 from steer_env.io import atomic_write_bytes
 
 PARAMS = "params.pt"
@@ -212,6 +212,13 @@ def build_model(meta: dict[str, Any], venv: Any, *, for_training: bool, seed: in
     ``tensorboard_log`` when given)."""
     cfg = AgentConfig.from_dict(meta["algo"], dict(meta["config"]))
     kwargs = dict(cfg.algo_kwargs)
+    pk = kwargs.get("policy_kwargs")
+    if isinstance(pk, dict) and isinstance(pk.get("activation_fn"), str):
+        import torch
+
+        # train.json names the activation (``config.ACTIVATIONS``); the policy takes its class
+        kwargs["policy_kwargs"] = {**pk, "activation_fn": getattr(
+            torch.nn, ACTIVATIONS[pk["activation_fn"]])}
     if tensorboard_log is not None:
         kwargs["tensorboard_log"] = tensorboard_log
     if not for_training:

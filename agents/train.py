@@ -24,9 +24,7 @@ friction_nm=0`` for nominal training.
 from __future__ import annotations
 
 import csv
-import fcntl
 import io
-import os
 import signal
 import time
 from collections.abc import Iterator
@@ -50,11 +48,11 @@ from agents.policy_io import (
     save_normalisation,
     save_params,
 )
-from steer_env.io import atomic_write_json, atomic_write_text, storage_error
-from steer_env.provenance import provenance
+from steer_env.io import LOCK as LOCK
+from steer_env.io import atomic_write_json, atomic_write_text, dir_lock, output_dir
+from steer_env.provenance import provenance, provenance_line
 
 CURVES = "curves.csv"
-LOCK = ".lock"
 CURVE_FIELDS = ("timesteps", "wall_s", "eval_success_rate", "eval_mean_return",
                 "eval_mean_jw_success", "rollout_success_rate", "gate_widen_m")
 
@@ -71,29 +69,10 @@ class Interrupted(Exception):
 @contextmanager
 def run_lock(run: Path) -> Iterator[None]:
     """An exclusive lock on the run directory for this process's life (released on exit or
-    crash by the OS); a second trainer gets a ValueError naming the holder's PID."""
-    try:
-        run.mkdir(parents=True, exist_ok=True)
-        fd = os.open(run / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
-    except OSError as exc:
-        raise storage_error(f"run_dir {str(run)!r}: cannot create it or its {LOCK} file",
-                            exc) from exc
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
-            raise ValueError(f"run_dir {str(run)!r} is in use by another trainer (PID "
-                             f"{holder})") from None
-        try:
-            os.ftruncate(fd, 0)
-            os.pwrite(fd, str(os.getpid()).encode(), 0)
-        except OSError as exc:
-            raise storage_error(f"run_dir {str(run)!r}: cannot write its {LOCK} file",
-                                exc) from exc
+    crash by the OS; ``steer_env.io.dir_lock``, the sweeps' lock too); a second trainer gets a
+    ValueError naming the holder's PID."""
+    with dir_lock(run, "run_dir", "another trainer"):
         yield
-    finally:
-        os.close(fd)
 
 
 def make_training_env(env_id: str, cfg: AgentConfig, seed: int, env_kwargs: dict[str, Any],
@@ -138,6 +117,7 @@ def save_checkpoint(model: Any, run_dir: Path, meta: dict[str, Any], timesteps: 
 
 def _write_curves(path: Path, rows: list[dict[str, Any]]) -> None:
     buf = io.StringIO()
+    buf.write(provenance_line() + "\n")  # the command that (last) trained the run
     w = csv.DictWriter(buf, fieldnames=CURVE_FIELDS)
     w.writeheader()
     w.writerows(rows)
@@ -150,7 +130,8 @@ def read_curves(run: Path) -> list[dict[str, float]]:
     if not path.is_file():
         return []
     with path.open() as fh:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(fh)]
+        lines = (line for line in fh if not line.startswith("#"))  # the provenance line
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(lines)]
 
 
 def rollout(model: Any, venv: Any, max_steps: int = 100_000) -> dict[str, Any]:
@@ -330,7 +311,7 @@ def train(
     cores; None keeps the libraries' defaults). ``command``: what to record as the command
     that made the run (default: this process's ``steer-env`` command line).
     """
-    run = Path(run_dir)
+    run = output_dir("run_dir", run_dir)  # '' is refused, never the current directory
     for name, v, lo, hi in (("checkpoint_every", checkpoint_every, 1, 10**9),
                             ("eval_every", eval_every, 0, 10**9),
                             ("eval_episodes", eval_episodes, 1, 4096)):

@@ -14,14 +14,16 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
 from baselines.controller import CellContext, Controller, ControllerFactory, OpenLoopSignal
 from baselines.sinusoid import TwoPulse
+from steer_env import records as rec
 from steer_env.io import atomic_write_json
 from steer_env.params import SteeringParams
+from steer_env.provenance import provenance
 from steer_env.quantities import static_friction_nm
 
 # results/paper beside the package (a source checkout); absent in an installed wheel
@@ -29,6 +31,27 @@ PAPER_DIR = Path(__file__).resolve().parents[1] / "results" / "paper"
 # the paper's two manoeuvres (results/paper/fig12_<manoeuvre>.json) and the track each runs on
 PAPER_MANOEUVRES = {"avoiding": "iso3888-2", "overtaking": "overtaking"}
 _MANOEUVRE_OF = {track: name for name, track in PAPER_MANOEUVRES.items()}
+# 2: a cell's signal file holds its key (the cell and the optimiser's config) and provenance
+SIGNAL_VERSION = 2
+# cells optimised together (one kernel call per generation) between two checkpoints: each
+# chunk's signals are written as soon as it ends, so an interrupted sweep keeps them
+SIGNAL_CHUNK = 8
+# a signal file without a key (written before SIGNAL_VERSION 2) is used only if its stored Jw
+# and terms replay on its cell to this relative tolerance (a file of another cell does not)
+REPLAY_RTOL = 1e-6
+# the per-cell optimisation's config (None: the default ``OptimiseConfig``; tests set a tiny one)
+CELL_CONFIG: Any = None
+TWO_PULSE = rec.record({k: rec.number() for k in ("t1_s", "a1_rad", "f1_hz", "t2_s", "a2_rad",
+                                                  "f2_hz")})
+
+
+def _json(v: Any) -> Any:
+    return json.loads(json.dumps(v, sort_keys=True, default=str))
+
+
+def _stat(path: Path) -> tuple[int, int]:
+    st = path.stat()
+    return st.st_mtime_ns, st.st_size
 
 
 # --- stored optimised signals ---------------------------------------------------------------------
@@ -36,28 +59,50 @@ def _close(a: float, b: float) -> bool:
     return abs(a - b) <= 1e-9 * max(1.0, abs(a), abs(b))
 
 
+_FIG12_CELL = rec.record({"params": TWO_PULSE, "freeplay_rad": rec.number(0.0),
+                          "friction_nm": rec.number(0.0),
+                          "own_terms": rec.mapping_of(rec.number(0.0))})
+_PAPER_READ: dict[str, tuple[tuple[int, int], dict[tuple[float, float], dict[str, Any]]]] = {}
+
+
+def _check_fig12(data: Any) -> dict[str, Any]:
+    d = rec.check(data, {"speed_kmh": rec.number(0.0), "cells": rec.list_of(_FIG12_CELL)})
+    for i, c in enumerate(d["cells"]):
+        try:
+            jw = _parse_float(c.get("own_jw"))
+        except (TypeError, ValueError):
+            raise rec.BadRecord(f"cells[{i}].own_jw = {c.get('own_jw')!r} is not a Jw") from None
+        if math.isnan(jw) or jw < 0.0:
+            raise rec.BadRecord(f"cells[{i}].own_jw = {c.get('own_jw')!r} is not a Jw")
+    return d
+
+
 def paper_cell_optima(track: str, paper_dir: Path | None = None) -> dict[tuple[float, float],
                                                                         dict[str, Any]]:
     """The Fig. 12 optima of a track (its own model's Jw on the diagonal), from
     ``results/paper/fig12_<manoeuvre>.json``: {(freeplay_rad, friction_nm): {"signal": TwoPulse,
-    "jw": float, "terms": dict, "speed_kmh": float}}; empty when the file does not exist."""
+    "jw": float, "terms": dict, "speed_kmh": float}}; empty when the file does not exist, or
+    (after a warning naming it) when it is not a sound Fig. 12 file."""
     man = _MANOEUVRE_OF.get(track)
     path = (paper_dir or PAPER_DIR) / f"fig12_{man}.json"
     if man is None or not path.is_file():
         return {}
-    data = json.loads(path.read_text(encoding="utf-8"))
+    stamp = _stat(path)
+    hit = _PAPER_READ.get(str(path))
+    if hit is not None and hit[0] == stamp:  # read (and warned about) once per version
+        return hit[1]
+    data = rec.read_checked(path, _check_fig12, "Fig. 12 file", then="its cells' optima are "
+                            "optimised instead")
     out: dict[tuple[float, float], dict[str, Any]] = {}
-    for c in data["cells"]:
-        p = c["params"]
-        jw = _parse_float(c["own_jw"])
+    for c in (data or {}).get("cells", []):
         out[(float(c["freeplay_rad"]), float(c["friction_nm"]))] = {
-            "signal": TwoPulse(p["t1_s"], p["a1_rad"], p["f1_hz"], p["t2_s"], p["a2_rad"],
-                               p["f2_hz"]),
-            "jw": jw,
+            "signal": TwoPulse(**c["params"]),
+            "jw": _parse_float(c["own_jw"]),
             "terms": dict(c["own_terms"]),
             "speed_kmh": float(data["speed_kmh"]),
             "source": str(path),
         }
+    _PAPER_READ[str(path)] = (stamp, out)
     return out
 
 
@@ -89,17 +134,25 @@ def signal_cache_path(ctx: CellContext, kind: str, cell: bool) -> Path | None:
     return ctx.cache_dir / f"{stem}.json"
 
 
-def _load_signal(path: Path | None) -> dict[str, Any] | None:
-    if path is None or not path.is_file():
-        return None
-    data = json.loads(path.read_text(encoding="utf-8"))
-    data["signal"] = TwoPulse(**data["params"])
-    return data
+def cell_config() -> Any:
+    """The per-cell optimisation's ``OptimiseConfig`` (``CELL_CONFIG`` or the default)."""
+    from baselines.optimise import OptimiseConfig
+
+    return CELL_CONFIG if CELL_CONFIG is not None else OptimiseConfig()
 
 
-def _save_signal(path: Path | None, signal: TwoPulse, **extra: Any) -> None:
-    if path is not None:
-        atomic_write_json(path, {"params": signal.as_dict(), **extra})
+def signal_key(ctx: CellContext, kind: str, config: Any) -> dict[str, Any]:
+    """What a cell's signal file holds the answer to: the cell and the optimiser's config."""
+    return _json({"version": SIGNAL_VERSION, "kind": kind, "track": ctx.track,
+                  "speed_kmh": ctx.speed_kmh, "freeplay_rad": ctx.freeplay_rad,
+                  "friction_nm": ctx.friction_nm, "static_ratio": ctx.static_ratio,
+                  "config": config.as_dict()})
+
+
+_SIGNAL_FILE = {"params": TWO_PULSE, "jw": rec.nullable(rec.number(0.0)),
+                "terms": rec.mapping_of(rec.number(0.0))}
+# files read and checked this process: path -> ((mtime, size), the data)
+_VERIFIED: dict[str, tuple[tuple[int, int], dict[str, Any]]] = {}
 
 
 def _steering(ctx: CellContext) -> SteeringParams:
@@ -108,39 +161,127 @@ def _steering(ctx: CellContext) -> SteeringParams:
                                                                 ctx.static_ratio))
 
 
-def optimise_cells(contexts: Iterable[CellContext], kind: str = "optimum-cell") -> None:
+def _replays(items: Sequence[tuple[CellContext, dict[str, Any]]]) -> list[bool]:
+    """Whether each (cell, file data) pair's stored Jw and terms are what its signal gives on
+    that cell (one kernel call per track and speed)."""
+    import numpy as np
+
+    from baselines.evaluation import evaluate, make_spec
+    from steer_env.batch import control_segments
+    from steer_env.simulate import TERM_NAMES
+
+    ok = [False] * len(items)
+    groups: dict[tuple[str, float, float, float], list[int]] = {}
+    for i, (ctx, data) in enumerate(items):
+        cfg = data.get("config") or {}
+        key = (ctx.track, ctx.speed_kmh, float(cfg.get("signal_dt", 0.01)),
+               float(cfg.get("dt", 1e-3)))
+        groups.setdefault(key, []).append(i)
+    for (track, speed, sdt, dt), idx in groups.items():
+        specs = [make_spec(track, speed, _steering(items[i][0])) for i in idx]
+        t = np.arange(control_segments(specs, sdt) + 1) * sdt
+        rows = np.stack([TwoPulse(**items[i][1]["params"])(t) for i in idx])
+        ev = evaluate(rows, specs, sdt, dt)
+        for k, i in enumerate(idx):
+            data = items[i][1]
+            stored = [_parse_float(data["jw"]), *(float(data["terms"].get(n, math.nan))
+                                                  for n in TERM_NAMES)]
+            got = [float(ev.jw[k]), *(float(v) for v in ev.terms[k])]
+            ok[i] = all(a == b or math.isclose(a, b, rel_tol=REPLAY_RTOL, abs_tol=1e-300)
+                        for a, b in zip(stored, got, strict=True))
+    return ok
+
+
+def _read_signals(contexts: Sequence[CellContext], kind: str,
+                  warn: Callable[[str], None] = print) -> list[dict[str, Any] | None]:
+    """Each context's cached signal (its file's data with ``"signal"``), or None where there is
+    none, or (after a warning naming the file) where the file is not sound: unreadable, a field
+    missing or out of range, the key of another cell or config, or, for a file without a key,
+    a stored Jw that its signal does not replay on the cell."""
+    out: list[dict[str, Any] | None] = [None] * len(contexts)
+    legacy: list[tuple[int, Path, tuple[int, int], dict[str, Any]]] = []
+    cfg = None
+    for i, ctx in enumerate(contexts):
+        path = signal_cache_path(ctx, kind, True)
+        if path is None or not path.is_file():
+            continue
+        stamp = _stat(path)
+        hit = _VERIFIED.get(str(path))
+        if hit is not None and hit[0] == stamp:
+            out[i] = hit[1]
+            continue
+        data = rec.read_checked(path, lambda d: rec.check(d, _SIGNAL_FILE), "cached signal",
+                                warn, then="re-optimising it")
+        if data is None:
+            continue
+        if "key" not in data:
+            legacy.append((i, path, stamp, data))
+            continue
+        cfg = cfg or cell_config()
+        want = signal_key(ctx, kind, cfg)
+        if data["key"] != want:
+            diff = sorted(k for k in want if data["key"].get(k) != want[k]) \
+                if isinstance(data["key"], dict) else ["key"]
+            warn(f"warning: {path} holds the signal of another problem (its {', '.join(diff)} "
+                 "differ); re-optimising it")
+            continue
+        data["signal"] = TwoPulse(**data["params"])
+        _VERIFIED[str(path)] = (stamp, data)
+        out[i] = data
+    if legacy:
+        for (i, path, stamp, data), good in zip(legacy, _replays(
+                [(contexts[i], d) for i, _, _, d in legacy]), strict=True):
+            if not good:
+                warn(f"warning: {path} is not a sound cached signal (its stored Jw does not "
+                     "replay on its cell: a file of another cell?); re-optimising it")
+                continue
+            data["signal"] = TwoPulse(**data["params"])
+            _VERIFIED[str(path)] = (stamp, data)
+            out[i] = data
+    return out
+
+
+def _save_signal(path: Path | None, signal: TwoPulse, **extra: Any) -> None:
+    if path is not None:
+        atomic_write_json(path, {"params": signal.as_dict(), **extra,
+                                 "provenance": provenance()})
+
+
+def optimise_cells(contexts: Iterable[CellContext], kind: str = "optimum-cell",
+                   log: Callable[[str], None] | None = None) -> int:
     """Optimise the two-pulse signal of every cell that has neither a Fig. 12 optimum nor a
-    cached one, concurrently (one kernel call per generation), default ``OptimiseConfig``;
-    results cached in each context's ``cache_dir``."""
-    from baselines.optimise import (
-        OptimiseConfig,
-        Problem,
-        default_family,
-        make_spec,
-        optimise_many,
-    )
+    sound cached one (``cell_config()``), ``SIGNAL_CHUNK`` cells at a time (one kernel call
+    per generation for a chunk), each chunk's signals cached in the contexts' ``cache_dir`` as
+    soon as it ends: an interrupted sweep keeps every finished chunk. The numbers do not depend
+    on the chunking (each problem's CMA-ES has its own seeds; kernel rows are independent).
+    Returns how many signals were optimised."""
+    from baselines.optimise import Problem, default_family, make_spec, optimise_many
 
     todo: list[CellContext] = []
     for ctx in contexts:
-        if _paper_cell(ctx) is None and _load_signal(signal_cache_path(ctx, kind, True)) is None \
-                and ctx not in todo:
+        if _paper_cell(ctx) is None and ctx not in todo:
             todo.append(ctx)
+    todo = [c for c, d in zip(todo, _read_signals(todo, kind), strict=True) if d is None]
     if not todo:
-        return
-    cfg = OptimiseConfig()
-    problems = []
-    for ctx in todo:
-        spec = make_spec(ctx.track, ctx.speed_kmh, _steering(ctx))
-        problems.append(Problem(spec=spec, family=default_family(spec), seed=cfg.seed,
-                                label=f"{ctx.track} fp {ctx.freeplay_rad:g} fr "
-                                      f"{ctx.friction_nm:g}"))
-    results = optimise_many(problems, cfg, resimulate=False)
-    for ctx, r in zip(todo, results, strict=True):
-        sig = TwoPulse.from_array(r.params)
-        _save_signal(signal_cache_path(ctx, kind, True), sig,
-                     jw=r.jw if r.feasible else None, terms=r.terms, failure=r.failure,
-                     source="baselines.optimise.optimise_many, default OptimiseConfig",
-                     config=cfg.as_dict())
+        return 0
+    cfg = cell_config()
+    for k in range(0, len(todo), SIGNAL_CHUNK):
+        chunk = todo[k:k + SIGNAL_CHUNK]
+        if log is not None:
+            log(f"optimising signals {k + 1}-{k + len(chunk)} of {len(todo)} ({kind})")
+        problems = []
+        for ctx in chunk:
+            spec = make_spec(ctx.track, ctx.speed_kmh, _steering(ctx))
+            problems.append(Problem(spec=spec, family=default_family(spec), seed=cfg.seed,
+                                    label=f"{ctx.track} fp {ctx.freeplay_rad:g} fr "
+                                          f"{ctx.friction_nm:g}"))
+        results = optimise_many(problems, cfg, resimulate=False)
+        for ctx, r in zip(chunk, results, strict=True):
+            _save_signal(signal_cache_path(ctx, kind, True), TwoPulse.from_array(r.params),
+                         key=signal_key(ctx, kind, cfg), jw=r.jw if r.feasible else None,
+                         terms=r.terms, failure=r.failure,
+                         source="baselines.optimise.optimise_many", config=cfg.as_dict())
+    return len(todo)
 
 
 def _paper_cell(ctx: CellContext) -> dict[str, Any] | None:
@@ -159,18 +300,24 @@ def cell_optimum_signal(ctx: CellContext) -> tuple[TwoPulse, dict[str, Any]]:
     c = _paper_cell(ctx)
     if c is not None:
         return c["signal"], {"source": c["source"], "jw": c["jw"]}
-    path = signal_cache_path(ctx, "optimum-cell", True)
-    data = _load_signal(path)
-    if data is None:
+    data = _read_signals([ctx], "optimum-cell")[0]
+    if data is None and ctx.cache_dir is not None:
         optimise_cells([ctx])
-        data = _load_signal(path)
+        data = _read_signals([ctx], "optimum-cell")[0]
     if data is None:  # no cache directory: optimise without caching
         from baselines.optimise import optimise
 
-        r = optimise(ctx.track, ctx.speed_kmh, steering=_steering(ctx))
+        r = optimise(ctx.track, ctx.speed_kmh, steering=_steering(ctx), config=cell_config())
         return TwoPulse.from_array(r.params), {"source": "baselines.optimise.optimise",
                                                "jw": r.jw}
-    return data["signal"], {k: v for k, v in data.items() if k not in ("signal", "params")}
+    return data["signal"], {k: v for k, v in data.items()
+                            if k not in ("signal", "params", "key", "provenance", "config")}
+
+
+def _signal_identity(kind: str, sig: TwoPulse) -> dict[str, Any]:
+    """A signal controller's identity for the unit caches (``experiments.grid.cache``): what it
+    plays. Played by ``OpenLoopSignal`` at its default rate (the code version covers that)."""
+    return {"kind": kind, "signal": sig.as_dict()}
 
 
 class _OptimumCell:
@@ -184,6 +331,9 @@ class _OptimumCell:
     def cache_paths(self, contexts: Iterable[CellContext]) -> set[Path]:
         """The signal caches this factory reads for these cells."""
         return {p for c in contexts if (p := signal_cache_path(c, "optimum-cell", True))}
+
+    def identity(self, ctx: CellContext) -> dict[str, Any]:
+        return _signal_identity("optimum-cell", cell_optimum_signal(ctx)[0])
 
     def __call__(self, ctx: CellContext) -> Controller:
         sig, meta = cell_optimum_signal(ctx)
@@ -201,6 +351,9 @@ class _OptimumNominal:
     def cache_paths(self, contexts: Iterable[CellContext]) -> set[Path]:
         """The signal caches this factory reads for these cells."""
         return {p for c in contexts if (p := signal_cache_path(_nominal(c), "optimum-cell", True))}
+
+    def identity(self, ctx: CellContext) -> dict[str, Any]:
+        return _signal_identity("optimum-nominal", cell_optimum_signal(_nominal(ctx))[0])
 
     def __call__(self, ctx: CellContext) -> Controller:
         sig, meta = cell_optimum_signal(_nominal(ctx))
@@ -245,6 +398,9 @@ class _Robust:
                 seen.add(key)
                 self.signal(c)
 
+    def identity(self, ctx: CellContext) -> dict[str, Any]:
+        return _signal_identity(f"robust-{self.objective}", self.signal(ctx)[0])
+
     def __call__(self, ctx: CellContext) -> Controller:
         sig, meta = self.signal(ctx)
         return OpenLoopSignal(sig, name=f"robust-{self.objective}",
@@ -255,6 +411,11 @@ class _Driver:
     """Factory of ``driver``: the preview LQR driver (gains depend on the speed only)."""
 
     ship_controller = True  # a small object (gains are computed at reset)
+
+    def identity(self, ctx: CellContext) -> dict[str, Any]:
+        from baselines.driver import PreviewDriver
+
+        return {"kind": "driver", **PreviewDriver().meta}
 
     def __call__(self, ctx: CellContext) -> Controller:
         from baselines.driver import PreviewDriver
@@ -275,5 +436,5 @@ ALIASES: dict[str, str] = {"optimum": "optimum-nominal"}
 
 
 __all__ = ["ALIASES", "DEFAULT_CONTROLLERS", "NAMED_CONTROLLERS", "PAPER_DIR", "PAPER_MANOEUVRES",
-           "cell_optimum_signal", "optimise_cells", "paper_cell_optima", "paper_optimum_jw",
-           "signal_cache_path"]
+           "SIGNAL_CHUNK", "cell_config", "cell_optimum_signal", "optimise_cells",
+           "paper_cell_optima", "paper_optimum_jw", "signal_cache_path", "signal_key"]

@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -308,22 +308,38 @@ def robust_signal(track: str, speed_kmh: float, objective: str,
     """The robust signal of a track and speed over the paper's 3x3 grid: read from
     ``cache_dir`` if there, else optimised (``ROBUST_CONFIG``, screening ``x0`` too) and cached
     (atomically)."""
-    import json
-
     from steer_env.provenance import provenance
 
     path = None if cache_dir is None else robust_cache_path(cache_dir, track, speed_kmh,
                                                             objective)
-    if path is not None and path.is_file():
-        data = json.loads(path.read_text(encoding="utf-8"))
-        return TwoPulse(**data["params"]), {k: v for k, v in data.items() if k != "params"}
+    data = None if path is None else read_robust(path, track, speed_kmh, objective)
+    if data is not None:
+        return TwoPulse(**data["params"]), {k: v for k, v in data.items()
+                                            if k not in ("params", "provenance")}
     r = optimise_robust(track, speed_kmh, objective, x0=x0)
     summary = r.summary()
     if path is not None:
-        atomic_write_json(path, {**summary, "provenance": provenance(
-            f"baselines.robust.optimise_robust({track!r}, {speed_kmh!r}, {objective!r})",
-            r.config["seed"])})
+        atomic_write_json(path, {**summary, "provenance": provenance(seed=r.config["seed"])})
     return r.signal, {k: v for k, v in summary.items() if k != "params"}
+
+
+def read_robust(path: Path, track: str, speed_kmh: float, objective: str) -> dict[str, Any] | None:
+    """A cached robust signal, checked (``steer_env.records``): its parameters, and that it was
+    optimised for this track, speed and objective; None when absent or (after a warning
+    naming the file) not sound."""
+    from steer_env import records as rec
+
+    def check(d: Any) -> dict[str, Any]:
+        d = rec.check(d, {"params": rec.record({f.name: rec.number() for f in fields(TwoPulse)}),
+                          "track": rec.text,
+            "speed_kmh": rec.number(0.0), "objective": rec.text})
+        if (d["track"], d["objective"]) != (track, objective) or \
+                not math.isclose(d["speed_kmh"], speed_kmh, rel_tol=1e-12):
+            raise rec.BadRecord(f"it holds the {d['objective']} signal of {d['track']} at "
+                                f"{d['speed_kmh']:g} km/h")
+        return d
+
+    return rec.read_checked(path, check, f"robust-{objective} signal", then="re-optimising it")
 
 
 __all__ = ["OBJECTIVES", "ROBUST_CONFIG", "RobustResult", "optimise_robust", "robust_signal"]

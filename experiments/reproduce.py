@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import contextlib
 import importlib.util
-import json
 import os
 import time
 import warnings
@@ -114,6 +113,8 @@ def find_agents(names: Sequence[str], agents_dir: str | Path) -> tuple[list[Agen
     """The agents of ``names`` in ``agents_dir`` that can run here, and one note per skip
     (no ``train.json`` or weights, or the ``rl`` extra missing)."""
 
+    from steer_env import records as rec
+
     found: list[Agent] = []
     notes: list[str] = []
     missing_rl: list[str] = []
@@ -123,8 +124,13 @@ def find_agents(names: Sequence[str], agents_dir: str | Path) -> tuple[list[Agen
         if not meta_path.is_file() or not (run / "params.pt").is_file():
             notes.append(f"{name}: no trained run in {run} (train.json / params.pt), skipped")
             continue
-        meta = json.loads(meta_path.read_text(encoding="utf-8"))
-        algo = str(meta.get("algo", "?"))
+        meta = rec.read_checked(meta_path, lambda d: rec.check(d, {
+            "algo": rec.text, "env_id": rec.text, "env_kwargs": rec.mapping_of(rec.anything),
+            "config": rec.mapping_of(rec.anything)}), "train.json", warn=None)
+        if meta is None or meta["env_id"] not in ENV_IDS:
+            notes.append(f"{name}: {meta_path} is not a sound train.json, skipped")
+            continue
+        algo = meta["algo"]
         need = _RL_MODULES.get(algo, ("torch", "stable_baselines3"))
         if any(importlib.util.find_spec(m) is None for m in need):
             missing_rl.append(name)
@@ -177,17 +183,19 @@ def run_track(track: str, controllers: Sequence[str], out_dir: Path, paper_dir: 
     """``steer-env grid`` on one track into ``out_dir`` (outputs and figures written);
     returns the ``GridResult``."""
     from experiments.grid import GridSpec, run_grid, write_outputs
+    from steer_env.io import dir_lock
 
     spec = GridSpec(track=track, freeplay_rad=tuple(freeplay_rad),
                     friction_nm=tuple(friction_nm))
     signals = out_dir / "signals"
-    if force_signals:
-        _forget_signals(spec, signals, controllers)
-    with _quiet():
-        result = run_grid(spec, controllers, out_dir, backend=backend, progress=progress,
-                          force=force, paper_dir=paper_dir, signals_dir=signals,
-                          backend_options=backend_options)
-    write_outputs(result, out_dir, command=command)
+    with dir_lock(out_dir, "--out-dir", "another sweep"):  # the sweep and its files
+        if force_signals:
+            _forget_signals(spec, signals, controllers)
+        with _quiet():
+            result = run_grid(spec, controllers, out_dir, backend=backend, progress=progress,
+                              force=force, paper_dir=paper_dir, signals_dir=signals,
+                              backend_options=backend_options)
+        write_outputs(result, out_dir, command=command)
     return result
 
 
@@ -200,6 +208,7 @@ def _grids(out: Path, pdir: Path, tracks: Sequence[str], controllers: Sequence[s
                                                 dict[str, str]]:
     """Stage 2 of ``run_reproduce``: (summaries, grid folders, notes, agent labels)."""
     from experiments import headline
+    from experiments.grid.runner import summary
 
     found, notes = find_agents(list(agents), adir) if agents else ([], [])
     for n in notes:
@@ -220,7 +229,10 @@ def _grids(out: Path, pdir: Path, tracks: Sequence[str], controllers: Sequence[s
                         command=f"{command} (stage: steer-env grid --track {track} "
                                 f"--out-dir {gdir})")
         walls[f"grid {track}"] = time.perf_counter() - t0
-        log(f"  {track}: {res.computed} units computed, {res.cached} from the cache")
+        log(f"  {track}: {summary(res)}")
+        if res.removed_stale:
+            log(f"  {track}: removed {len(res.removed_stale)} figures of controllers no longer "
+                f"in the sweep: {', '.join(res.removed_stale)}")
         summaries.append(headline.summarise_track(res.rows, res.spec.as_dict()))
         grid_dirs[track] = gdir
     return summaries, grid_dirs, notes, labels
@@ -255,6 +267,21 @@ def _leaderboard(out: Path, tracks: Sequence[str], command: str,
     write_leaderboard(out, tracks, score=False,
                       command=f"{command} (stage: steer-env leaderboard --no-score)", log=log)
     return headline_sentences([load_score(p) for p in paths])
+
+
+def _frontier_spec(fdir: Path, log: Callable[[str], None]) -> dict[str, Any] | None:
+    """The spec of a frontier sweep's ``grid.json`` (for the README's link), read through the
+    validated reader: None when there is none, or, after a warning naming the file, when it is
+    not a sound grid.json (the link is then left out; nothing else depends on it)."""
+    from steer_env import records as rec
+
+    if not (fdir / "grid.md").is_file():
+        return None
+    axis = rec.list_of(rec.number(0.0), min_len=1)
+    data = rec.read_checked(fdir / "grid.json", lambda d: rec.check(d, {"spec": rec.record(
+        {"freeplay_rad": axis, "friction_nm": axis})}), "grid.json", log,
+        then="the README does not link that sweep")
+    return None if data is None else data["spec"]
 
 
 # --- the whole job --------------------------------------------------------------------------------
@@ -294,17 +321,41 @@ def run_reproduce(
     ``grid/<track>/``, ``README.md``, ``headline.png``); ``agents_dir``: where the shipped run
     directories are (default ``out/agents`` if it exists, else this checkout's
     ``results/agents``); ``paper=False`` skips stage 1 and reads ``paper_dir`` (default
-    ``out/paper`` if it exists, else this checkout's ``results/paper``)."""
-    from experiments import headline, results_readme
-    from steer_env.io import atomic_write_text
-    from steer_env.provenance import provenance
+    ``out/paper`` if it exists, else this checkout's ``results/paper``). The results folder
+    is locked for the job (a second ``reproduce`` on it is refused); SIGINT in any stage
+    raises ``SweepInterrupted`` saying what is kept."""
+    from steer_env.io import dir_lock, output_dir
 
     t_start = time.perf_counter()
-    out = Path(out)
+    out = output_dir("--out", out)
     if not tracks:
         raise ValueError("--tracks: no tracks given")
+    twice = sorted({t for t in tracks if list(tracks).count(t) > 1})
+    if twice:
+        raise ValueError(f"--tracks: {twice} given twice")
+    if agents_dir is not None and str(agents_dir).strip() == "":
+        raise ValueError("--agents-dir: the path is empty; give the folder of the run "
+                         "directories")
     adir = Path(agents_dir) if agents_dir is not None else (
         out / "agents" if (out / "agents").is_dir() else AGENTS_DIR)
+    with dir_lock(out, "--out", "another reproduce"):  # one job per results folder
+        return _reproduce(out, adir, tracks, controllers, agents, freeplay_rad, friction_nm,
+                          paper, paper_dir, force, force_signals, progress, backend,
+                          backend_options, command, log, t_start)
+
+
+def _reproduce(out: Path, adir: Path, tracks: Sequence[str], controllers: Sequence[str],
+               agents: Sequence[str], freeplay_rad: Sequence[float],
+               friction_nm: Sequence[float], paper: bool, paper_dir: str | Path | None,
+               force: bool, force_signals: bool, progress: bool, backend: str,
+               backend_options: Mapping[str, Any] | None, command: str,
+               log: Callable[[str], None], t_start: float) -> ReproduceResult:
+    """``run_reproduce``'s stages, with the results folder locked."""
+    from experiments import headline, results_readme
+    from experiments.errors import SweepInterrupted
+    from steer_env.io import atomic_write_text
+    from steer_env.provenance import current_command, provenance
+
     n_stages = len(tracks) + 1 + int(paper)
     stage = 0
     walls: dict[str, float] = {}
@@ -318,9 +369,15 @@ def run_reproduce(
     if paper:
         t0 = begin(f"paper reproduction -> {out / 'paper'} (cached in {out / 'paper' / 'cache'})")
         pdir = out / "paper"
-        reproduce_paper(pdir, force=force, progress=progress,
-                        command=f"{command} (stage: steer-env reproduce-paper --out {pdir})",
-                        log=lambda s: None)
+        try:
+            reproduce_paper(pdir, force=force, progress=progress,
+                            command=f"{command} (stage: steer-env reproduce-paper --out {pdir})",
+                            log=lambda s: None)
+        except KeyboardInterrupt:
+            raise SweepInterrupted(
+                f"interrupted in the paper stage: its finished parts are cached in "
+                f"{pdir / 'cache'}; rerun the same command to resume ({current_command()})"
+            ) from None
         walls["paper"] = time.perf_counter() - t0
     else:
         pdir = Path(paper_dir) if paper_dir is not None else (
@@ -335,8 +392,7 @@ def run_reproduce(
     board = _leaderboard(out, tracks, command, log)
     fnd = headline.finding(summaries)
     short = command.split(" (")[0].split(" --")[0]
-    figure = results_readme.headline_figure(summaries, out / "headline.png",
-                                            note=f"{short}: see README.md")
+    frontiers = {t: _frontier_spec(out / "grid" / f"{t}_frontier", log) for t in grid_dirs}
 
     def rel(p: Path) -> str:
         return Path(os.path.relpath(p, out)).as_posix()
@@ -357,12 +413,14 @@ def run_reproduce(
     for track, gdir in grid_dirs.items():
         links[f"Grid {track}: tables per controller"] = rel(gdir / "grid.md")
         links[f"Grid {track}: overview figure"] = rel(gdir / "grid_overview.png")
-        frontier = gdir.parent / f"{track}_frontier" / "grid.md"
-        if frontier.is_file() and frontier.with_suffix(".json").is_file():
-            fspec = json.loads(frontier.with_suffix(".json").read_text(encoding="utf-8"))["spec"]
+        fspec = frontiers[track]
+        if fspec is not None:
             links[f"Grid {track}: robustness frontier (freeplay to "
                   f"{max(fspec['freeplay_rad']):g} rad, friction to "
-                  f"{max(fspec['friction_nm']):g} Nm)"] = rel(frontier)
+                  f"{max(fspec['friction_nm']):g} Nm)"] = \
+                rel(gdir.parent / f"{track}_frontier" / "grid.md")
+    figure = results_readme.headline_figure(summaries, out / "headline.png",
+                                            note=f"{short}: see README.md")
     walls["headline"] = time.perf_counter() - t0
     walls["total"] = time.perf_counter() - t_start
     text = results_readme.readme_text(summaries, fnd, links=links, figure=rel(figure),

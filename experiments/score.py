@@ -39,7 +39,9 @@ from baselines.controller import CellContext, ControllerFactory, PolicyControlle
 from baselines.rollout import controller_meta
 from experiments import protocol
 from experiments.controllers import controller_slug, resolve_controller
+from experiments.grid import cache as _cache
 from experiments.reference import REFERENCE_DIR, Reference
+from steer_env import records as rec
 from steer_env.envs.registry import env_id as make_env_id
 from steer_env.io import atomic_write_json, atomic_write_text
 from steer_env.provenance import provenance
@@ -48,25 +50,10 @@ from steer_env.quantities import Cell
 UNIT_VERSION = 1
 SCORE_VERSION = "v2"  # the env version members without an id of their own play
 ROOT = Path(__file__).resolve().parents[1]
-# the sources an outcome depends on: a change in any recomputes every unit
-CODE_PACKAGES = ("steer_env", "baselines", "agents")
-
-
-def code_version() -> str:
-    """A short hash of every source file of the library, the baselines and the agents."""
-    h = hashlib.sha256()
-    for pkg in CODE_PACKAGES:
-        for path in sorted((ROOT / pkg).rglob("*.py")):
-            h.update(str(path.relative_to(ROOT)).encode() + b"\0" + path.read_bytes())
-    return h.hexdigest()[:16]
-
-
-def _file_hash(*paths: Path) -> str:
-    h = hashlib.sha256()
-    for p in paths:
-        if p.is_file():
-            h.update(p.name.encode() + b"\0" + p.read_bytes())
-    return h.hexdigest()[:16]
+# the sources an outcome depends on (``experiments.grid.cache``, shared with the grid's units)
+CODE_PACKAGES = _cache.CODE_PACKAGES
+code_version = _cache.code_version
+_file_hash = _cache.file_hash
 
 
 @dataclass(frozen=True)
@@ -199,26 +186,17 @@ def _unit_key(track: str, member: Member, cell: Cell, seeds: Sequence[int], code
 
 def _read_unit(path: Path, key: Mapping[str, Any], warn: Callable[[str], None]
                ) -> dict[str, Any] | None:
-    """A cached unit if its key matches and its numbers are sound; a corrupt file is a warning
-    naming it, and the unit is recomputed."""
-    if not path.is_file():
-        return None
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-        if data.get("key") != dict(key):
-            return None
-        eps = data["result"]["episodes"]
-        if not eps or not all(isinstance(e["success"], bool) for e in eps):
-            raise ValueError("no episodes")
-        for e in eps:
-            for k in ("jw", "d_min_m", "a_y_max_mps2"):
-                v = e[k]
-                if v is not None and not (isinstance(v, (int, float)) and not math.isnan(v)):
-                    raise ValueError(f"{k} = {v!r}")
+    """A cached unit if its key matches and it is a sound unit (the grid's validated reader,
+    ``experiments.grid.cache.check_result``); a bad file is a warning naming it, and the unit
+    is recomputed."""
+    def validate(data: Any) -> dict[str, Any]:
+        if isinstance(data, dict) and data.get("key") != dict(key):
+            return {}  # another key: recomputed without a word
+        rec.check(data, {"result": _cache.check_result})
         return data
-    except (OSError, KeyError, TypeError, ValueError, json.JSONDecodeError) as exc:
-        warn(f"warning: {path} is not a sound unit ({exc}); recomputed")
-        return None
+
+    data = rec.read_checked(path, validate, "score unit", warn)
+    return data or None
 
 
 def _json_safe(v: Any) -> Any:

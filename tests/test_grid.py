@@ -71,7 +71,8 @@ def test_outputs(full, tmp_path):
         assert key in row
     assert {f["controller"] for f in data["frontier"]} == set(CONTROLLERS)
     lines = paths["csv"].read_text().splitlines()
-    assert lines[0].split(",")[:3] == ["controller", "track", "speed_kmh"] and len(lines) == 9
+    assert lines[0].startswith("# made by: test; commit: ")  # provenance, then the table
+    assert lines[1].split(",")[:3] == ["controller", "track", "speed_kmh"] and len(lines) == 10
     md = paths["md"].read_text()
     assert "### driver: success rate" in md and "Frontier" in md
     for name in CONTROLLERS:
@@ -207,7 +208,7 @@ def test_cli_runs_and_resumes(full, tmp_path, capsys):
             "0.05", "--friction-nm", "0", "--out-dir", str(tmp_path), "--no-progress",
             "--no-plots"]
     assert main(argv) == 0
-    assert "2 units computed, 0 from the cache" in capsys.readouterr().out
+    assert "2 units computed (2 not cached yet), 0 from the cache" in capsys.readouterr().out
     assert main(argv) == 0
     assert "0 units computed, 2 from the cache" in capsys.readouterr().out
     rows = json.loads((tmp_path / "grid.json").read_text())["rows"]

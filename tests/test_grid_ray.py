@@ -78,7 +78,7 @@ def test_cli_backend_ray(local_ray, tmp_path, capsys):
             "0.05", "--friction-nm", "0", "--out-dir", str(tmp_path), "--no-progress",
             "--no-plots", "--backend", "ray"]
     assert main(argv) == 0
-    assert "2 units computed, 0 from the cache" in capsys.readouterr().out
+    assert "2 units computed (2 not cached yet), 0 from the cache" in capsys.readouterr().out
     with pytest.raises(SystemExit) as exc:
         main([*argv[:-2], "--ray-address", "auto"])
     assert exc.value.code == 2 and "--ray-address needs --backend ray" in \

@@ -18,7 +18,8 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-from experiments.cli.common import CliError
+from experiments.cli.common import CliError, command_line
+from experiments.errors import SweepStopped
 
 # command -> the module that registers it, in the order ``--help`` lists them
 COMMANDS = {
@@ -58,11 +59,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     # gets every command's parser and argparse's own messages)
     parser = build_parser(argv[0] if argv and argv[0] in COMMANDS else None)
     args = parser.parse_args(argv)
+    from steer_env.provenance import set_command
+
+    # what every file this command writes records as its maker (figures included)
+    set_command(command_line(args.command))
     try:
         return int(args.func(args) or 0)
     except (CliError, ValueError) as exc:
         parser.exit(2, f"steer-env {args.command}: error: {exc}\n")
+    except SweepStopped as exc:
+        parser.exit(exc.exit_code, f"steer-env {args.command}: {exc}\n")
+    except KeyboardInterrupt:
+        # a command without a resumable state of its own: every file it wrote is whole
+        parser.exit(130, f"steer-env {args.command}: interrupted; the files written so far are "
+                    "whole (written atomically); rerun the same command to continue where it "
+                    "caches its work\n")
     finally:
+        set_command(None)
         if process:
             # the interpreter's last garbage collections walk every object numba and
             # matplotlib made (0.16 s of a 2 s command); frozen objects are skipped, and the

@@ -66,10 +66,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from experiments.cli.common import CliError
     from experiments.grid import BACKENDS, GridSpec, parse_axis, run_grid, write_outputs
+    from experiments.grid.runner import summary
     from experiments.grid.spec import STATIC_RATIO_FLAG, friction_limits
 
     if args.ray_address is not None and args.backend != "ray":
@@ -94,20 +93,32 @@ def run(args: argparse.Namespace) -> int:
         )
     except ValueError as exc:
         raise CliError(str(exc)) from None
-    out = Path(args.out_dir or f"results/grid/{spec.track}")
+    from steer_env.io import dir_lock, output_dir
+
+    try:  # the default only when the option is absent: '' is refused, never redirected
+        out = output_dir("--out-dir", f"results/grid/{spec.track}" if args.out_dir is None
+                         else args.out_dir)
+        signals = None if args.signals_dir is None else output_dir("--signals-dir",
+                                                                    args.signals_dir)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
     command = command_line("grid")
-    result = run_grid(spec, args.controllers, out, backend=args.backend,
-                      progress=not args.no_progress, force=args.force,
-                      signals_dir=args.signals_dir,
-                      backend_options={"address": args.ray_address}
-                      if args.backend == "ray" else None)
-    paths = write_outputs(result, out, command=command, plots=not args.no_plots)
+    with dir_lock(out, "--out-dir", "another sweep"):  # the sweep and its files: one process
+        result = run_grid(spec, args.controllers, out, backend=args.backend,
+                          progress=not args.no_progress, force=args.force,
+                          signals_dir=signals,
+                          backend_options={"address": args.ray_address}
+                          if args.backend == "ray" else None)
+        paths = write_outputs(result, out, command=command, plots=not args.no_plots)
     n_cells = len(spec.cells)
+    n_figures = len(paths) - 4
     print(f"{spec.track}: {len(result.controllers)} controllers x {n_cells} cells; "
-          f"{result.computed} units computed, {result.cached} from the cache; "
-          f"{result.wall_s:.1f} s (preparation {result.prepare_s:.1f} s); wrote "
-          f"{paths['json']}, {paths['csv']}, {paths['md']}"
-          + ("" if args.no_plots else f" and {len(paths) - 3} figures"))
+          f"{summary(result)}; {result.wall_s:.1f} s (preparation {result.prepare_s:.1f} s); "
+          f"wrote {paths['json']}, {paths['csv']}, {paths['md']}"
+          + ("" if args.no_plots else f" and {n_figures} figures"))
+    if result.removed_stale:
+        print(f"  removed {len(result.removed_stale)} figures of controllers no longer in this "
+              f"sweep: {', '.join(result.removed_stale)}")
     for name in result.controllers:
         rows = [r for r in result.rows if r["controller"] == name]
         ok = sum(r["success_rate"] >= 1.0 for r in rows)

@@ -53,9 +53,28 @@ def run(args: argparse.Namespace) -> int:
 
     if args.corridor_m is not None and args.track != "overtaking":
         raise CliError(f"--corridor-m is for --track overtaking only, not {args.track!r}")
+    check_outputs(args)
     # the plot's child is forked first, before this process has threads or numba's cache
     with PlotProcess() as plots:
         return _optimise_and_write(args, plots)
+
+
+def check_outputs(args: argparse.Namespace) -> None:
+    """The output-path rule (``steer_env.io``) before any work: ``--out-dir`` a folder (not
+    empty, not a file), ``--name`` a plain file stem inside it (not empty, no folders, no
+    ``..``)."""
+    from experiments.cli.common import CliError
+    from steer_env.io import name_inside, output_dir
+
+    try:
+        out = output_dir("--out-dir", args.out_dir)
+        if args.name is not None:
+            if "/" in args.name or "\\" in args.name:
+                raise ValueError(f"--name {args.name!r} must be a file stem, not a path: the "
+                                 "files go to --out-dir")
+            name_inside("--name", args.name + ".json", out)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
 
 
 def _optimise_and_write(args: argparse.Namespace, plots: PlotProcess) -> int:

@@ -266,7 +266,10 @@ def run_compare(args: argparse.Namespace) -> int:
     if out.suffix.lower() != ".png":
         raise CliError(f"--out {args.out!r}: --compare writes a picture, the suffix must be .png")
     track = ENV_IDS[check_env_id(args.env_id)]
-    signals = Path(args.signals_dir or f"results/grid/{track}/signals")
+    if args.signals_dir is not None and str(args.signals_dir).strip() == "":
+        raise CliError("--signals-dir: the path is empty; give a folder")
+    signals = Path(f"results/grid/{track}/signals" if args.signals_dir is None
+                   else args.signals_dir)
     try:
         runs = compare_runs(args.compare, track, args.freeplay_rad, args.friction_nm,
                             signals if signals.is_dir() else None, args.seed)

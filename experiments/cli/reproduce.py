@@ -123,15 +123,25 @@ def run_main(args: argparse.Namespace) -> int:
 
 
 def run_paper(args: argparse.Namespace) -> int:
+    from experiments.cli.common import CliError
     from experiments.reproduce import reproduce_paper
+    from steer_env.io import dir_lock, output_dir
 
     default_car = args.vehicle == "single_track"
-    out = args.out or ("results/paper" if default_car else f"results/paper_{args.vehicle}")
+    # the default only when --out is absent: '' is refused, never redirected to results/paper
+    out = output_dir("--out", ("results/paper" if default_car else
+                               f"results/paper_{args.vehicle}") if args.out is None else args.out)
     command = command_line("reproduce-paper")
-    walls = reproduce_paper(out, seed=args.seed, parts=args.parts,
-                            manoeuvres=args.manoeuvres, force=args.force,
-                            progress=not args.no_progress, command=command,
-                            vehicle=None if default_car else VehicleParams.preset(args.vehicle))
+    for name, values in (("--parts", args.parts), ("--manoeuvres", args.manoeuvres)):
+        if len(set(values)) != len(values):
+            raise CliError(f"{name}: {sorted({v for v in values if values.count(v) > 1})} "
+                           "given twice")
+    with dir_lock(out, "--out", "another reproduce-paper"):
+        walls = reproduce_paper(out, seed=args.seed, parts=args.parts,
+                                manoeuvres=args.manoeuvres, force=args.force,
+                                progress=not args.no_progress, command=command,
+                                vehicle=None if default_car
+                                else VehicleParams.preset(args.vehicle))
     if not default_car:
         from experiments.paper.vehicles import write_vehicle_comparison
 

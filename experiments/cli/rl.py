@@ -111,10 +111,16 @@ def run_train(args: argparse.Namespace) -> int:
         raise CliError("--resume needs the run: --resume RUN (or --run-dir RUN --resume)")
     algo = args.algo if resume else (args.algo or "ppo")
     env_id = args.env_id if resume else (args.env_id or "steer_env/Overtaking-v1")
+    from steer_env.io import output_dir
+
     run_dir = args.run_dir
     if run_dir is None:
         track = env_id.split("/")[-1].lower()
         run_dir = f"runs/{algo}_{track}_s{args.seed or 0}"
+    try:  # '' is refused, never the current directory
+        output_dir("--resume" if isinstance(args.resume, str) else "--run-dir", run_dir)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
     try:
         out = train(algo, env_id, run_dir, timesteps=args.timesteps, seed=args.seed,
                     env_kwargs=parse_pairs(args.env_kwargs, "--env-kwargs") or None,

@@ -67,8 +67,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run_score(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from experiments.score import parse_methods, write_outputs
     from experiments.score import run_score as score
 
@@ -76,10 +74,11 @@ def run_score(args: argparse.Namespace) -> int:
         raise CliError("--ray-address needs --backend ray")
     if len(set(args.seeds)) != len(args.seeds) or any(s < 0 for s in args.seeds):
         raise CliError(f"--seeds = {args.seeds}: allowed distinct integers >= 0")
-    if args.out_dir == "":
-        raise CliError("--out-dir: the output path is empty")
+    from steer_env.io import output_dir
+
+    out = output_dir("--out-dir", f"results/scores/{args.track}" if args.out_dir is None
+                     else args.out_dir)
     methods = parse_methods(args.methods, args.track, args.env_id, args.trust_pickle, args.algo)
-    out = Path(args.out_dir or f"results/scores/{args.track}")
     res = score(args.track, methods, out, splits=args.splits, seeds=args.seeds,
                 backend=args.backend,
                 backend_options={"address": args.ray_address} if args.backend == "ray"
@@ -103,8 +102,10 @@ def run_reference(args: argparse.Namespace) -> int:
 
 def run_leaderboard(args: argparse.Namespace) -> int:
     from experiments.leaderboard import write_leaderboard
+    from steer_env.io import output_dir
 
-    paths = write_leaderboard(args.out, tracks=list(dict.fromkeys(args.tracks)),
+    paths = write_leaderboard(output_dir("--out", args.out),
+                              tracks=list(dict.fromkeys(args.tracks)),
                               score=not args.no_score, command=command_line("leaderboard"))
     print("wrote " + ", ".join(str(p) for p in paths))
     return 0

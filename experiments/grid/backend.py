@@ -15,7 +15,10 @@ A backend is called as ``backend(todo, spec, out_dir, contexts, done, **options)
   a backend refuses keywords it does not know.
 
 Every backend gives the same numbers: a unit's episodes do not depend on where or beside what
-they run.
+they run. A sweep that cannot finish raises ``SweepStopped`` (``SweepInterrupted`` on SIGINT,
+``SweepFailed`` when units failed for reasons outside them, e.g. a Ray worker that kept
+crashing; ``experiments.errors``): its message says what was kept and how to resume; the CLI
+prints it and exits with ``exit_code``.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from baselines.controller import CellContext, ControllerFactory
+from experiments.errors import SweepFailed, SweepInterrupted, SweepStopped
 from experiments.grid.spec import GridSpec
 from steer_env.quantities import Cell
 
@@ -40,4 +44,5 @@ class Backend(Protocol):
                  done: Done, **options: Any) -> None: ...
 
 
-__all__ = ["Backend", "Contexts", "Done", "Unit"]
+__all__ = ["Backend", "Contexts", "Done", "SweepFailed", "SweepInterrupted", "SweepStopped",
+           "Unit"]

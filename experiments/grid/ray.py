@@ -69,20 +69,34 @@ def connect(address: str | None = None) -> tuple[Any, bool]:
     return ray, True
 
 
+# a task whose worker process died (killed, out of memory, a segfault) is run again up to this
+# many times before the sweep gives up on its unit; a unit's own error is not retried
+MAX_RETRIES = 3
+
+
 def run_ray(todo: Sequence[tuple[str, ControllerFactory, Cell]], spec: GridSpec, out_dir: Path,
             contexts: Callable[[tuple[float, ...]], CellContext],
             done: Callable[[str, Cell, dict[str, Any], dict[str, Any]], None],
-            address: str | None = None, max_in_flight: int | None = None) -> None:
+            address: str | None = None, max_in_flight: int | None = None,
+            max_retries: int = MAX_RETRIES) -> None:
     """The ray backend (``experiments.grid.BACKENDS["ray"]``, the contract:
     ``experiments.grid.backend``): every unit of ``todo`` as a task
     (one CPU each), at most ``max_in_flight`` at a time (default 4 x the cluster's CPUs);
-    ``done`` is called on the driver for each finished unit, in completion order. A failing
-    task cancels the rest and raises its error."""
+    ``done`` is called on the driver for each finished unit, in completion order. A task whose
+    worker dies is retried (``max_retries``); a unit that still fails that way is left out
+    while the rest run, and the sweep then raises ``SweepFailed`` naming those cells. A unit's
+    own error (a controller that raises) cancels the rest and is raised as it is."""
+    from experiments.errors import SweepFailed
+
     if not todo:
         return
+    if not (isinstance(max_retries, int) and 0 <= max_retries <= 100):
+        raise ValueError(f"max_retries = {max_retries!r} is out of range: allowed [0, 100]")
     ray, started = connect(address)
+    failed: list[str] = []
     try:
-        remote = ray.remote(num_cpus=1, max_retries=0)(_unit)
+        # retry_exceptions=False: only system failures (a dead worker) are retried
+        remote = ray.remote(num_cpus=1, max_retries=max_retries, retry_exceptions=False)(_unit)
         limit = max_in_flight or max(1, 4 * int(ray.cluster_resources().get("CPU", 1)))
         spec_ref = ray.put(json.loads(json.dumps(spec.as_dict())))
         pending: dict[Any, tuple[str, Cell]] = {}
@@ -100,7 +114,14 @@ def run_ray(todo: Sequence[tuple[str, ControllerFactory, Cell]], spec: GridSpec,
                 ready, _ = ray.wait(list(pending), num_returns=1)
                 for ref in ready:
                     name, cell = pending.pop(ref)
-                    result, meta = ray.get(ref)
+                    try:
+                        result, meta = ray.get(ref)
+                    except ray.exceptions.RayTaskError:
+                        raise  # the unit's own error, as the controller raised it
+                    except ray.exceptions.RayError as exc:
+                        failed.append(f"{name} at freeplay {cell[2]:g} rad, friction "
+                                      f"{cell[3]:g} Nm ({type(exc).__name__})")
+                        continue
                     done(name, cell, result, meta)
         except BaseException:
             for ref in pending:
@@ -109,6 +130,14 @@ def run_ray(todo: Sequence[tuple[str, ControllerFactory, Cell]], spec: GridSpec,
     finally:
         if started:
             ray.shutdown()
+    if failed:
+        from steer_env.provenance import current_command
+
+        raise SweepFailed(
+            f"{len(failed)} of {len(todo)} units failed on Ray after {max_retries} retries of "
+            f"a crashed worker: {'; '.join(failed[:5])}" + (" ..." if len(failed) > 5 else "")
+            + f"; the other units are cached in {out_dir / 'cells'}: rerun the same command "
+            f"to compute only the missing ones ({current_command()})")
 
 
-__all__ = ["connect", "run_ray"]
+__all__ = ["MAX_RETRIES", "connect", "run_ray"]

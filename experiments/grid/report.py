@@ -1,7 +1,12 @@
-"""A sweep's files: grid.json, grid.csv, grid.md and (through ``plots``) the figures.
+"""A sweep's files: grid.json, grid.csv, grid.md, grid_run.json and (through ``plots``) the
+figures.
 
-``grid.json``: rows, spec, frontier, provenance, wall times; ``grid.csv``: the rows, long form;
-``grid.md``: tables per controller; all written atomically.
+``grid.json``: rows, spec, frontier, provenance (command, commit, versions, machine): nothing of
+the invocation, so the same sweep at the same commit rewrites it bitwise; ``grid_run.json``:
+the invocation (its time, wall times, how many units were computed and why, the stale figures
+removed); ``grid.csv``: the rows, long form, after a provenance line; ``grid.md``: tables per
+controller; all written atomically. Figures of controllers (or slices) no longer in the sweep
+are removed, and listed in ``grid_run.json``.
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ from experiments.grid.cache import json_safe
 from experiments.grid.plots import write_figures
 from experiments.grid.result import SUCCESS_THRESHOLD, GridResult, frontier
 from steer_env.io import atomic_write_json, atomic_write_text
-from steer_env.provenance import provenance
+from steer_env.provenance import provenance, provenance_line
 
 
 def _fmt(v: Any, digits: int = 3) -> str:
@@ -113,14 +118,17 @@ def markdown(result: GridResult, title: str | None = None, command: str | None =
 CSV_FIELDS = ("controller", "track", "speed_kmh", "static_ratio", "freeplay_rad", "friction_nm",
               "friction_static_nm", "n_episodes", "success_rate", "jw", "jw_feasible_mean",
               "jw_worst", "jw_steering", "jw_precision", "jw_comfort", "d_min_m",
-              "a_y_max_mps2", "jw_optimum_cell", "regret", "failures", "mean_progress",
-              "wall_s")
+              "a_y_max_mps2", "jw_optimum_cell", "regret", "failures", "mean_progress")
+# in the unit caches and grid_run.json only: a unit's wall time differs from run to run
+VOLATILE_ROW_FIELDS = ("wall_s",)
 
 
-def csv_text(result: GridResult) -> str:
-    """The rows as CSV (long form); inf as ``inf``, missing as empty, failures as
+def csv_text(result: GridResult, command: str | None = None) -> str:
+    """The rows as CSV (long form) after a provenance line (``# made by: ...; commit: ...``;
+    ``pandas.read_csv(..., comment="#")``); inf as ``inf``, missing as empty, failures as
     ``cause:count;...``."""
     buf = io.StringIO()
+    buf.write(provenance_line(command) + "\n")
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(CSV_FIELDS)
     for r in result.rows:
@@ -140,36 +148,60 @@ def csv_text(result: GridResult) -> str:
 
 def write_outputs(result: GridResult, out_dir: str | Path, command: str | None = None,
                   plots: bool = True) -> dict[str, Path]:
-    """grid.json, grid.csv, grid.md and (``plots``) the heatmaps, the overview and the
-    frontier figure, all written atomically. Returns the paths by kind."""
+    """grid.json, grid.csv, grid.md, grid_run.json and (``plots``) the heatmaps, the overview
+    and the frontier figure, all written atomically; figures this sweep does not draw (of
+    controllers no longer in it) removed and listed in ``result.removed_stale`` and
+    grid_run.json. Returns the paths by kind."""
     out = Path(out_dir)
     spec = result.spec
     paths: dict[str, Path] = {}
     fr_rows = frontier(result)
+    rows = [{k: v for k, v in r.items() if k not in VOLATILE_ROW_FIELDS} for r in result.rows]
     data = {
-        "provenance": provenance(command, spec.seeds[0]),
+        "provenance": provenance(command, spec.seeds[0], stamp=False),
         "spec": spec.as_dict(),
         "controllers": result.controllers,
         "controller_meta": json_safe(result.controller_meta),
         "success_threshold": SUCCESS_THRESHOLD,
-        "rows": json_safe(result.rows),
+        "rows": json_safe(rows),
         "frontier": fr_rows,
-        "units_computed": result.computed,
-        "units_cached": result.cached,
-        "wall_s": result.wall_s,
-        "prepare_s": result.prepare_s,
-        "units_wall_s": float(sum(r["wall_s"] for r in result.rows)),
         "notes": "jw / jw_worst / regret: null = infinite (an infeasible episode); "
-                 "jw_optimum_cell: null where results/paper has no per-cell optimum; wall_s / "
-                 "prepare_s: this invocation (cached units cost nothing), units_wall_s: the "
-                 "episodes of every unit when it was computed.",
+                 "jw_optimum_cell: null where results/paper has no per-cell optimum; this "
+                 "invocation's time, wall times and cache counts: grid_run.json.",
     }
     paths["json"] = atomic_write_json(out / "grid.json", data)
-    paths["csv"] = atomic_write_text(out / "grid.csv", csv_text(result))
+    paths["csv"] = atomic_write_text(out / "grid.csv", csv_text(result, command))
     paths["md"] = atomic_write_text(out / "grid.md", markdown(result, command=command))
     if plots:
-        paths.update(write_figures(result, out, fr_rows))
+        figures = write_figures(result, out, fr_rows)
+        paths.update(figures)
+        result.removed_stale = remove_stale_figures(out, set(figures.values()))
+    run = {"provenance": provenance(command, spec.seeds[0]),
+           "units_computed": result.computed, "units_cached": result.cached,
+           "recomputed": result.recomputed, "wall_s": result.wall_s,
+           "prepare_s": result.prepare_s,
+           "units_wall_s": float(sum(r["wall_s"] for r in result.rows)),
+           "removed_stale": result.removed_stale,
+           "notes": "wall_s / prepare_s: this invocation (cached units cost nothing); "
+                    "units_wall_s: the episodes of every unit when it was computed; recomputed: "
+                    "why each computed unit was not taken from the cache."}
+    paths["run"] = atomic_write_json(out / "grid_run.json", run)
     return paths
 
 
-__all__ = ["CSV_FIELDS", "csv_text", "markdown", "write_outputs"]
+def remove_stale_figures(out: Path, written: set[Path]) -> list[str]:
+    """Remove the sweep's figures in ``out`` that this write did not draw (a heatmap of a
+    controller no longer in the sweep, the frontier of a sweep that now has one freeplay);
+    returns their paths relative to ``out``. Only our figure names are touched."""
+    keep = {p.resolve() for p in written}
+    candidates = [*sorted((out / "heatmaps").glob("*.png")),
+                  *sorted(out.glob("grid_overview*.png")), out / "frontier.png"]
+    removed = []
+    for p in candidates:
+        if p.is_file() and p.resolve() not in keep:
+            p.unlink()
+            removed.append(p.relative_to(out).as_posix())
+    return removed
+
+
+__all__ = ["CSV_FIELDS", "csv_text", "markdown", "remove_stale_figures", "write_outputs"]

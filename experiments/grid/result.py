@@ -19,8 +19,9 @@ SUCCESS_THRESHOLD = 0.95
 @dataclass
 class GridResult:
     """What ``run_grid`` did: the rows (one per controller and cell, Python floats, inf for
-    infeasible), how many units were computed now and how many came from the cache, and the
-    wall time [s]."""
+    infeasible), how many units were computed now (``recomputed``: how many for each reason)
+    and how many came from the cache, and the wall time [s]; ``removed_stale``: the figures of
+    controllers no longer in the sweep that ``write_outputs`` removed."""
 
     spec: GridSpec
     controllers: list[str]
@@ -30,6 +31,8 @@ class GridResult:
     wall_s: float
     controller_meta: dict[str, Any] = field(default_factory=dict)
     prepare_s: float = 0.0
+    recomputed: dict[str, int] = field(default_factory=dict)
+    removed_stale: list[str] = field(default_factory=list)
 
     @cached_property
     def _by_cell(self) -> dict[tuple[str, float, float, float, float], dict[str, Any]]:
