@@ -26,13 +26,16 @@ class BadRecord(ValueError):
 
 def read_json(path: str | Path) -> Any:
     """The JSON value in ``path``; ``BadRecord`` when it cannot be read or parsed (truncated,
-    not UTF-8, not JSON). A NaN or infinity literal (Python's json writes them, we never do) is
-    refused too: our files store inf as null."""
-    def no_constants(name: str) -> Any:
-        raise BadRecord(f"holds {name}, not a JSON number")
+    not UTF-8, not JSON) or holds a ``NaN`` literal (Python's json writes one for a NaN; no
+    number of ours is NaN). ``Infinity`` reads as inf (the paper's tables hold it); the
+    converters refuse it where a finite number is expected."""
+    def constant(name: str) -> float:
+        if name == "NaN":
+            raise BadRecord("holds NaN, not a number")
+        return math.inf if name == "Infinity" else -math.inf
 
     try:
-        return json.loads(Path(path).read_bytes().decode("utf-8"), parse_constant=no_constants)
+        return json.loads(Path(path).read_bytes().decode("utf-8"), parse_constant=constant)
     except OSError as exc:
         raise BadRecord(f"unreadable ({exc.strerror or exc})") from None
     except UnicodeDecodeError:

@@ -86,7 +86,8 @@ def test_tiny_run_per_algorithm_saves_loads_and_evaluates_without_pickle(tmp_pat
     for k, v in model.policy.state_dict().items():
         assert torch.equal(v, state["policy"][k]), k
     rows = (run / "curves.csv").read_text().splitlines()
-    assert rows[0].startswith("timesteps,") and len(rows) >= 3
+    assert rows[0].startswith("# made by: ") and "; commit: " in rows[0]  # provenance first
+    assert rows[1].startswith("timesteps,") and len(rows) >= 4
     cells = evaluate(run, freeplay_grid=(0.0,), friction_grid=(0.0, 8.1), draws=3, plot=False)
     assert len(cells) == 2
     data = json.loads((run / "eval.json").read_text())

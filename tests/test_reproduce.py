@@ -58,7 +58,8 @@ def test_pipeline_writes_every_stage(job):
         f"{out / 'grid' / 'overtaking'}",
         f"[reproduce 3/3] headline -> {out / 'README.md'}"]
     assert res.walls["paper"] < 60.0  # replayed from the cache
-    assert not list(out.glob(".*"))  # atomic writes leave no temporary files
+    # atomic writes leave no temporary files; the job's lock file stays (like a run's)
+    assert [p.name for p in out.glob(".*")] == [".lock"]
 
 
 def test_readme_table_first_then_links(job):
