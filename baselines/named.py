@@ -415,7 +415,8 @@ class _Driver:
     def identity(self, ctx: CellContext) -> dict[str, Any]:
         from baselines.driver import PreviewDriver
 
-        return {"kind": "driver", **PreviewDriver().meta}
+        meta = PreviewDriver().meta
+        return {"kind": "driver", "config": meta["config"], "reference": meta["reference"]}
 
     def __call__(self, ctx: CellContext) -> Controller:
         from baselines.driver import PreviewDriver
