@@ -83,3 +83,80 @@ def test_cli_backend_ray(local_ray, tmp_path, capsys):
         main([*argv[:-2], "--ray-address", "auto"])
     assert exc.value.code == 2 and "--ray-address needs --backend ray" in \
         capsys.readouterr().err
+
+
+class _Killer:
+    """A factory whose controller kills its Ray worker process at its first action, as long as
+    ``marker`` holds a positive count of kills left (the worker's death is what Ray retries)."""
+
+    ship_controller = True
+
+    def __init__(self, marker: str) -> None:
+        self.marker = marker
+
+    def identity(self, ctx):
+        return {"kind": "killer"}
+
+    def __call__(self, ctx):
+        import os
+        import signal as sig
+        from pathlib import Path
+
+        from baselines.controller import PolicyController
+
+        marker = Path(self.marker)
+
+        def policy(obs):
+            left = int(marker.read_text())
+            if left > 0:
+                marker.write_text(str(left - 1))
+                os.kill(os.getpid(), sig.SIGKILL)
+            return [0.0]
+
+        return PolicyController(policy, name="killer", env_kwargs={"action_mode": "angle"})
+
+
+def test_a_killed_worker_is_retried(local_ray, tmp_path):
+    """Finding 6: one worker killed mid-sweep aborted it with a raw WorkerCrashedError."""
+    from experiments import controllers
+
+    marker = tmp_path / "kills"
+    marker.write_text("1")
+    controllers.register_controller("killer", _Killer(str(marker)))
+    try:
+        spec = grid.GridSpec("iso3888-2", (0.0,), (0.0,))
+        res = grid.run_grid(spec, ["killer", "driver"], tmp_path / "out", backend="ray",
+                            progress=False)
+        assert res.computed == 2 and marker.read_text() == "0"  # killed once, then retried
+        local = grid.run_grid(spec, ["killer"], tmp_path / "local", progress=False)
+        assert _table(res)[0] == _table(local)[0]
+    finally:
+        controllers.CONTROLLERS.pop("killer")
+
+
+def test_a_sweep_whose_worker_keeps_dying_names_the_cell_and_how_to_resume(local_ray, tmp_path,
+                                                                           capsys):
+    from experiments import controllers
+    from experiments.cli import main
+
+    marker = tmp_path / "kills"
+    marker.write_text("100")
+    controllers.register_controller("killer", _Killer(str(marker)))
+    try:
+        argv = ["grid", "--track", "iso3888-2", "--controllers", "killer", "driver",
+                "--freeplay-rad", "0", "--friction-nm", "0", "--out-dir", str(tmp_path),
+                "--no-progress", "--no-plots", "--backend", "ray"]
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        err = capsys.readouterr().err
+        assert exc.value.code == 1 and "Traceback" not in err
+        assert "1 of 2 units failed on Ray after 3 retries of a crashed worker: killer at " \
+               "freeplay 0 rad, friction 0 Nm (WorkerCrashedError)" in err
+        assert "rerun the same command to compute only the missing ones" in err
+        assert len(list((tmp_path / "cells" / "driver").glob("*.json"))) == 1  # kept
+        marker.write_text("0")  # the cause fixed: the rerun computes the missing unit only
+        assert main(argv) == 0
+        assert "1 units computed (1 not cached yet), 1 from the cache" in \
+            capsys.readouterr().out
+    finally:
+        controllers.CONTROLLERS.pop("killer")
