@@ -317,6 +317,9 @@ def train(
                             ("eval_episodes", eval_episodes, 1, 4096)):
         if not (isinstance(v, int) and lo <= v <= hi):
             raise ValueError(f"{name} = {v!r} is out of range: allowed integers [{lo}, {hi}]")
+    if not resume and algo is not None and env_id is not None:
+        # the hyperparameters checked before anything is built or written (no run dir, no lock)
+        load_config(algo, env_id, hyperparams, overrides)
     if threads is not None:
         import numba
         import torch

@@ -69,10 +69,10 @@ def check_outputs(args: argparse.Namespace) -> None:
     try:
         out = output_dir("--out-dir", args.out_dir)
         if args.name is not None:
+            name_inside("--name", args.name, out)  # not empty, no '..', no absolute path
             if "/" in args.name or "\\" in args.name:
                 raise ValueError(f"--name {args.name!r} must be a file stem, not a path: the "
                                  "files go to --out-dir")
-            name_inside("--name", args.name + ".json", out)
     except ValueError as exc:
         raise CliError(str(exc)) from None
 
