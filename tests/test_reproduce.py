@@ -109,6 +109,7 @@ def test_generated_sentences_match_the_numbers(job):
 def test_rerun_is_cached(job, tmp_path):
     out, res, _ = job
     logs: list[str] = []
+    grid_json = (out / "grid" / "overtaking" / "grid.json").read_bytes()
     again = reproduce.run_reproduce(out, tracks=["overtaking"], controllers=["optimum-nominal",
                                                                              "driver"],
                                     agents=[AGENT] if HAVE_RL else [],
@@ -118,6 +119,35 @@ def test_rerun_is_cached(job, tmp_path):
     assert f"  overtaking: 0 units computed, {4 * (2 + HAVE_RL)} from the cache" in logs
     strip = re.compile(r"(commit `[^`]*`, [^)]*\)|Stage wall times.*)")
     assert strip.sub("", again.readme.read_text()) == strip.sub("", res.readme.read_text())
+    # Done when (issue 23): a rerun rewrites grid.json bitwise (its invocation: grid_run.json)
+    assert (out / "grid" / "overtaking" / "grid.json").read_bytes() == grid_json
+
+
+def test_a_corrupt_frontier_grid_is_a_warning_and_the_readme_is_written(job, tmp_path):
+    """Finding 7: a corrupt <track>_frontier/grid.json stopped reproduce at its last stage with
+    a KeyError after headline.png was written but not README.md."""
+    src, _, _ = job
+    out = tmp_path / "results"
+    shutil.copytree(src, out, ignore=shutil.ignore_patterns(".lock"))
+    front = out / "grid" / "overtaking_frontier"
+    front.mkdir()
+    (front / "grid.md").write_text("# a frontier\n", encoding="utf-8")
+    for corrupt in ('{"rows": []}', '{"spec": {"freeplay_rad": [], "friction_nm": [1]}}',
+                    '{"spec": {"freeplay_rad": [0.1, NaN], "friction_nm": [1]}}', "{trunc"):
+        (front / "grid.json").write_text(corrupt, encoding="utf-8")
+        (out / "README.md").unlink()
+        logs: list[str] = []
+        res = reproduce.run_reproduce(out, tracks=["overtaking"],
+                                      controllers=["optimum-nominal", "driver"],
+                                      agents=[AGENT] if HAVE_RL else [],
+                                      agents_dir=ROOT / "results" / "agents", freeplay_rad=FP,
+                                      friction_nm=FR, progress=False,
+                                      command="test reproduce", log=logs.append)
+        warned = [s for s in logs if s.startswith("warning:")]
+        assert len(warned) == 1 and str(front / "grid.json") in warned[0], (corrupt, logs)
+        assert warned[0].endswith("the README does not link that sweep")
+        text = res.readme.read_text()
+        assert "robustness frontier" not in text and res.figure.is_file()
 
 
 # --- the headline's templates on synthetic grids --------------------------------------------------

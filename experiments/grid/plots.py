@@ -17,6 +17,7 @@ import numpy as np
 from experiments.controllers import controller_slug
 from experiments.grid.result import GridResult
 from steer_env.io import atomic_savefig
+from steer_env.provenance import png_metadata
 
 METRICS = ("success_rate", "jw", "regret")
 
@@ -86,11 +87,13 @@ def _heat(ax: Any, result: GridResult, m: np.ndarray, metric: str, annotate: boo
     return img
 
 
-def write_figures(result: GridResult, out: Path, fr_rows: list[dict[str, Any]]
-                  ) -> dict[str, Path]:
+def write_figures(result: GridResult, out: Path, fr_rows: list[dict[str, Any]],
+                  command: str | None = None) -> dict[str, Path]:
     """The heatmaps (``out/heatmaps``), the overview per slice and (for more than one freeplay)
-    the frontier figure. Returns the paths by kind."""
+    the frontier figure, each naming ``command`` (default: this process's) and the commit in
+    its text chunks. Returns the paths by kind."""
     plt = _plt()
+    meta = png_metadata(command)
     spec = result.spec
     paths: dict[str, Path] = {}
     for speed, ratio in result.slices:
@@ -108,13 +111,14 @@ def write_figures(result: GridResult, out: Path, fr_rows: list[dict[str, Any]]
                 ax.set_title(f"{name}: {metric} ({spec.track}, {speed:g} km/h)", fontsize=9)
                 fig.tight_layout()
                 p = atomic_savefig(fig, out / "heatmaps" /
-                                   f"{controller_slug(name)}_{metric}{suffix}.png", dpi=110)
+                                   f"{controller_slug(name)}_{metric}{suffix}.png", dpi=110,
+                                   metadata=meta)
                 plt.close(fig)
                 paths[f"heatmap {name} {metric}{suffix}"] = p
         paths[f"overview{suffix}"] = _overview(result, out / f"grid_overview{suffix}.png",
-                                               speed, ratio)
+                                               speed, ratio, meta)
     if len(spec.freeplay_rad) > 1:
-        paths["frontier"] = _frontier_plot(result, fr_rows, out / "frontier.png")
+        paths["frontier"] = _frontier_plot(result, fr_rows, out / "frontier.png", meta)
     return paths
 
 
@@ -122,7 +126,8 @@ def write_figures(result: GridResult, out: Path, fr_rows: list[dict[str, Any]]
 OVERVIEW_COLUMNS = 4
 
 
-def _overview(result: GridResult, path: Path, speed: float, ratio: float) -> Path:
+def _overview(result: GridResult, path: Path, speed: float, ratio: float,
+              meta: dict[str, str]) -> Path:
     """Controllers in rows of ``OVERVIEW_COLUMNS``, each a pair of panels: success rate (upper)
     and Jw (lower), one shared Jw scale."""
     plt = _plt()
@@ -160,12 +165,13 @@ def _overview(result: GridResult, path: Path, speed: float, ratio: float) -> Pat
                      fraction=0.02)
         fig.colorbar(img_j, ax=axes[1::2, :].ravel().tolist(), label="log10 Jw",
                      fraction=0.02)
-    p = atomic_savefig(fig, path, dpi=110)
+    p = atomic_savefig(fig, path, dpi=110, metadata=meta)
     plt.close(fig)
     return p
 
 
-def _frontier_plot(result: GridResult, fr_rows: list[dict[str, Any]], path: Path) -> Path:
+def _frontier_plot(result: GridResult, fr_rows: list[dict[str, Any]], path: Path,
+                   meta: dict[str, str]) -> Path:
     """Per controller, the freeplay at which success first drops below the threshold, against
     friction; a controller robust over a whole column is drawn at the grid's top edge with an
     upward marker."""
@@ -199,7 +205,7 @@ def _frontier_plot(result: GridResult, fr_rows: list[dict[str, Any]], path: Path
     ax.set_ylim(-0.06 * top, top * 1.12)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    p = atomic_savefig(fig, path, dpi=120)
+    p = atomic_savefig(fig, path, dpi=120, metadata=meta)
     plt.close(fig)
     return p
 

@@ -173,7 +173,7 @@ def write_outputs(result: GridResult, out_dir: str | Path, command: str | None =
     paths["csv"] = atomic_write_text(out / "grid.csv", csv_text(result, command))
     paths["md"] = atomic_write_text(out / "grid.md", markdown(result, command=command))
     if plots:
-        figures = write_figures(result, out, fr_rows)
+        figures = write_figures(result, out, fr_rows, command)
         paths.update(figures)
         result.removed_stale = remove_stale_figures(out, set(figures.values()))
     run = {"provenance": provenance(command, spec.seeds[0]),
