@@ -1,9 +1,11 @@
-"""``results/leaderboard.md``: per track, one row per shipped method, from the scorecards
-``results/scores/<track>/score.json`` (``steer-env score``, ``experiments.score``).
+"""``results/leaderboard.md``: per task (``experiments.protocol.TASKS``), one row per shipped
+method, from the scorecards ``results/scores/<task>/score.json`` (``steer-env score``,
+``experiments.score``).
 
-What is shipped (``shipped_methods``): the named controllers that do not learn
-(``baselines.named.DEFAULT_CONTROLLERS``) and every trained method of ``agents.shipped.RUNS``
-on the track's current ids (``SHIPPED_VERSION``), its seeds grouped (name less ``_s<seed>``);
+What is shipped (``shipped_methods``): on the steering-angle tasks the named controllers that
+do not learn (``baselines.named.DEFAULT_CONTROLLERS`` but ``optimum-cell``, each cell's own
+optimum, which the reference already is: score 1), and on every task each trained method
+of ``agents.shipped.RUNS`` on the task's env id, its seeds grouped (name less ``_s<seed>``);
 runs of older versions stay in ``results/agents`` as history. Two methods whose every unit
 outcome is the same are shown as one row, with the reason.
 """
@@ -15,29 +17,35 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from experiments.protocol import MARGIN_M, SPLIT_TEXT, SPLITS, docs
+from experiments.protocol import MARGIN_M, SPLIT_TEXT, SPLITS, TASKS, docs, iqm_text, task
 from steer_env.io import atomic_write_text
 from steer_env.provenance import provenance
 from steer_env.tracks import TRACK_NAMES
 
-SHIPPED_VERSION = "v2"
 AGENTS_DIR = Path(__file__).resolve().parents[1] / "results" / "agents"
 
 
-def shipped_methods(track: str, agents_dir: Path = AGENTS_DIR) -> list[str]:
-    """The method specs of ``steer-env score`` for what is shipped on ``track``."""
+def shipped_methods(task_name: str, agents_dir: Path = AGENTS_DIR) -> list[str]:
+    """The method specs of ``steer-env score`` for what is shipped on a task: its runs whose
+    training finished (an unfinished one is left out until it has)."""
+    import json
+
     from agents.shipped import RUNS
     from baselines.named import DEFAULT_CONTROLLERS
-    from steer_env.envs.registry import ENV_IDS
 
+    the_task = task(task_name)
     groups: dict[str, list[str]] = {}
     for r in RUNS:
-        if ENV_IDS.get(r.env_id) != track or not r.env_id.endswith(f"-{SHIPPED_VERSION}"):
+        if r.env_id != the_task.env_id:
             continue
         run = agents_dir / r.name
-        if (run / "train.json").is_file():
+        meta = run / "train.json"
+        if meta.is_file() and json.loads(meta.read_text(encoding="utf-8")).get("complete"):
             groups.setdefault(r.method, []).append(str(run))
-    return [*DEFAULT_CONTROLLERS, *(f"{m}={','.join(runs)}" for m, runs in groups.items())]
+    # each cell's own optimum is what the score divides by (the reference): 1.0 by definition
+    named = [c for c in DEFAULT_CONTROLLERS if c != "optimum-cell"] \
+        if the_task.angle_controllers else []
+    return [*named, *(f"{m}={','.join(runs)}" for m, runs in groups.items())]
 
 
 def _pct(v: float) -> str:
@@ -77,10 +85,18 @@ def _training(m: dict[str, Any]) -> tuple[str, str, str, str]:
     return "/".join(f"{s:,}" for s in steps), wall, sps, ", ".join(commits)
 
 
+def jw_text(a: dict[str, Any]) -> str:
+    """A split's median Jw with the clearance and a_ymax beside it (over the feasible runs)."""
+    if a["median_jw"] is None:
+        return "no feasible run"
+    return (f"Jw {a['median_jw']:.4g}, d_min {100 * a['median_d_min_m']:.1f} cm, "
+            f"a_ymax {a['median_a_y_max_mps2']:.2f}")
+
+
 def track_tables(data: dict[str, Any]) -> list[str]:
     """The two tables of one track: success per split with training facts, scores per split."""
     splits = [s for s in SPLITS if s in data["protocol"]["splits"]]
-    lines = [f"## {data['track']}", "",
+    lines = [f"## {data['task']} (`{data['env_id']}`)", "",
              "Success / margin success (>= "
              f"{100 * MARGIN_M:g} cm of clearance) per split; clearance = median d_min over "
              "the feasible runs of all splits; training: env steps, wall time [s] and steps/s "
@@ -98,16 +114,13 @@ def track_tables(data: dict[str, Any]) -> list[str]:
         lines.append(f"| {label} | {a[splits[0]]['n_seeds']} | " + " | ".join(cells)
                      + f" | {dmed} | {steps} | {wall} | {sps} | {commit} |")
     lines += ["", "IQM of the normalised score Jw_ref / Jw (0 when infeasible) over cells x "
-              "seeds, [95 % stratified bootstrap interval]; median Jw of the feasible runs:", "",
+              "seeds, [95 % stratified bootstrap interval]; medians over the feasible runs of "
+              "Jw, the clearance d_min [cm] and a_ymax [m/s^2]:", "",
               "| method | " + " | ".join(splits) + " |", "|---|" + "---|" * len(splits)]
     for label, m, _ in rows:
         a = m["splits"]
-        cells = []
-        for s in splits:
-            jw = a[s]["median_jw"]
-            cells.append(f"{a[s]['iqm']:.3f} [{a[s]['ci_low']:.3f}, {a[s]['ci_high']:.3f}]; "
-                         f"Jw {'-' if jw is None else f'{jw:.4g}'}")
-        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+        lines.append(f"| {label} | " + " | ".join(f"{iqm_text(a[s])}; {jw_text(a[s])}"
+                                                  for s in splits) + " |")
     notes = [n for _, _, n in rows if n]
     if notes:
         lines += ["", "Shown as one row: " + "; ".join(notes) + " (no single signal is "
@@ -117,16 +130,84 @@ def track_tables(data: dict[str, Any]) -> list[str]:
     return [*lines, ""]
 
 
+def axis_effects(m: dict[str, Any]) -> dict[str, float | None]:
+    """Freeplay against friction for one method, from its cells on the two axes of the
+    freeplay x friction plane (every split's cells): the Jw at the grid's largest freeplay
+    without friction and at its largest friction without freeplay, each over the nominal
+    cell's (median over seeds; inf when infeasible there, None without a feasible nominal),
+    and how far along each axis every seed finishes every cell (the largest value before the
+    first cell a seed fails)."""
+    from steer_env.quantities import FREEPLAY, FRICTION
+
+    fp_max, fr_max = max(FREEPLAY.paper_grid), max(FRICTION.paper_grid)
+    by_member: dict[str, dict[tuple[float, float], dict[str, Any]]] = {}
+    for c in m["cells"]:
+        by_member.setdefault(c["member"], {})[(c["freeplay_rad"], c["friction_nm"])] = c
+
+    def ratio(cell: tuple[float, float]) -> float | None:
+        vals = []
+        for cells in by_member.values():
+            base, other = cells.get((0.0, 0.0)), cells.get(cell)
+            if base is None or other is None or base["success"] != 1.0:
+                return None
+            vals.append(other["jw"] / base["jw"] if other["success"] == 1.0 else math.inf)
+        return float(sorted(vals)[len(vals) // 2]) if vals else None
+
+    def reach(axis: int) -> float | None:
+        out = math.inf
+        for cells in by_member.values():
+            line = sorted((k, c) for k, c in cells.items() if k[1 - axis] == 0.0)
+            last = None
+            for k, c in line:
+                if c["success"] != 1.0:
+                    break
+                last = k[axis]
+            out = min(out, -math.inf if last is None else last)
+        return None if not math.isfinite(out) else out
+
+    return {"freeplay_jw_ratio": ratio((fp_max, 0.0)), "friction_jw_ratio": ratio((0.0, fr_max)),
+            "freeplay_reach_rad": reach(0), "friction_reach_nm": reach(1)}
+
+
+def _ratio(v: float | None) -> str:
+    return "-" if v is None else ("∞" if math.isinf(v) else f"{v:.2f}")
+
+
+def axis_table(data: dict[str, Any]) -> list[str]:
+    """The freeplay-against-friction table of one task (``axis_effects`` per method)."""
+    from steer_env.quantities import FREEPLAY, FRICTION
+
+    fp_max, fr_max = max(FREEPLAY.paper_grid), max(FRICTION.paper_grid)
+    lines = ["Freeplay against friction (the paper's conjecture: with torque input friction "
+             "matters more): Jw on the grid's largest freeplay alone and largest friction "
+             "alone, over Jw on the nominal cell (median over seeds; ∞ infeasible), and how "
+             "far along each axis, the other at zero, every seed finishes every cell (all "
+             "splits' cells on the axis; the frontier reaches 0.3 rad and 30 Nm):", "",
+             f"| method | Jw({fp_max:g} rad, 0) / Jw(0, 0) | Jw(0, {fr_max:g} Nm) / Jw(0, 0) | "
+             "finishes freeplay to [rad] | finishes friction to [Nm] |",
+             "|---|---:|---:|---:|---:|"]
+    for label, m, _ in merged_methods(data):
+        e = axis_effects(m)
+        fp, fr = e["freeplay_reach_rad"], e["friction_reach_nm"]
+        lines.append(f"| {label} | {_ratio(e['freeplay_jw_ratio'])} | "
+                     f"{_ratio(e['friction_jw_ratio'])} | {'-' if fp is None else f'{fp:g}'} | "
+                     f"{'-' if fr is None else f'{fr:g}'} |")
+    return [*lines, ""]
+
+
 def leaderboard_text(scores: Sequence[dict[str, Any]], command: str) -> str:
     prov = provenance(command, 0)
     lines = ["# Leaderboard", "",
              f"Written by `{command}` (commit `{prov['commit']}`, {prov['created_utc']}) from "
-             "`results/scores/<track>/score.json` (`steer-env score`); the protocol, its "
+             "`results/scores/<task>/score.json` (`steer-env score`); the protocol, its "
              "splits and metrics: `PROTOCOL.md`. Splits: "
              + "; ".join(f"**{s}** {SPLIT_TEXT[s]}" for s in SPLITS) + ".", "",
-             "![score against clearance](leaderboard.png)", ""]
+             "![score against clearance](leaderboard.png)", "",
+             "Performance profiles (rliable: the fraction of runs, cells x seeds, scoring "
+             "above tau, 95 % bootstrap bands over seeds), inside the training box and out of "
+             "range:", "", "![performance profiles](leaderboard_profiles.png)", ""]
     for data in scores:
-        lines += track_tables(data)
+        lines += track_tables(data) + axis_table(data)
     return "\n".join(lines)
 
 
@@ -164,7 +245,7 @@ def score_figure(scores: Sequence[dict[str, Any]], path: Path, note: str = "") -
             ax.annotate(text, (100 * d, g["iqm"]), fontsize=8, xytext=(4, 3),
                         textcoords="offset points")
         ax.axhline(1.0, color="k", lw=0.8, ls=":")
-        ax.set_title(data["track"], fontsize=12)
+        ax.set_title(data["task"], fontsize=12)
         ax.set_xlabel("median clearance d_min [cm]", fontsize=10)
         ax.set_ylabel("IQM score on the grid (Jw_ref / Jw)", fontsize=10)
         ax.set_xscale("log")
@@ -179,6 +260,69 @@ def score_figure(scores: Sequence[dict[str, Any]], path: Path, note: str = "") -
     return path
 
 
+IN_BOX = ("train", "grid", "held_out")
+
+
+def profile_figure(scores: Sequence[dict[str, Any]], path: Path, note: str = "") -> Path:
+    """Performance profiles (rliable): per task, the fraction of a method's runs (cells x
+    seeds) scoring above tau, with 95 % bootstrap bands, inside the training box (the train,
+    grid and held-out cells) and outside it."""
+    import warnings
+
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from rliable import library
+
+    from steer_env.io import atomic_savefig
+
+    taus = np.linspace(0.0, 1.5, 61)
+    fig, axes = plt.subplots(2, len(scores), figsize=(4.6 * len(scores), 7.4), squeeze=False)
+    for j, data in enumerate(scores):
+        for i, (title, splits) in enumerate((("inside the box", IN_BOX),
+                                             ("out of range", ("out_of_range",)))):
+            ax = axes[i, j]
+            for k, (label, m, _) in enumerate(merged_methods(data)):
+                cells = {s: {(c["freeplay_rad"], c["friction_nm"]) for c in split_cells_of(
+                    data, s)} for s in splits}
+                want = set().union(*cells.values())
+                members = sorted({c["member"] for c in m["cells"]})
+                runs = np.array([[c["score"] for c in m["cells"] if c["member"] == b
+                                  and (c["freeplay_rad"], c["friction_nm"]) in want]
+                                 for b in members], dtype=np.float64)
+                if runs.size == 0:
+                    continue
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", FutureWarning)
+                    prof, ci = library.create_performance_profile(
+                        {label: runs}, taus, reps=200 if runs.shape[0] > 1 else 1)
+                colour = f"C{k % 10}"
+                ax.plot(taus, prof[label], color=colour, lw=1.4, label=label)
+                if runs.shape[0] > 1:
+                    ax.fill_between(taus, ci[label][0], ci[label][1], color=colour, alpha=0.15,
+                                    lw=0)
+            ax.set_title(f"{data['task']}: {title}", fontsize=10)
+            ax.set_xlabel("score tau (Jw_ref / Jw)", fontsize=9)
+            ax.set_ylabel("fraction of runs scoring > tau", fontsize=9)
+            ax.set_ylim(-0.02, 1.02)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=6)
+    fig.suptitle(note, fontsize=8)
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
+    atomic_savefig(fig, path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def split_cells_of(data: dict[str, Any], split: str) -> list[Any]:
+    """The cells of ``split`` for the task of a score.json."""
+    from experiments.protocol import split_cells
+
+    return [c._asdict() for c in split_cells(data["track"], split)]
+
+
 def _kind(m: dict[str, Any]) -> str:
     kinds = {b["kind"] for b in m["members"]}
     if kinds <= {"named"}:
@@ -186,26 +330,27 @@ def _kind(m: dict[str, Any]) -> str:
     return "agent"
 
 
-def write_leaderboard(out: str | Path = "results", tracks: Sequence[str] = TRACK_NAMES,
+def write_leaderboard(out: str | Path = "results", tasks: Sequence[str] = tuple(TASKS),
                       score: bool = True, command: str = "steer-env leaderboard",
                       log: Any = print) -> list[Path]:
-    """Score the shipped methods of ``tracks`` (``score``; resumable) and write
-    ``leaderboard.md`` and ``PROTOCOL.md`` into ``out``."""
+    """Score the shipped methods of ``tasks`` (``score``; resumable) and write
+    ``leaderboard.md``, ``leaderboard.png`` and ``PROTOCOL.md`` into ``out``."""
     from experiments.score import load_score, parse_methods, run_score, write_outputs
 
     out = Path(out)
     datas = []
-    for track in tracks:
-        sdir = out / "scores" / track
+    for name in tasks:
+        sdir = out / "scores" / name
         if score:
-            methods = parse_methods(shipped_methods(track, out / "agents"), track)
-            res = run_score(track, methods, sdir, log=log)
-            write_outputs(res, sdir, f"{command} (stage: steer-env score --track {track})")
-            log(f"  {track}: {res.computed} units computed, {res.cached} from the cache")
+            methods = parse_methods(shipped_methods(name, out / "agents"), name)
+            res = run_score(name, methods, sdir, log=log)
+            write_outputs(res, sdir, f"{command} (stage: steer-env score --task {name})")
+            log(f"  {name}: {res.computed} units computed, {res.cached} from the cache")
         datas.append(load_score(sdir / "score.json"))
     paths = [atomic_write_text(out / "leaderboard.md", leaderboard_text(datas, command)),
-             atomic_write_text(out / "PROTOCOL.md", docs(tracks)),
-             score_figure(datas, out / "leaderboard.png", note=f"made by: {command}")]
+             atomic_write_text(out / "PROTOCOL.md", docs(TRACK_NAMES)),
+             score_figure(datas, out / "leaderboard.png", note=f"made by: {command}"),
+             profile_figure(datas, out / "leaderboard_profiles.png", note=f"made by: {command}")]
     return paths
 
 
@@ -218,12 +363,12 @@ def headline_sentences(scores: Sequence[dict[str, Any]]) -> list[str]:
         (label, m), rest = ranked[0], ranked[1:]
         g = m["splits"]["grid"]
         o = m["splits"].get("out_of_range")
-        text = (f"**{data['track']}**: best on the grid by IQM score **{label}** "
-                f"{g['iqm']:.3f} [{g['ci_low']:.3f}, {g['ci_high']:.3f}] over {g['n_seeds']} "
-                f"seed(s), clearance {100 * (g['median_d_min_m'] or math.nan):.1f} cm")
+        text = (f"**{data['task']}**: best on the grid by IQM score **{label}** "
+                f"{iqm_text(g)}" + (f" over {g['n_seeds']} seeds" if g["n_seeds"] > 1 else "")
+                + f", clearance {100 * (g['median_d_min_m'] or math.nan):.1f} cm")
         if rest:
             r = rest[0][1]["splits"]["grid"]
-            text += f"; next {rest[0][0]} {r['iqm']:.3f} [{r['ci_low']:.3f}, {r['ci_high']:.3f}]"
+            text += f"; next {rest[0][0]} {iqm_text(r)}"
         if o is not None:
             best_o = max(((lab, mm["splits"]["out_of_range"]) for lab, mm, _ in
                           merged_methods(data)), key=lambda x: (x[1]["success"], x[1]["iqm"]))
@@ -235,5 +380,16 @@ def headline_sentences(scores: Sequence[dict[str, Any]]) -> list[str]:
     return out
 
 
-__all__ = ["SHIPPED_VERSION", "best_rows", "headline_sentences", "leaderboard_text",
-           "merged_methods", "shipped_methods", "track_tables", "write_leaderboard"]
+__all__ = [
+    "axis_effects",
+    "axis_table",
+    "best_rows",
+    "headline_sentences",
+    "jw_text",
+    "leaderboard_text",
+    "merged_methods",
+    "profile_figure",
+    "shipped_methods",
+    "track_tables",
+    "write_leaderboard",
+]

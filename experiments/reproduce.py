@@ -32,19 +32,26 @@ from typing import Any
 from baselines.controller import CellContext
 from baselines.named import DEFAULT_CONTROLLERS, PAPER_DIR
 from experiments.controllers import register_controller, resolve_controller
+from experiments.paper.parts import PARTS, run_part
 from steer_env.envs.registry import ENV_IDS
 from steer_env.params import VehicleParams
 from steer_env.quantities import FREEPLAY, FRICTION
 from steer_env.tracks import TRACK_NAMES
 
-# one shipped agent per track and mode (results/agents, agents/shipped.py)
+# seed 0 of the shipped v2 methods per track and mode (results/agents, agents/shipped.py; every
+# seed is on the leaderboard); the torque agent plays its own id on ISO 3888-2's grid
 REPRESENTATIVE_AGENTS = (
-    "ppo_overtaking_rand_s0", "rppo_overtaking_rand_s0", "sac_overtaking_residual_s0",
-    "ppo_iso3888-1_curriculum_s0", "ppo_iso3888-1_residual_s0",
-    "ppo_iso3888-2_curriculum_s0", "ppo_iso3888-2_residual_s0",
+    "ppo_overtaking_v2_s0", "ppo_residual_overtaking_v2_s0", "rppo_overtaking_v2_s0",
+    "sac_overtaking_v2_s0", "ppo_curriculum_iso3888-1_v2_s0", "ppo_residual_iso3888-1_v2_s0",
+    "ppo_curriculum_iso3888-2_v2_s0", "ppo_residual_iso3888-2_v2_s0",
+    "ppo_curriculum_iso3888-2-torque_v2_s0",
 )
 AGENTS_DIR = Path(__file__).resolve().parents[1] / "results" / "agents"
 PAPER_PARTS = ("fig12", "fig10", "speeds")
+# parts beside the reproduction (issue 25), run only when named: the ablations, the torque
+# excitation, the preset and the paper's recommendation tested
+EXTRA_PARTS = PARTS
+VEHICLES_DEFAULT = "single_track"
 ALGO_NAMES = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "recurrent_ppo": "recurrent PPO"}
 _RL_MODULES = {"ppo": ("torch", "stable_baselines3"), "sac": ("torch", "stable_baselines3"),
                "td3": ("torch", "stable_baselines3"),
@@ -56,40 +63,55 @@ def reproduce_paper(out: str | Path, *, seed: int = 0, parts: Sequence[str] = PA
                     manoeuvres: Sequence[str] = ("avoiding", "overtaking"),
                     force: bool = False, progress: bool = True, command: str,
                     log: Callable[[str], None] = print,
-                    vehicle: VehicleParams | None = None) -> dict[str, float]:
+                    vehicle: str = "single_track") -> dict[str, float]:
     """``steer-env reproduce-paper``: Fig. 12 per manoeuvre, Fig. 10, the speed check and the
-    paper README (when every part ran) into ``out``, with the car ``vehicle`` (None: the
-    default single-track car); returns the wall times [s] by part."""
+    paper README (when every part ran) into ``out``, with the car ``vehicle`` (a name of
+    ``steer_env.params.VEHICLES``); returns the wall times [s] by part."""
     from experiments import paper
+    from experiments.paper.variants import DEFAULT, Variant
     from steer_env.io import atomic_write_text
 
     out = Path(out)
     walls: dict[str, float] = {}
     fig12 = {}
+    default_car = vehicle == VEHICLES_DEFAULT
+    variant = DEFAULT if default_car else Variant(vehicle, f"the {vehicle} car", vehicle=vehicle)
+    car = None if default_car else VehicleParams.preset(vehicle)
     t0 = time.perf_counter()
     if "fig12" in parts:
         for m in manoeuvres:
             res = paper.run_fig12(m, out, seed=seed, progress=progress, force=force,
-                                  vehicle=vehicle)
+                                  variant=variant)
             for path in paper.write_fig12(res, out, command):
                 log(f"wrote {path}")
             fig12[m] = res
             walls[f"fig12_{m}"] = res.wall_s
         walls["fig12"] = time.perf_counter() - t0
+        if default_car and set(fig12) == set(paper.MANOEUVRES):
+            from experiments.paper.sidebyside import write_side_by_side
+
+            path = write_side_by_side(out, {m: r.table.jw for m, r in fig12.items()}, command)
+            log(f"wrote {path}")
     fig10 = None
     if "fig10" in parts:
         fig10, walls["fig10"] = paper.run_fig10(out, seed=seed, progress=progress, force=force,
-                                                vehicle=vehicle)
+                                                vehicle=car)
         for path in paper.write_fig10(fig10, out, command, seed):
             log(f"wrote {path}")
     speeds = None
     if "speeds" in parts:
         speeds, walls["speeds"] = paper.run_speed_check(out, seed=seed, progress=progress,
-                                                        force=force, vehicle=vehicle)
+                                                        force=force, vehicle=car)
         log(f"wrote {paper.write_speed_check(speeds, out, command, seed)}")
+    for part in EXTRA_PARTS:
+        if part in parts:
+            t1 = time.perf_counter()
+            for path in run_part(part, out, seed=seed, progress=progress, force=force,
+                                 command=command, log=log):
+                log(f"wrote {path}")
+            walls[part] = time.perf_counter() - t1
     if set(fig12) == set(paper.MANOEUVRES) and fig10 is not None and speeds is not None:
-        text = paper.readme_text(fig12, fig10, speeds, walls, command, seed,
-                                 paper.compute_walls(out))
+        text = paper.readme_text(out, fig12, fig10, speeds, walls, command, seed)
         log(f"wrote {atomic_write_text(out / 'README.md', text)}")
     else:
         log("README.md not written: it needs all parts and both manoeuvres")
@@ -251,20 +273,21 @@ def _ray_session(options: Mapping[str, Any] | None) -> Iterator[None]:
             ray.shutdown()
 
 
-def _leaderboard(out: Path, tracks: Sequence[str], command: str,
-                 log: Callable[[str], None]) -> list[str]:
-    """``leaderboard.md`` and ``PROTOCOL.md`` from the committed scorecards
+def _leaderboard(out: Path, command: str, log: Callable[[str], None]) -> list[str]:
+    """``leaderboard.md`` and ``PROTOCOL.md`` from the committed scorecards of every task
     (``steer-env leaderboard`` scores them), and the leaderboard's sentences for the README;
-    nothing when a track has no scorecard."""
+    nothing when a task has no scorecard."""
     from experiments.leaderboard import headline_sentences, write_leaderboard
+    from experiments.protocol import TASKS
     from experiments.score import load_score
 
-    paths = [out / "scores" / t / "score.json" for t in tracks]
+    tasks = list(TASKS)
+    paths = [out / "scores" / t / "score.json" for t in tasks]
     missing = [str(p) for p in paths if not p.is_file()]
     if missing:
         log(f"note: no leaderboard: {', '.join(missing)} missing (steer-env leaderboard)")
         return []
-    write_leaderboard(out, tracks, score=False,
+    write_leaderboard(out, tasks, score=False,
                       command=f"{command} (stage: steer-env leaderboard --no-score)", log=log)
     return headline_sentences([load_score(p) for p in paths])
 
@@ -389,7 +412,7 @@ def _reproduce(out: Path, adir: Path, tracks: Sequence[str], controllers: Sequen
             out, pdir, tracks, controllers, agents, adir, freeplay_rad, friction_nm, force,
             force_signals, progress, backend, backend_options, command, begin, walls, log)
     t0 = begin(f"headline -> {out / 'README.md'}")
-    board = _leaderboard(out, tracks, command, log)
+    board = _leaderboard(out, command, log)
     fnd = headline.finding(summaries)
     short = command.split(" (")[0].split(" --")[0]
     frontiers = {t: _frontier_spec(out / "grid" / f"{t}_frontier", log) for t in grid_dirs}
