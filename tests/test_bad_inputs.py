@@ -59,7 +59,7 @@ CASES = [
     (["train", "--run-dir", "", "--timesteps", "64", "--no-progress"],
      "--run-dir: the path is empty"),
     (["train", "--resume", ""], "--resume: the path is empty"),
-    (["score", "driver", "--track", "iso3888-2", "--out-dir", ""], "--out-dir: the path is empty"),
+    (["score", "driver", "--task", "iso3888-2", "--out-dir", ""], "--out-dir: the path is empty"),
     (["leaderboard", "--out", "", "--no-score"], "--out: the path is empty"),
     (["optimise", "--out-dir", ""], "--out-dir: the path is empty"),
     (["optimise", "--out-dir", A_FILE], f"--out-dir {A_FILE!r} is a file, not a folder"),

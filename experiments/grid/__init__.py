@@ -9,8 +9,10 @@ cell's freeplay [rad], kinetic friction [Nm], static friction (= ratio x kinetic
 [km/h] fixed through ``reset(options=...)``, one episode per seed (one only when the controller
 is deterministic: the env is then deterministic too). Each finished unit is written at once,
 atomically, to ``DIR/cells/<controller>/<cell>.json``; a later run with the same ``DIR`` reuses
-every unit whose key (controller, track, cell, seeds) matches, so a killed sweep continues where
-it stopped, with no unit done twice and no half-written file. Units run on a backend
+every unit whose content-addressed key matches (``experiments.grid.cache``: the controller's
+identity, the track, the cell, the seeds, the code version), so a killed sweep continues where
+it stopped, with no unit done twice and no half-written file, and a changed controller or code
+is recomputed. Units run on a backend
 (``BACKENDS``): ``local`` (this process) or ``ray`` (Ray tasks, ``experiments.grid.ray``; the
 same numbers, resumable the same way; the contract: ``experiments.grid.backend``). Results
 (``write_outputs``):
@@ -21,11 +23,15 @@ same numbers, resumable the same way; the contract: ``experiments.grid.backend``
   the three terms ``jw_steering`` / ``jw_precision`` / ``jw_comfort`` (means over the feasible
   episodes), ``failures`` (cause -> count), ``jw_optimum_cell`` (the per-cell optimised open-loop
   Jw, Fig. 12's diagonal, where ``results/paper`` has the cell) and ``regret`` (``jw -
-  jw_optimum_cell``), the spec, the frontier, provenance and wall times;
-- ``grid.csv`` (the rows, long form; inf written as ``inf``), ``grid.md`` (tables per
-  controller), ``heatmaps/<controller>_<metric>.png``, ``grid_overview.png`` (controllers side
-  by side: success rate and Jw over the grid), ``frontier.png`` (per controller and friction,
-  the freeplay at which success first drops below 95 %).
+  jw_optimum_cell``), the spec, the frontier and provenance (nothing of the invocation: a
+  rerun rewrites it bitwise);
+- ``grid_run.json``: the invocation (time, wall times, units computed and why, the stale
+  figures removed);
+- ``grid.csv`` (a provenance line, then the rows, long form; inf written as ``inf``),
+  ``grid.md`` (tables per controller), ``heatmaps/<controller>_<metric>.png``,
+  ``grid_overview.png`` (controllers side by side: success rate and Jw over the grid),
+  ``frontier.png`` (per controller and friction, the freeplay at which success first drops
+  below 95 %); figures of controllers no longer in the sweep are removed.
 
 One job a module, imported one way (each only those above it in this list): ``spec`` (the
 grid), ``cache`` (a unit's file), ``backend`` (the backend contract), ``local`` (the local
