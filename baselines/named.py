@@ -41,8 +41,15 @@ SIGNAL_CHUNK = 8
 REPLAY_RTOL = 1e-6
 # the per-cell optimisation's config (None: the default ``OptimiseConfig``; tests set a tiny one)
 CELL_CONFIG: Any = None
-TWO_PULSE = rec.record({k: rec.number() for k in ("t1_s", "a1_rad", "f1_hz", "t2_s", "a2_rad",
-                                                  "f2_hz")})
+_TWO_PULSE_FIELDS = rec.record({k: rec.number() for k in ("t1_s", "a1_rad", "f1_hz", "t2_s",
+                                                         "a2_rad", "f2_hz")})
+
+
+def two_pulse_params(v: Any) -> dict[str, float]:
+    """A two-pulse signal's parameters: six finite numbers within ``TwoPulse``'s bounds."""
+    params = _TWO_PULSE_FIELDS(v)
+    TwoPulse(**params)  # its own range checks, naming the field
+    return params
 
 
 def _json(v: Any) -> Any:
@@ -59,7 +66,7 @@ def _close(a: float, b: float) -> bool:
     return abs(a - b) <= 1e-9 * max(1.0, abs(a), abs(b))
 
 
-_FIG12_CELL = rec.record({"params": TWO_PULSE, "freeplay_rad": rec.number(0.0),
+_FIG12_CELL = rec.record({"params": two_pulse_params, "freeplay_rad": rec.number(0.0),
                           "friction_nm": rec.number(0.0),
                           "own_terms": rec.mapping_of(rec.number(0.0))})
 _PAPER_READ: dict[str, tuple[tuple[int, int], dict[tuple[float, float], dict[str, Any]]]] = {}
@@ -149,7 +156,7 @@ def signal_key(ctx: CellContext, kind: str, config: Any) -> dict[str, Any]:
                   "config": config.as_dict()})
 
 
-_SIGNAL_FILE = {"params": TWO_PULSE, "jw": rec.nullable(rec.number(0.0)),
+_SIGNAL_FILE = {"params": two_pulse_params, "jw": rec.nullable(rec.number(0.0)),
                 "terms": rec.mapping_of(rec.number(0.0))}
 # files read and checked this process: path -> ((mtime, size), the data)
 _VERIFIED: dict[str, tuple[tuple[int, int], dict[str, Any]]] = {}

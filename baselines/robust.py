@@ -341,6 +341,7 @@ def read_robust(path: Path, track: str, speed_kmh: float, objective: str) -> dic
         params = rec.record({f.name: rec.number() for f in fields(TwoPulse)})
         d = rec.check(d, {"params": params, "track": rec.text, "speed_kmh": rec.number(0.0),
                           "objective": rec.text})
+        TwoPulse(**d["params"])  # within its bounds (a ValueError names the field)
         if (d["track"], d["objective"]) != (track, objective) or \
                 not math.isclose(d["speed_kmh"], speed_kmh, rel_tol=1e-12):
             raise rec.BadRecord(f"it holds the {d['objective']} signal of {d['track']} at "

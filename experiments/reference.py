@@ -78,9 +78,15 @@ def candidates(track: str, signals_dir: Path, paper_dir: Path = PAPER_DIR) -> li
     add(TwoPulse(*DEFAULT_SIGNALS[track]), "steer_env.signals.DEFAULT_SIGNALS")
     for (fp, fr), c in sorted(paper_cell_optima(track, paper_dir).items()):
         add(c["signal"], f"Fig. 12 optimum of ({fp:g} rad, {fr:g} Nm), {paper_dir.name}")
+    from baselines.named import two_pulse_params
+    from steer_env import records as rec
+
     for path in sorted(signals_dir.glob(f"*_{track}_*.json")):
-        data = json.loads(path.read_text(encoding="utf-8"))
-        add(TwoPulse(**data["params"]), f"{signals_dir.name}/{path.name}")
+        # any sound signal is a candidate (each is scored on every cell); a bad file is skipped
+        data = rec.read_checked(path, lambda d: rec.check(d, {"params": two_pulse_params}),
+                                "cached signal", then="not a candidate")
+        if data is not None:
+            add(TwoPulse(**data["params"]), f"{signals_dir.name}/{path.name}")
     return list(out.values())
 
 

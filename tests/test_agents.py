@@ -92,6 +92,8 @@ def test_tiny_run_per_algorithm_saves_loads_and_evaluates_without_pickle(tmp_pat
     assert len(cells) == 2
     data = json.loads((run / "eval.json").read_text())
     assert data["draws"]["draws"] == 3 and len(data["cells"]) == 2
+    head = (run / "eval.csv").read_text().splitlines()
+    assert head[0].startswith("# made by: ") and head[1].startswith("freeplay_rad,")
 
 
 def test_resume_takes_everything_from_the_run_and_refuses_conflicts(tmp_path):
