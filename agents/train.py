@@ -158,6 +158,8 @@ def rollout(model: Any, venv: Any, max_steps: int = 100_000) -> dict[str, Any]:
     episode per sub-env of ``venv`` with the deterministic policy (recurrent policies keep
     their state); returns arrays ``returns``, ``success``, ``jw`` (exact, inf unless
     successful), ``d_min`` and the list ``failures``."""
+    from steer_env.envs.config import failure_name
+
     n = venv.num_envs
     obs = venv.reset()
     returns = np.zeros(n)
@@ -180,7 +182,7 @@ def rollout(model: Any, venv: Any, max_steps: int = 100_000) -> dict[str, Any]:
         for i in np.flatnonzero(live & starts):
             finished[i] = True
             success[i] = bool(infos[i].get("is_success", False))
-            failures[i] = infos[i].get("failure")
+            failures[i] = failure_name(infos[i]["failure_code"])
             jw[i] = float(infos[i]["jw"])
         if finished.all():
             break
@@ -326,8 +328,9 @@ def train(
 
     On resume, ``algo``, ``env_id``, ``seed``, the env keywords and hyperparameters come from
     the run (None = take the run's; a different value is refused, as is a budget below the
-    steps already done). ``threads``: torch and numba threads (1 lets two runs share two
-    cores; None keeps the libraries' defaults). ``command``: what to record as the command
+    steps already done). ``threads``: torch and numba threads, and the env kernel's
+    (``steer_env.threads``; 1 lets two runs share two cores; None keeps the libraries'
+    defaults). ``command``: what to record as the command
     that made the run (default: this process's ``steer-env`` command line).
     """
     run = Path(run_dir)
@@ -340,8 +343,11 @@ def train(
         import numba
         import torch
 
+        from steer_env.threads import set_default_num_threads
+
         torch.set_num_threads(threads)
         numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        set_default_num_threads(threads)
     with run_lock(run):
         meta, cfg, total = _prepare(run, algo, env_id, timesteps, seed, env_kwargs,
                                     hyperparams, overrides, resume, command)

@@ -10,7 +10,7 @@ The protocol (:class:`Controller`)::
 plus three attributes: ``name`` (str), ``env_kwargs`` (the env constructor keywords the
 controller needs, e.g. ``{"action_mode": "angle"}``) and ``deterministic`` (True: every episode
 on the same model is the same, so one episode per grid cell suffices). A controller may also
-have ``env_id``: a registered env id to use instead of the track's ``-v0`` id (e.g. a policy
+have ``env_id``: a registered env id to use instead of the track's paper-exact id (e.g. a policy
 trained on a ``-v1`` id); its track must be the grid's.
 
 A controller is built per grid cell by a :class:`ControllerFactory` from a
@@ -20,9 +20,9 @@ Adapters here:
 
 - :class:`OpenLoopSignal`: any psi(t) [rad] callable, e.g. a ``baselines.sinusoid.TwoPulse``,
   played open-loop in the env's ``"angle"`` action mode (the action is psi at the step's end
-  divided by the env's angle scale, ``psi_max_rad`` on the -v0 ids); by default at 100 Hz, the
-  optimiser's sampling (``OptimiseConfig.signal_dt`` = 0.01 s), so an optimised signal's episode
-  Jw equals the optimiser's Jw;
+  divided by the env's angle scale, ``psi_max_rad`` on the paper-exact ids); by default at
+  100 Hz, the optimiser's sampling (``OptimiseConfig.signal_dt`` = 0.01 s), so an optimised
+  signal's episode Jw equals the optimiser's Jw;
 - :class:`PolicyController`: any callable policy obs -> action;
 - the preview driver (``baselines.driver.PreviewDriver``) satisfies the protocol itself.
 """

@@ -25,8 +25,8 @@ import numpy as np
 from baselines.driver import DriverConfig, PreviewDriver, nominal_path
 
 NOMINAL_OPTIMUM_JW = {"overtaking": 1.947, "iso3888-1": 29.0, "iso3888-2": 78.41}
-ENV_IDS = {"overtaking": "steer_env/Overtaking-v0", "iso3888-1": "steer_env/ISO3888-1-v0",
-           "iso3888-2": "steer_env/ISO3888-2-v0"}
+ENV_IDS = {"overtaking": "steer_env/Overtaking-Paper-v0",
+           "iso3888-1": "steer_env/ISO3888-1-Paper-v0", "iso3888-2": "steer_env/ISO3888-2-Paper-v0"}
 A_Y_MARGIN_MPS2 = 3.9
 GRID = {"preview_s": (1.5, 2.0, 3.0), "q_y": (100.0, 300.0, 1000.0, 3000.0, 10000.0),
         "q_ay": (0.2, 0.5, 1.0, 2.0, 5.0), "q_rate": (0.03, 0.1, 0.3, 1.0)}

@@ -2,9 +2,10 @@
 and their summary, for the grid sweeps, ``steer-env evaluate`` and every other page that scores
 a controller on fixed parameters.
 
-The episodes run in the controller's env (by default the track's ``-v0`` id, whose reward is the
-paper's criterion) with the cell's freeplay, friction, static friction and speed fixed through
-``reset(options=...)``, one episode per seed.
+The episodes run in the controller's env (by default the track's paper-exact id,
+``steer_env/<Track>-Paper-v0``, whose reward is the paper's criterion) with the cell's
+freeplay, friction, static friction and speed fixed through ``reset(options=...)``, one
+episode per seed.
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ from baselines.controller import Controller
 from steer_env.envs.registry import env_id
 from steer_env.quantities import Cell
 
-# the benchmark's env version: the -v0 ids (the paper's criterion as the reward)
+# the grid's env version: v0, the paper-exact ids steer_env/<Track>-Paper-v0 (the paper's
+# criterion as the reward)
 GRID_VERSION = "v0"
 
 
@@ -59,6 +61,8 @@ def run_episode(env: Any, controller: Controller, seed: int, options: Mapping[st
                 on_step: Callable[[Any], None] | None = None) -> Episode:
     """One episode of ``controller`` in ``env`` with the reset ``options`` (the cell);
     ``on_step(env)``, if given, is called after the reset and after every step."""
+    from steer_env.envs.config import failure_name
+
     obs, info = env.reset(seed=seed, options=dict(options))
     controller.reset(env, info)
     if on_step is not None:
@@ -78,7 +82,8 @@ def run_episode(env: Any, controller: Controller, seed: int, options: Mapping[st
                    jw=float(info["jw"]),  # the env's Jw: inf unless the episode succeeded
                    steering=float(info["jw_steering"]), precision=float(info["jw_precision"]),
                    comfort=float(info["jw_comfort"]), d_min_m=float(info["d_min_m"]),
-                   a_y_max_mps2=float(info["a_y_max_mps2"]), failure=info["failure"],
+                   a_y_max_mps2=float(info["a_y_max_mps2"]),
+                   failure=failure_name(info["failure_code"]),
                    progress=float(info["progress"]), t_s=float(info["t_s"]), ret=ret,
                    steps=steps)
 
@@ -115,8 +120,8 @@ def make_env(env_id: str, kwargs: Mapping[str, Any]) -> Any:
     import steer_env  # noqa: F401  (registers the ids)
 
     with warnings.catch_warnings():
-        # the -v0 ids are the benchmark's on purpose (the paper's criterion as the reward);
-        # gymnasium warns that a -v1 exists
+        # a shipped agent plays on the id it was trained on (a -v1 one: the first learning
+        # benchmark, kept as history); gymnasium warns that a -v2 exists
         warnings.filterwarnings("ignore", message=".*is out of date.*")
         return gym.make(env_id, **dict(kwargs))
 

@@ -1,10 +1,11 @@
 """Environment throughput, side by side in one run: env steps per second.
 
-- ``steer_env/ISO3888-2-v0`` through ``gymnasium.make`` (one env, default randomisation, rate
+- ``steer_env/ISO3888-2-Paper-v0`` through ``gymnasium.make`` (one env, default randomisation, rate
   actions; 20 Hz control = 50 substeps of 1 ms per step);
 - highway-env ``lane-keeping-v0`` and Gymnasium ``Pendulum-v1`` through ``gymnasium.make``;
-- the native vector env (``gymnasium.make_vec``, ``--num-envs`` sub-envs, threaded kernel) and
-  the stable-baselines3 adapter over the same kernel;
+- the native vector env (``gymnasium.make_vec``, ``--num-envs`` sub-envs, the threaded kernel
+  on ``--threads``: every core by default, for an idle machine; the library's default is
+  serial, ``steer_env.threads``) and the stable-baselines3 adapter over the same kernel;
 - the ceilings: the same workloads through ``LaneChangeCore`` alone (the one compiled call of
   a step, and the resets of the rows whose episodes ended; no env layer), which every front
   end runs, so no env layer can be faster than it.
@@ -31,7 +32,7 @@ import numpy as np
 
 import steer_env  # noqa: F401  (registers the steer_env ids)
 
-STEER_ID = "steer_env/ISO3888-2-v0"
+STEER_ID = "steer_env/ISO3888-2-Paper-v0"
 CEILING_SINGLE = "ceiling: the single env's LaneChangeCore alone"
 CEILING_VECTOR = "ceiling: the vector env's LaneChangeCore alone"
 
@@ -59,8 +60,11 @@ def single_runner(make: Callable[[], gym.Env], n: int, seed: int) -> Callable[[]
     return run
 
 
+THREADS: int | str = "auto"  # --threads
+
+
 def vector_runner(num_envs: int, n: int, seed: int) -> Callable[[], float]:
-    venv = gym.make_vec(STEER_ID, num_envs=num_envs)
+    venv = gym.make_vec(STEER_ID, num_envs=num_envs, num_threads=THREADS)
     actions = np.random.default_rng(seed).uniform(-1, 1, (n, num_envs, 1)).astype(np.float32)
     venv.reset(seed=seed)
     for a in actions[:5]:
@@ -79,7 +83,8 @@ def vector_runner(num_envs: int, n: int, seed: int) -> Callable[[], float]:
 def batch_runner(num_envs: int, n: int, seed: int) -> Callable[[], float]:
     """The env's (``num_envs`` = 1) or the vector env's workload through its
     ``LaneChangeCore`` alone: actions stored, the compiled step, ended rows reset."""
-    env = gym.make(STEER_ID) if num_envs == 1 else gym.make_vec(STEER_ID, num_envs=num_envs)
+    env = gym.make(STEER_ID) if num_envs == 1 else gym.make_vec(STEER_ID, num_envs=num_envs,
+                                                                num_threads=THREADS)
     core = env.unwrapped.core
     space = env.unwrapped.single_action_space if num_envs > 1 else env.action_space
     actions = np.random.default_rng(seed).uniform(space.low, space.high, (
@@ -112,7 +117,7 @@ def batch_runner(num_envs: int, n: int, seed: int) -> Callable[[], float]:
 def sb3_runner(num_envs: int, n: int, seed: int) -> Callable[[], float]:
     from steer_env.adapters.sb3 import make_sb3_vec_env
 
-    venv = make_sb3_vec_env(STEER_ID, n_envs=num_envs, seed=seed)
+    venv = make_sb3_vec_env(STEER_ID, n_envs=num_envs, seed=seed, num_threads=THREADS)
     actions = np.random.default_rng(seed).uniform(-1, 1, (n, num_envs, 1)).astype(np.float32)
     venv.reset()
     for a in actions[:5]:
@@ -141,7 +146,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-highway", action="store_true", help="skip lane-keeping-v0")
     p.add_argument("--no-sb3", action="store_true", help="skip the SB3 adapter")
+    p.add_argument("--threads", default="auto",
+                   help="num_threads of the vector envs: an integer or 'auto' (every core)")
     args = p.parse_args(argv)
+    global THREADS
+    THREADS = args.threads if args.threads == "auto" else int(args.threads)
 
     runners: dict[str, tuple[Callable[[], float], int]] = {}
     runners[f"{STEER_ID} (gymnasium.make)"] = (single_runner(
@@ -171,8 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     lk = med.get("highway-env lane-keeping-v0 (gymnasium.make)")
     pend = med["Pendulum-v1 (gymnasium.make)"]
     print(f"# env steps/s, median (range) of {args.rounds} interleaved rounds; "
-          f"{os.cpu_count()} cores, numba threads "
-          f"{os.environ.get('NUMBA_NUM_THREADS', 'default')}, "
+          f"{os.cpu_count()} cores, vector envs' num_threads {THREADS}, "
           f"{platform.processor() or platform.machine()}")
     print("| env | envs | env steps/s | x lane-keeping-v0 | x Pendulum-v1 |")
     print("|-----|-----:|------------:|------------------:|--------------:|")

@@ -1,4 +1,4 @@
-"""Where an env step's time goes: ``steer_env/ISO3888-2-v0`` (20 Hz, 50 substeps a step).
+"""Where an env step's time goes: ``steer_env/ISO3888-2-Paper-v0`` (20 Hz, 50 substeps a step).
 
 - the wrapped step (``gymnasium.make``) and the bare env's;
 - ``LaneChangeCore.step`` while the episode runs (kernel, reward, observation: one compiled
@@ -28,7 +28,7 @@ from numba import njit
 
 import steer_env  # noqa: F401  (registers the ids)
 
-ENV_ID = "steer_env/ISO3888-2-v0"
+ENV_ID = "steer_env/ISO3888-2-Paper-v0"
 
 
 @njit
@@ -70,8 +70,9 @@ def live_step_us(env: gym.Env, episodes: int) -> float:
 
 def vector_breakdown(num_envs: int, steps: int, seed: int = 0) -> dict[str, float]:
     """ms per vector step in the batch's step, in its resets and elsewhere, and the resets per
-    step (sub-envs)."""
-    venv = gym.make_vec(ENV_ID, num_envs=num_envs)
+    step (sub-envs). The threaded kernel on every core (``num_threads="auto"``: the idle
+    machine's figure; the library's default is serial)."""
+    venv = gym.make_vec(ENV_ID, num_envs=num_envs, num_threads="auto")
     core = venv.unwrapped.core
     actions = np.random.default_rng(seed).uniform(-1, 1, (steps, num_envs, 1)).astype(
         np.float32)

@@ -5,7 +5,7 @@ numba kernel compiles on first use (cached on disk afterwards).
 """
 
 from steer_env import tracks
-from steer_env.envs import ENV_IDS, register_envs
+from steer_env.envs import CURRENT_IDS, ENV_IDS, register_envs
 from steer_env.params import CriterionParams, SteeringParams, VehicleParams, table1_w3
 from steer_env.physics.projections import luz, tar
 from steer_env.simulate import (
@@ -22,6 +22,7 @@ __version__ = "0.1.0"
 register_envs()
 
 __all__ = [
+    "CURRENT_IDS",
     "ENV_IDS",
     "BatchResult",
     "CriterionParams",

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from steer_env import threads
 from steer_env.lazy import lazy_module
 from steer_env.params import (
     DT_RANGE_S,
@@ -31,20 +32,15 @@ lanes = lazy_module("steer_env.physics.lanes")
 
 # Runs end at the latest after this many nominal manoeuvre times (failure "time_limit").
 TIME_LIMIT_FACTOR = 2.0
-# From this batch size on the threaded kernel is faster (measured on 2 cores: 1.9x at 8 rows
-# for one 50-substep control step); rows are independent, so both give identical numbers.
-PARALLEL_MIN_ROWS = 8
+PARALLEL_MIN_ROWS = threads.PARALLEL_MIN_ROWS
 
 
-def threaded(rows: int) -> bool:
-    """Whether a batch of ``rows`` rows runs the threaded kernel: at least
-    ``PARALLEL_MIN_ROWS`` of them and more than one numba thread now (with one, the serial
-    call does the same work without the threaded one's cut into a block per core)."""
-    if rows < PARALLEL_MIN_ROWS:
-        return False
-    import numba  # here, not at the top: ``import steer_env`` leaves numba out
-
-    return numba.get_num_threads() > 1
+def threaded(rows: int, num_threads: threads.NumThreads = None) -> bool:
+    """Whether a batch of ``rows`` rows runs the threaded kernel with ``num_threads``
+    (None: the process default, ``steer_env.threads``: serial unless
+    ``$STEER_ENV_NUM_THREADS`` asks for more): at least ``PARALLEL_MIN_ROWS`` rows and more
+    than one thread."""
+    return rows >= PARALLEL_MIN_ROWS and threads.threaded(rows, threads.resolve(num_threads))
 
 
 EXCITATIONS = ("angle", "torque")
@@ -276,13 +272,18 @@ class KernelBatch:
     """A batch of B runs: kernel arrays plus the per-row weights needed for Jw.
 
     ``step(u, n_sub)`` advances every row by ``u.shape[1]`` control segments of ``n_sub``
-    substeps. Rows that are done stay frozen until ``reset``.
+    substeps. Rows that are done stay frozen until ``reset``. ``num_threads``: the threaded
+    kernel's threads for a batch of ``PARALLEL_MIN_ROWS`` rows or more (None: the process
+    default, serial unless ``$STEER_ENV_NUM_THREADS`` says otherwise; ``steer_env.threads``).
     """
 
-    def __init__(self, specs: Sequence[RunSpec], dt: float = 1e-3) -> None:
+    def __init__(self, specs: Sequence[RunSpec], dt: float = 1e-3,
+                 num_threads: threads.NumThreads = None) -> None:
         if len(specs) == 0:
             raise ValueError("a batch needs at least one run")
         self.dt = check_dt(dt)
+        # serial unless asked (``steer_env.threads``): the threaded kernel only pays on idle cores
+        self.num_threads = threads.resolve(num_threads)
         self.specs: list[RunSpec] = list(specs)
         b = len(self.specs)
         self.S = np.zeros((b, layout.NS))
@@ -343,8 +344,13 @@ class KernelBatch:
         record = rec is not None
         if rec is None:
             rec = np.zeros((self.size, 1, layout.NREC))
-        run = lanes.run_lanes_parallel if threaded(self.size) else lanes.run_lanes_serial
-        run(self.S, self.P, self.SEG, self.NSEG, u, int(n_sub), self.dt, rec, record)
+        if threads.threaded(self.size, self.num_threads):
+            with threads.using(self.num_threads):
+                lanes.run_lanes_parallel(self.S, self.P, self.SEG, self.NSEG, u, int(n_sub),
+                                         self.dt, rec, record)
+        else:
+            lanes.run_lanes_serial(self.S, self.P, self.SEG, self.NSEG, u, int(n_sub), self.dt,
+                                   rec, record)
 
     # --- criterion ------------------------------------------------------------------------------
     def terms(self) -> NDArray[np.float64]:

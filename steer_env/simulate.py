@@ -267,6 +267,7 @@ def simulate_batch(
     dt: float = 1e-3,
     signal_dt: float | None = None,
     record: bool = True,
+    num_threads: int | str | None = None,
 ) -> BatchResult:
     """Simulate many runs in one kernel call: ``signals[i]`` on ``specs[i]``.
 
@@ -274,6 +275,8 @@ def simulate_batch(
     (B, N) of samples every ``signal_dt``. ``specs``: one RunSpec per run (``make_run_spec``
     builds one with ``simulate``'s defaults: track by name, the track's speed, default
     parameters). ``signal_dt`` must be a whole multiple of ``dt`` (default: ``dt``).
+    ``num_threads``: the threaded kernel's threads (None: serial unless
+    ``$STEER_ENV_NUM_THREADS`` says otherwise; ``steer_env.threads``).
     """
     dt = check_dt(dt)
     h = dt if signal_dt is None else check_range("simulate", "signal_dt", signal_dt, dt, 1.0)
@@ -314,7 +317,7 @@ def simulate_batch(
             u[i] = vals[1:]
         else:
             u[i] = vals[:-1]
-    batch = KernelBatch(specs, dt=dt)
+    batch = KernelBatch(specs, dt=dt, num_threads=num_threads)
     batch.reset(psi0_rad=psi0)
     rec = np.zeros((b, n_seg + 1, layout.NREC)) if record else None
     batch.step(u, n_sub, rec)

@@ -47,7 +47,7 @@ def test_open_loop_signal_reproduces_simulate_exactly():
     """Angle mode at 100 Hz is the optimiser's signal_dt = 0.01 s: the same Jw, not close."""
     sig = TwoPulse(*default_signal("iso3888-2"))
     ctrl = controller.OpenLoopSignal(sig)
-    env = _env("ISO3888-2-v0", **ctrl.env_kwargs)
+    env = _env("ISO3888-2-Paper-v0", **ctrl.env_kwargs)
     opts = {"freeplay_rad": 0.05, "friction_nm": 4.05}
     ok, jw = run_episode(env, ctrl, 0, opts)
     ref = simulate(sig, track="iso3888-2", signal_dt=0.01,
@@ -58,11 +58,11 @@ def test_open_loop_signal_reproduces_simulate_exactly():
 
 def test_open_loop_signal_checks_the_env():
     ctrl = controller.OpenLoopSignal(TwoPulse(*default_signal("iso3888-2")))
-    env = _env("ISO3888-2-v0", action_mode="angle")  # 20 Hz, not 100 Hz
+    env = _env("ISO3888-2-Paper-v0", action_mode="angle")  # 20 Hz, not 100 Hz
     _, info = env.reset(seed=0)
     with pytest.raises(ValueError, match="control_hz"):
         ctrl.reset(env, info)
-    env = _env("ISO3888-2-v0", control_hz=100.0)  # rate mode
+    env = _env("ISO3888-2-Paper-v0", control_hz=100.0)  # rate mode
     _, info = env.reset(seed=0)
     with pytest.raises(ValueError, match="action_mode"):
         ctrl.reset(env, info)
@@ -76,7 +76,7 @@ def test_optimum_cell_on_a_paper_cell_is_the_fig12_diagonal():
         pytest.skip("results/paper/fig12_overtaking.json is not in this checkout")
     ctx = controller.CellContext("overtaking", 80.0, 0.05, 4.05)
     ctrl = controllers.CONTROLLERS["optimum-cell"](ctx)
-    env = _env("Overtaking-v0", **ctrl.env_kwargs)
+    env = _env("Overtaking-Paper-v0", **ctrl.env_kwargs)
     ok, jw_env = run_episode(env, ctrl, 0, {"freeplay_rad": 0.05, "friction_nm": 4.05})
     assert ok
     assert jw_env == pytest.approx(jw, rel=1e-8)  # the JSON stores 10 digits

@@ -17,6 +17,7 @@ from baselines.driver import (
     nominal_path,
     solve_dare,
 )
+from steer_env.envs.config import failure_name
 from steer_env.params import VehicleParams
 
 
@@ -69,7 +70,7 @@ def run_episode(env, driver, seed, options):
 
     class Ep:
         success = info["is_success"]
-        failure = info["failure"]
+        failure = failure_name(info["failure_code"])
         jw = info["jw_so_far"] if success else math.inf
 
     return Ep
@@ -82,24 +83,25 @@ def _episode(track_id, fp=0.0, fr=0.0, driver=None, **kw):
 
 
 def test_driver_finishes_nominal_overtaking():
-    ep = _episode("Overtaking-v0")
+    ep = _episode("Overtaking-Paper-v0")
     assert ep.success, ep.failure
     assert ep.jw < 2.5  # the nominal open-loop optimum is 1.95
 
 
 def test_driver_finishes_overtaking_with_the_largest_paper_freeplay_and_friction():
-    ep = _episode("Overtaking-v0", 0.1, 8.1)
+    ep = _episode("Overtaking-Paper-v0", 0.1, 8.1)
     assert ep.success, ep.failure
 
 
 def test_driver_reads_scaled_observations_in_si_units():
     """Observations scaled to O(1) (the -v1 option) drive the same car, up to float32."""
     try:
-        env = gym.make("steer_env/ISO3888-1-v0", action_mode="angle", observation_scaling=True)
+        env = gym.make("steer_env/ISO3888-1-Paper-v0", action_mode="angle",
+                       observation_scaling=True)
     except TypeError:
         pytest.skip("this env has no observation_scaling option")
     assert not np.all(np.asarray(env.unwrapped.observation_scale) == 1.0)
-    plain = _episode("ISO3888-1-v0")
+    plain = _episode("ISO3888-1-Paper-v0")
     scaled = run_episode(env, PreviewDriver(), 0, {"freeplay_rad": 0.0, "friction_nm": 0.0})
     assert scaled.success and plain.success
     assert scaled.jw == pytest.approx(plain.jw, rel=1e-3)
@@ -107,7 +109,7 @@ def test_driver_reads_scaled_observations_in_si_units():
 
 def test_driver_ignores_the_hidden_parameters_in_info():
     d = PreviewDriver()
-    env = gym.make("steer_env/ISO3888-1-v0", **d.env_kwargs)
+    env = gym.make("steer_env/ISO3888-1-Paper-v0", **d.env_kwargs)
     obs, info = env.reset(seed=0, options={"freeplay_rad": 0.1, "friction_nm": 8.1})
     d.reset(env, info)
     a1 = [d.act(obs)]
@@ -120,7 +122,7 @@ def test_driver_needs_angle_mode_and_designs_for_the_env_rate():
     """Rate mode is refused; at another control rate (the 5 Hz of the -v2 ids) the same costs
     are designed at that rate, and the driver still finishes the nominal overtaking."""
     d = PreviewDriver()
-    env = gym.make("steer_env/ISO3888-1-v0")  # rate mode
+    env = gym.make("steer_env/ISO3888-1-Paper-v0")  # rate mode
     _, info = env.reset(seed=0)
     with pytest.raises(ValueError, match="action_mode"):
         d.reset(env, info)
@@ -134,7 +136,7 @@ def test_driver_needs_angle_mode_and_designs_for_the_env_rate():
     while not done:
         obs, _, term, trunc, info = env.step(d.act(obs))
         done = term or trunc
-    assert info["is_success"], info["failure"]
+    assert info["is_success"], failure_name(info["failure_code"])
 
 
 @pytest.mark.parametrize("kw", [{"preview_s": 0.0}, {"q_y": -1.0}, {"observer_gain": 2.0},

@@ -14,12 +14,13 @@ pytest.importorskip("stable_baselines3")
 from stable_baselines3.common.vec_env import VecMonitor
 
 from steer_env.adapters.sb3 import LaneChangeSB3VecEnv, make_sb3_vec_env
+from steer_env.envs.config import failure_name
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
 def test_terminal_observation_truncation_flag_and_reset_infos():
-    venv = make_sb3_vec_env("steer_env/ISO3888-2-v0", n_envs=3, seed=0, freeplay_rad=0.0,
+    venv = make_sb3_vec_env("steer_env/ISO3888-2-Paper-v0", n_envs=3, seed=0, freeplay_rad=0.0,
                             friction_nm=0.0)
     obs = venv.reset()
     assert obs.shape == (3, 24) and obs.dtype == np.float32
@@ -30,7 +31,7 @@ def test_terminal_observation_truncation_flag_and_reset_infos():
             break
     assert done.all()  # driving straight: the same boundary failure in every sub-env
     for i in range(3):
-        assert infos[i]["failure"] == "boundary"
+        assert failure_name(infos[i]["failure_code"]) == "boundary"
         assert infos[i]["TimeLimit.truncated"] is False
         term_obs = infos[i]["terminal_observation"]
         assert term_obs.shape == (24,) and not np.array_equal(term_obs, obs[i])
@@ -39,21 +40,21 @@ def test_terminal_observation_truncation_flag_and_reset_infos():
 
 
 def test_truncation_sets_timelimit_truncated():
-    venv = LaneChangeSB3VecEnv(2, env_id="steer_env/Overtaking-v0")
+    venv = LaneChangeSB3VecEnv(2, env_id="steer_env/Overtaking-Paper-v0")
     venv.seed(1)
     venv.reset()
     venv.core.kb.P[:, 29] = 0.2  # P_TMAX: reach the time limit in 4 steps
     for _ in range(4):
         _, _, done, infos = venv.step(np.zeros((2, 1), dtype=np.float32))
     assert done.all() and all(i["TimeLimit.truncated"] for i in infos)
-    assert all(i["failure"] == "time_limit" for i in infos)
+    assert all(failure_name(i["failure_code"]) == "time_limit" for i in infos)
 
 
 def test_seed_reproduces_and_attributes():
     a = np.random.default_rng(0).uniform(-1, 1, (50, 2, 1)).astype(np.float32)
     runs = []
     for _ in range(2):
-        venv = make_sb3_vec_env("steer_env/ISO3888-1-v0", n_envs=2)
+        venv = make_sb3_vec_env("steer_env/ISO3888-1-Paper-v0", n_envs=2)
         venv.seed(42)
         obs = [venv.reset()]
         obs += [venv.step(x)[0] for x in a]
@@ -84,8 +85,8 @@ def test_errors():
     with pytest.raises(ValueError, match="env_id"):
         LaneChangeSB3VecEnv(2, env_id="steer_env/Nope-v0")
     with pytest.raises(TypeError, match="allowed"):
-        LaneChangeSB3VecEnv(2, env_id="steer_env/ISO3888-2-v0", frcition_nm=1.0)
-    venv = LaneChangeSB3VecEnv(2, env_id="steer_env/ISO3888-2-v0")
+        LaneChangeSB3VecEnv(2, env_id="steer_env/ISO3888-2-Paper-v0", frcition_nm=1.0)
+    venv = LaneChangeSB3VecEnv(2, env_id="steer_env/ISO3888-2-Paper-v0")
     venv.reset()
     with pytest.raises(ValueError, match="finite"):
         venv.step(np.array([[0.0], [np.nan]], dtype=np.float32))
@@ -95,7 +96,7 @@ def test_ppo_learns_a_few_steps_through_vecmonitor():
     from stable_baselines3 import PPO
     from stable_baselines3.common.evaluation import evaluate_policy
 
-    venv = VecMonitor(make_sb3_vec_env("steer_env/ISO3888-2-v0", n_envs=4, seed=0))
+    venv = VecMonitor(make_sb3_vec_env("steer_env/ISO3888-2-Paper-v0", n_envs=4, seed=0))
     model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
     model.learn(total_timesteps=512)
     mean, _ = evaluate_policy(model, venv, n_eval_episodes=4)

@@ -15,12 +15,12 @@ from gymnasium.utils.env_checker import check_env
 import steer_env
 from experiments.cli.simulate import DEFAULT_SIGNALS
 from steer_env.batch import pack_params
-from steer_env.envs.config import EnvConfig
+from steer_env.envs.config import EnvConfig, failure_name
 from steer_env.envs.lane_change import LaneChangeEnv
 from steer_env.physics import layout
 from steer_env.simulate import simulate
 
-IDS = sorted(steer_env.ENV_IDS)
+IDS = sorted(steer_env.CURRENT_IDS)
 HAS_RENDERING = importlib.util.find_spec("steer_env.render.topdown") is not None
 ZERO = {"freeplay_rad": 0.0, "friction_nm": 0.0}
 
@@ -94,19 +94,20 @@ def test_info_keys_single_and_vector_agree():
     from steer_env.envs.config import INFO_FLOAT_KEYS
     from steer_env.envs.vector import LaneChangeVectorEnv
 
-    keys = [*INFO_FLOAT_KEYS, "failure", "failure_code", "is_success"]
+    keys = [*INFO_FLOAT_KEYS, "failure_code", "is_success"]
     env = LaneChangeEnv()
     _, info = env.reset(seed=0)
     assert list(info) == keys
     _, _, _, _, info = env.step(np.zeros(1, dtype=np.float32))
     assert list(info) == keys
+    # NumPy scalars: TorchRL's default_info_dict_reader takes each value's dtype
+    assert {type(v) for v in info.values()} == {np.float64, np.int64, np.bool_}
+    assert type(info["failure_code"]) is np.int64 and type(info["is_success"]) is np.bool_
     venv = LaneChangeVectorEnv(num_envs=2)
     _, vinfo = venv.reset(seed=0)
-    # the vector info is numeric only: the single env's keys without the string "failure"
-    assert [k for k in vinfo if not k.startswith("_")] == [k for k in keys if k != "failure"]
+    assert [k for k in vinfo if not k.startswith("_")] == keys
     for k in keys:
-        if k != "failure":
-            assert vinfo[k][0] == env.reset(seed=0)[1][k], k
+        assert vinfo[k][0] == env.reset(seed=0)[1][k], k
 
 
 def test_observation_stays_in_bounds_and_finite_over_episodes():
@@ -124,7 +125,7 @@ def test_observation_stays_in_bounds_and_finite_over_episodes():
 # --- determinism and seeding ---------------------------------------------------------------------
 def test_same_seed_same_episode_and_different_seed_different_parameters():
     actions = np.random.default_rng(1).uniform(-1, 1, 200).astype(np.float32)
-    e1, e2 = gym.make("steer_env/ISO3888-2-v0"), gym.make("steer_env/ISO3888-2-v0")
+    e1, e2 = gym.make("steer_env/ISO3888-2-Paper-v0"), gym.make("steer_env/ISO3888-2-Paper-v0")
     o1, r1, i1, *_ = run_episode(e1, actions, seed=7)
     o2, r2, i2, *_ = run_episode(e2, actions, seed=7)
     assert np.array_equal(o1, o2) and np.array_equal(r1, r2)
@@ -146,7 +147,7 @@ def test_default_speed_is_feasible_and_return_equals_minus_jw(track):
     acts = angle_actions(track, 2000)
     _, rewards, infos, term, trunc = run_episode(env, acts)
     assert term and not trunc
-    assert infos[-1]["failure"] is None and infos[-1]["is_success"]
+    assert failure_name(infos[-1]["failure_code"]) is None and infos[-1]["is_success"]
     ret = float(np.sum(rewards))
     jw_env = infos[-1]["jw_so_far"]
     assert ret == pytest.approx(-jw_env, rel=1e-12)
@@ -187,7 +188,8 @@ def test_violation_penalty_replaces_the_precision_increment():
     env = LaneChangeEnv(track="iso3888-2", **ZERO)
     _, rewards, infos, term, trunc = run_episode(env, np.zeros(500, dtype=np.float32))
     last, prev = infos[-1], infos[-2]
-    assert term and not trunc and last["failure"] == "boundary" and not last["is_success"]
+    assert term and not trunc and not last["is_success"]
+    assert failure_name(last["failure_code"]) == "boundary"
     penalty = 100.0 + 100.0 * (1.0 - last["progress"])
     expected = -((last["jw_steering"] - prev["jw_steering"])
                  + (last["jw_comfort"] - prev["jw_comfort"])) - penalty
@@ -201,7 +203,7 @@ def test_penalty_parameters_and_lateral_acceleration_failure():
     env = LaneChangeEnv(track="iso3888-2", a_y_limit_mps2=0.5, penalty_base=10.0,
                         penalty_progress=0.0, **ZERO)
     _, rewards, infos, term, _ = run_episode(env, np.full(100, 1.0, dtype=np.float32))
-    assert term and infos[-1]["failure"] == "lateral_acceleration"
+    assert term and failure_name(infos[-1]["failure_code"]) == "lateral_acceleration"
     d = infos[-1]
     p = infos[-2]
     assert rewards[-1] == pytest.approx(
@@ -219,7 +221,7 @@ def test_truncation_at_the_time_limit_has_no_penalty():
         if term or trunc:
             break
     assert flags[-1] == (False, True) and len(flags) == 6
-    assert info["failure"] == "time_limit" and r > -1.0
+    assert failure_name(info["failure_code"]) == "time_limit" and r > -1.0
 
 
 def test_rate_mode_steering_lock():
@@ -260,7 +262,7 @@ def test_out_of_range_actions_saturate():
     (np.array(["a"]), "real numbers"),
 ])
 def test_bad_actions_raise(action, match):
-    env = gym.make("steer_env/ISO3888-2-v0")
+    env = gym.make("steer_env/ISO3888-2-Paper-v0")
     env.reset(seed=0)
     with pytest.raises(ValueError, match=match):
         env.step(action)
@@ -273,7 +275,7 @@ def test_step_before_reset_raises():
 
 def test_unknown_kwarg_is_a_type_error_listing_allowed():
     with pytest.raises(TypeError, match=r"freeplay\b.*allowed:.*freeplay_rad"):
-        gym.make("steer_env/ISO3888-2-v0", freeplay=0.1)
+        gym.make("steer_env/ISO3888-2-Paper-v0", freeplay=0.1)
 
 
 @pytest.mark.parametrize("kwargs, match", [
@@ -361,18 +363,19 @@ def test_config_lists_every_kwarg():
 
 # --- registration and import weight --------------------------------------------------------------
 def test_registration_make_and_module_id_form():
-    for env_id, track in steer_env.ENV_IDS.items():
+    for env_id in steer_env.CURRENT_IDS:
+        track = steer_env.ENV_IDS[env_id]
         spec = gym.spec(env_id)
         assert spec.vector_entry_point == "steer_env.envs.vector:LaneChangeVectorEnv"
         env = gym.make(env_id)
         assert env.unwrapped.track.name == track
-    env = gym.make("steer_env:steer_env/Overtaking-v0", corridor_m=120.0)
+    env = gym.make("steer_env:steer_env/Overtaking-Paper-v0", corridor_m=120.0)
     assert env.unwrapped.track.segments[2].x_end_m - env.unwrapped.track.segments[2].x_start_m \
         == pytest.approx(120.0)
 
 
 def test_import_steer_env_stays_light():
-    code = ("import sys, steer_env, gymnasium as gym; gym.make('steer_env/ISO3888-2-v0'); "
+    code = ("import sys, steer_env, gymnasium as gym; gym.make('steer_env/ISO3888-2-Paper-v0'); "
             "print(sorted(m for m in ('torch', 'stable_baselines3', 'pygame', 'highway_env') "
             "if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

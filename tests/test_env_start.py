@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import steer_env
-from steer_env.envs.config import EnvConfig
+from steer_env.envs.config import EnvConfig, failure_name
 from steer_env.envs.lane_change import LaneChangeEnv
 from steer_env.params import VehicleParams
 from steer_env.tracks import TRACK_NAMES
@@ -55,7 +55,7 @@ def test_the_issue_s_case_is_refused():
 
 def _ids_per_track() -> list[tuple[str, str]]:
     out = []
-    for env_id in sorted(steer_env.ENV_IDS):
+    for env_id in sorted(steer_env.CURRENT_IDS):
         track = gym.spec(env_id).kwargs.get("track")
         out.append((env_id, track))
     return out
@@ -85,6 +85,6 @@ def test_every_allowed_start_is_feasible(env_id, track):
         while True:
             _, _, term, trunc, info = env.step(zero)
             assert info["d_m"] > 0.0 and not trunc, (env_id, u, info["t_s"])
-            assert not term or info["t_s"] > t_gate, (env_id, u, info.get("failure"))
+            assert not term or info["t_s"] > t_gate, (env_id, u, failure_name(info["failure_code"]))
             if term or info["t_s"] > t_gate:
                 break

@@ -12,7 +12,7 @@ import pytest
 
 import steer_env
 from steer_env.envs import V1_KWARGS, env_kwargs
-from steer_env.envs.config import EnvConfig
+from steer_env.envs.config import EnvConfig, failure_name
 from steer_env.envs.lane_change import LaneChangeEnv
 from steer_env.signals import DEFAULT_SIGNALS, two_pulse_samples
 from steer_env.simulate import simulate
@@ -52,7 +52,7 @@ def test_v1_registration_and_v0_untouched():
         spec = gym.spec(env_id)
         assert {k: spec.kwargs[k] for k in V1_KWARGS} == V1_KWARGS
         assert env_kwargs(env_id) == spec.kwargs
-    v0 = gym.make("steer_env/ISO3888-2-v0").unwrapped.config
+    v0 = gym.make("steer_env/ISO3888-2-Paper-v0").unwrapped.config
     assert v0 == EnvConfig(track="iso3888-2")
     assert v0.reward_mode == "paper" and v0.control_hz == 20.0
 
@@ -113,7 +113,7 @@ def test_reward_bounded_and_success_beats_every_violation(env_id):
             if end["is_success"]:
                 returns["success"].append(rew.sum())
                 assert np.isfinite(end["jw"]) and end["jw"] == end["jw_so_far"]
-            elif end["failure"] != "time_limit":
+            elif failure_name(end["failure_code"]) != "time_limit":
                 returns["violation"].append(rew.sum())
                 assert end["jw"] == np.inf
     assert returns["success"] and returns["violation"]
@@ -129,7 +129,7 @@ def test_return_is_minus_jw_and_info_jw_matches_simulate(track):
     env = gym.make(env_id, **ZERO)
     rew, infos = play(env, signal_policy(env, track))
     end = infos[-1]
-    assert end["is_success"], end["failure"]
+    assert end["is_success"], failure_name(end["failure_code"])
     # the same psi(t) through simulate (angle samples at 5 Hz, linear ramps)
     h = env.unwrapped.config.control_dt
     psi = np.concatenate([[0.0], np.array(infos[0]["actions"]) * env.unwrapped.core.rows.scale[0]])
@@ -310,13 +310,14 @@ def test_constrained_mode_costs_a_violation_and_goes_on():
     soft = gym.make("steer_env/ISO3888-1-v1", terminate_on_violation=False, **ZERO)
     rew_h, inf_h = play(hard, lambda o, k: 0.0)  # straight on: into the offset gate
     rew_s, inf_s = play(soft, lambda o, k: 0.0)
-    assert inf_h[-1]["failure"] == "boundary" and len(rew_s) > len(rew_h)
+    assert failure_name(inf_h[-1]["failure_code"]) == "boundary" and len(rew_s) > len(rew_h)
     costs = np.array([i["cost"] for i in inf_s[1:]])
     assert np.all(costs >= 0.0) and costs.sum() > 0.0
     assert np.all(costs[: len(rew_h) - 1] == 0.0)  # nothing before the first violation
     assert np.all(rew_s >= -soft.unwrapped.success_bound)  # no penalty anywhere
     end = inf_s[-1]
-    assert end["jw"] == np.inf and not end["is_success"] and end["failure"] == "boundary"
+    assert end["jw"] == np.inf and not end["is_success"]
+    assert failure_name(end["failure_code"]) == "boundary"
     # a clean episode costs nothing
     _, inf_c = play(soft, signal_policy(soft, "iso3888-1"))
     assert inf_c[-1]["is_success"] and all(i["cost"] == 0.0 for i in inf_c)

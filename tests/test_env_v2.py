@@ -13,6 +13,7 @@ from test_env_v1 import ZERO, _extreme_policies, play, signal_policy
 import steer_env
 from experiments.alignment import episodes, false_ties, signal_variants, spearman
 from steer_env.envs import V1_KWARGS, env_kwargs
+from steer_env.envs.config import failure_name
 from steer_env.envs.registry import V2_KWARGS
 from steer_env.signals import two_pulse_samples
 
@@ -52,7 +53,7 @@ def test_reward_bounded_and_success_beats_every_violation(env_id):
             if end["is_success"]:
                 returns["success"].append(rew.sum())
                 assert rew.sum() == pytest.approx(-np.log1p(end["jw"]), rel=1e-12)
-            elif end["failure"] != "time_limit":
+            elif failure_name(end["failure_code"]) != "time_limit":
                 returns["violation"].append(rew.sum())
     assert returns["success"] and returns["violation"]
     assert min(returns["success"]) >= -success_bound > max(returns["violation"])
@@ -146,7 +147,7 @@ def test_the_torque_id_is_the_v2_task_with_torque_actions():
     for name, pol in _extreme_policies(rng).items():
         rew, infos = play(env, pol, seed=1)
         assert np.all(np.abs(rew) <= u.reward_bound) and np.all(rew <= 0.0), name
-        if infos[-1]["failure"] not in (None, "time_limit"):
+        if failure_name(infos[-1]["failure_code"]) not in (None, "time_limit"):
             assert rew.sum() < -u.success_bound
     env = gym.make(TORQUE_ID, freeplay_rad=0.1, friction_nm=0.0)
     rew, infos = play(env, lambda obs, k: 0.02 if k < 4 else 0.0)

@@ -79,16 +79,17 @@ def vector_next_step_trajectories(venv, n_steps, actions):
 @pytest.mark.parametrize("n_envs, kwargs", [
     (4, {}),
     (3, {"action_mode": "angle", "privileged": True, "speed_range_kmh": (35.0, 45.0)}),
-    (70, {"action_mode": "torque"}),  # the threaded kernel (>= PARALLEL_MIN_ROWS rows)
+    (70, {"action_mode": "torque"}),  # with num_threads=2: the threaded kernel
     # every parameter drawn, a start offset: the autoreset's vectorised draw (> FEW_ROWS rows)
     (40, {"freeplay_range_rad": (0.0, 0.1), "friction_range_nm": (0.0, 8.1),
           "speed_range_kmh": (35.0, 45.0), "start_offset_range_m": 0.2}),
 ])
 def test_native_vector_env_matches_single_envs_bitwise(n_envs, kwargs):
-    env_id = "steer_env/ISO3888-2-v0"
+    env_id = "steer_env/ISO3888-2-Paper-v0"
     n_steps = 150 if n_envs < 64 else 60
     actions = action_stream(n_envs, n_steps)
-    venv = gym.make_vec(env_id, num_envs=n_envs, **kwargs)
+    threads = {"num_threads": 2} if n_envs >= 64 else {}  # opt-in (the default is serial)
+    venv = gym.make_vec(env_id, num_envs=n_envs, **kwargs, **threads)
     assert isinstance(venv.unwrapped, LaneChangeVectorEnv)
     vec, used = vector_next_step_trajectories(venv, n_steps, actions)
     ref = single_trajectories(env_id, n_envs, used, actions, **kwargs)
@@ -103,23 +104,35 @@ def test_native_vector_env_matches_single_envs_bitwise(n_envs, kwargs):
         assert_same(vec[i], ref[i])
 
 
-def test_one_numba_thread_takes_the_serial_step_with_the_same_numbers():
+def test_serial_by_default_and_the_threaded_kernel_gives_the_same_numbers(monkeypatch):
+    """Serial unless asked (issue 24: threads oversubscribed two processes on two cores);
+    ``num_threads=2`` or ``$STEER_ENV_NUM_THREADS`` takes the threaded kernel, bitwise the
+    same episodes, and leaves numba's own thread setting as it was."""
     import numba
 
+    from steer_env import threads
     from steer_env.batch import threaded
 
     n_envs, n_steps = 16, 80
     actions = action_stream(n_envs, n_steps)
+    monkeypatch.delenv(threads.ENV_VAR, raising=False)
+    assert not threaded(n_envs) and threaded(n_envs, 2) == (numba.config.NUMBA_NUM_THREADS > 1)
+    assert gym.make_vec("steer_env/ISO3888-2-Paper-v0", num_envs=n_envs).unwrapped.num_threads \
+        == 1
+    monkeypatch.setenv(threads.ENV_VAR, "auto")
+    assert threads.resolve() == min(threads.available_cores(), numba.config.NUMBA_NUM_THREADS)
+    monkeypatch.setenv(threads.ENV_VAR, "two")
+    with pytest.raises(ValueError, match="STEER_ENV_NUM_THREADS"):
+        threads.resolve()
+    monkeypatch.delenv(threads.ENV_VAR)
+    with pytest.raises(ValueError, match="num_threads"):
+        gym.make_vec("steer_env/ISO3888-2-Paper-v0", num_envs=2, num_threads=0)
     before = numba.get_num_threads()
     runs = []
-    try:
-        for threads in (1, before):
-            numba.set_num_threads(threads)
-            assert threaded(n_envs) == (threads > 1)
-            venv = gym.make_vec("steer_env/ISO3888-2-v0", num_envs=n_envs)
-            runs.append(vector_next_step_trajectories(venv, n_steps, actions))
-    finally:
-        numba.set_num_threads(before)
+    for n in (None, 2):
+        venv = gym.make_vec("steer_env/ISO3888-2-Paper-v0", num_envs=n_envs, num_threads=n)
+        runs.append(vector_next_step_trajectories(venv, n_steps, actions))
+        assert numba.get_num_threads() == before
     (serial, used_serial), (threads_run, used_threads) = runs
     np.testing.assert_array_equal(used_serial, used_threads)
     for i in range(n_envs):
@@ -149,16 +162,16 @@ def test_sb3_adapter_matches_single_envs_bitwise():
 
     n_envs, n_steps = 4, 150
     actions = action_stream(n_envs, n_steps, seed=9)
-    venv = make_sb3_vec_env("steer_env/ISO3888-2-v0", n_envs=n_envs)
+    venv = make_sb3_vec_env("steer_env/ISO3888-2-Paper-v0", n_envs=n_envs)
     vec = sb3_trajectories(venv, n_steps, actions)
-    ref = single_trajectories("steer_env/ISO3888-2-v0", n_envs, [n_steps] * n_envs, actions)
+    ref = single_trajectories("steer_env/ISO3888-2-Paper-v0", n_envs, [n_steps] * n_envs, actions)
     for i in range(n_envs):
         assert_same(vec[i], ref[i], reward_dtype=np.float32)
 
 
 @pytest.mark.parametrize("mode", ["next_step", "same_step"])
 def test_native_vector_env_matches_gymnasium_sync_vector_env(mode):
-    env_id, n_envs, n_steps = "steer_env/ISO3888-1-v0", 3, 200
+    env_id, n_envs, n_steps = "steer_env/ISO3888-1-Paper-v0", 3, 200
     actions = action_stream(n_envs, n_steps, seed=3)
     native = gym.make_vec(env_id, num_envs=n_envs, autoreset_mode=mode)
     sync = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="sync",
@@ -174,19 +187,18 @@ def test_native_vector_env_matches_gymnasium_sync_vector_env(mode):
         o2, r2, t2, u2, i2 = sync.step(actions[:, k])
         assert np.array_equal(o1, o2) and np.array_equal(r1, r2)
         assert np.array_equal(t1, t2) and np.array_equal(u1, u2)
+        assert set(i1) == set(i2)  # the same keys (numeric only: TorchRL reads them)
         for key in (*INFO_FLOAT_KEYS, "failure_code", "is_success"):
             assert np.array_equal(i1[key], i2[key]), key
-        assert "failure" not in i1  # numeric infos only (TorchRL); the codes name the cause
-        names = [LaneChangeVectorEnv.FAILURE_NAMES[c] for c in i1["failure_code"]]
-        assert names == list(i2["failure"])
+            # Gymnasium batches np.bool_ scalars (not an np.number) into an object array
+            assert i1[key].dtype == i2[key].dtype or key == "is_success", key
         if mode == "same_step" and "final_obs" in i2:
             ends += 1
             assert np.array_equal(i1["_final_obs"], i2["_final_obs"])
             for j in np.flatnonzero(i2["_final_obs"]):
                 assert np.array_equal(i1["final_obs"][j], i2["final_obs"][j])
                 assert i1["final_info"]["jw_so_far"][j] == i2["final_info"]["jw_so_far"][j]
-                assert LaneChangeVectorEnv.FAILURE_NAMES[i1["final_info"]["failure_code"][j]] \
-                    == i2["final_info"]["failure"][j]
+                assert i1["final_info"]["failure_code"][j] == i2["final_info"]["failure_code"][j]
         elif mode == "same_step":
             assert "final_obs" not in i1
     if mode == "same_step":
@@ -258,7 +270,7 @@ def test_vector_errors():
     with pytest.raises(ValueError, match="autoreset_mode"):
         LaneChangeVectorEnv(num_envs=2, autoreset_mode="disabled")
     with pytest.raises(TypeError, match="allowed"):
-        gym.make_vec("steer_env/ISO3888-2-v0", num_envs=2, frictoin_nm=1.0)
+        gym.make_vec("steer_env/ISO3888-2-Paper-v0", num_envs=2, frictoin_nm=1.0)
 
 
 @pytest.mark.parametrize("mode", ["rate", "angle", "torque"])
@@ -287,9 +299,9 @@ def test_random_steps_at_range_ends_stay_finite(mode):
 
 def test_module_id_form_in_subprocess_vector_env_matches_native():
     """``"steer_env:<id>"`` imports steer_env in every worker process (AsyncVectorEnv)."""
-    sub = gym.make_vec("steer_env:steer_env/Overtaking-v0", num_envs=2,
+    sub = gym.make_vec("steer_env:steer_env/Overtaking-Paper-v0", num_envs=2,
                        vectorization_mode="async")
-    native = gym.make_vec("steer_env/Overtaking-v0", num_envs=2)
+    native = gym.make_vec("steer_env/Overtaking-Paper-v0", num_envs=2)
     try:
         a = action_stream(2, 20, seed=4)
         assert np.array_equal(sub.reset(seed=3)[0], native.reset(seed=3)[0])

@@ -16,6 +16,8 @@ from typing import Any
 import numpy as np
 import pytest
 
+from steer_env.envs.config import failure_name
+
 ROOT = Path(__file__).resolve().parents[1]
 MARKER = re.compile(r"<!-- snippet: ([\w-]+)(?:; test: (.*?))? -->\n```(\w+)\n(.*?)```", re.S)
 
@@ -51,7 +53,7 @@ def test_gymnasium_snippet():
     ns = _run("gymnasium")
     assert ns["done"] and ns["info"]["freeplay_rad"] == 0.05
     assert ns["info"]["is_success"] is False and math.isinf(ns["info"]["jw"])
-    assert ns["info"]["failure"] == "boundary"  # as the snippet's comment says
+    assert failure_name(ns["info"]["failure_code"]) == "boundary"  # as the snippet's comment says
     assert ns["obs"].shape == (64, 40) and type(ns["venv"].unwrapped).__name__ == \
         "LaneChangeVectorEnv"
 

@@ -17,12 +17,14 @@ os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 pytest.importorskip("pygame")
 pytest.importorskip("highway_env")
 
+from steer_env.envs.config import failure_name
 from steer_env.params import VehicleParams
 from steer_env.render.frames import RenderFrame, frames_from_result
 from steer_env.render.topdown import LaneChangeRenderer
 from steer_env.tracks import get_track, iso3888_2
 
-ENV_IDS = ("steer_env/ISO3888-2-v0", "steer_env/ISO3888-1-v0", "steer_env/Overtaking-v0")
+ENV_IDS = ("steer_env/ISO3888-2-Paper-v0", "steer_env/ISO3888-1-Paper-v0",
+           "steer_env/Overtaking-Paper-v0")
 EGO_GREEN = (50, 200, 0)  # highway-env's VehicleGraphics.EGO_COLOR: the car's fill
 
 
@@ -151,8 +153,8 @@ def test_import_steer_env_stays_light() -> None:
     """Neither ``import steer_env`` nor an env made without a render mode loads pygame."""
     code = (
         "import sys, gymnasium, steer_env\n"
-        "if 'steer_env/ISO3888-2-v0' in gymnasium.registry:\n"
-        "    gymnasium.make('steer_env/ISO3888-2-v0').reset(seed=0)\n"
+        "if 'steer_env/ISO3888-2-Paper-v0' in gymnasium.registry:\n"
+        "    gymnasium.make('steer_env/ISO3888-2-Paper-v0').reset(seed=0)\n"
         "bad = [m for m in ('pygame', 'highway_env', 'imageio', 'steer_env.render.topdown')\n"
         "       if m in sys.modules]\n"
         "assert not bad, bad\n"
@@ -238,7 +240,7 @@ def test_signal_policy_finishes_the_track() -> None:
         frames, info, total, steps = run_episode(env, make_policy(args, env), 0, None)
     finally:
         env.close()
-    assert info["is_success"] and info["failure"] is None
+    assert info["is_success"] and failure_name(info["failure_code"]) is None
     assert len(frames) == steps + 1
     assert total == pytest.approx(-info["jw_so_far"], rel=1e-6)
 

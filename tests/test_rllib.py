@@ -33,7 +33,7 @@ def test_register_covers_every_id_and_rejects_unknown():
 
     assert register_rllib_envs() == list(steer_env.ENV_IDS)
     # every track in every version, and the torque id
-    assert len(steer_env.ENV_IDS) == 3 * len(VERSIONS) + 1
+    assert len(steer_env.CURRENT_IDS) == 3 * len(VERSIONS) + 1
     assert all(_global_registry.contains(ENV_CREATOR, i) for i in steer_env.ENV_IDS)
     with pytest.raises(ValueError, match="unknown"):
         register_rllib_envs(["steer_env/Nope-v1"])

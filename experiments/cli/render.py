@@ -20,7 +20,7 @@ from steer_env.quantities import FREEPLAY, FRICTION
 POLICIES = ("signal", "zero", "random")
 SB3_ALGOS = ("PPO", "SAC", "TD3", "RECURRENT_PPO")
 VIDEO_SUFFIXES = (".gif", ".mp4")
-DEFAULT_ENV_ID = "steer_env/ISO3888-2-v0"
+DEFAULT_ENV_ID = "steer_env/ISO3888-2-Paper-v0"
 # steer_env.render.topdown.STEER_EXAGGERATION (not imported here: it pulls in pygame)
 STEER_EXAGGERATION = 5.0
 
@@ -331,10 +331,12 @@ def run(args: argparse.Namespace) -> int:
     finally:
         env.close()
     path = write_video(frames, out, fps)
+    from steer_env.envs.config import failure_name
+
     jw = info.get("jw_so_far", float("nan"))
     who = args.model or args.policy
     print(f"{args.env_id} ({who}, seed {args.seed}, freeplay {args.freeplay_rad:g} rad, "
           f"friction {args.friction_nm:g} Nm): {steps} steps, return {total:.3f}, "
-          f"Jw so far {jw:.4f}, failure: {info.get('failure')}, success: "
+          f"Jw so far {jw:.4f}, failure: {failure_name(info.get('failure_code', 0))}, success: "
           f"{info.get('is_success')}; wrote {len(frames)} frames at {fps} fps to {path}")
     return 0

@@ -1,41 +1,33 @@
-"""Ray RLlib: env creators for every steer-env id, registered with ``register_rllib_envs()``.
+"""Ray RLlib: nothing is needed but Gymnasium's ``"module:EnvId"`` syntax.
 
-A bare Gymnasium id in ``config.environment("steer_env/Overtaking-v1")`` fails on remote env
-runners (``NamespaceNotFound: steer_env``): only the driver imported ``steer_env``, so only the
-driver's Gymnasium registry holds the ids. ``register_rllib_envs()`` registers an RLlib env
-creator (``ray.tune.registry.register_env``) under each id of ``steer_env.ENV_IDS`` (the ``-v0``
-and the ``-v1`` ids); Ray ships the creators to every worker, and each creator imports
-``steer_env`` itself before it makes the env. ``import steer_env`` never imports Ray: this
-module is imported only by whoever calls it.
-
-``env_config`` holds the env's flat keywords (``freeplay_rad``, ``speed_range_kmh``,
-``privileged``, ...; unknown names raise ``TypeError``). With
-``gym_env_vectorize_mode="vector_entry_point"`` RLlib asks the creator for ``num_envs`` sub-envs
-at once and gets the native vector env (``LaneChangeVectorEnv``: all sub-envs in one numba call,
-Gymnasium's next-step autoreset, which RLlib's env runners expect) instead of a list of single
-envs. Example (``pip install "steer-env[dist]"``)::
+``config.environment("steer_env:steer_env/Overtaking-v2", env_config={...})``: RLlib's env
+runners make the env with ``gymnasium.make``, and the ``steer_env:`` prefix makes Gymnasium
+import ``steer_env`` (which registers the ids) in each runner's process first, so remote
+runners find the ids (a bare ``"steer_env/Overtaking-v2"`` fails there with
+``NamespaceNotFound: steer_env``: only the driver imported ``steer_env``). The same prefix
+serves CleanRL and every other client that calls ``gymnasium.make`` in a process of its own.
+``env_config`` holds the env's flat keywords (``freeplay_rad``, ``speed_range_kmh``, ...;
+unknown names raise ``TypeError``). With ``.env_runners(num_envs_per_env_runner=64,
+gym_env_vectorize_mode="vector_entry_point")`` each runner makes the native vector env (all
+its sub-envs in one numba call) through ``gymnasium.make_vec``. Example (``pip install
+"steer-env[dist]"``; README's "Use it from your RL library" runs it)::
 
     import ray
     from ray.rllib.algorithms.ppo import PPOConfig
 
-    from steer_env.adapters.rllib import register_rllib_envs
-
     ray.init(num_cpus=2, include_dashboard=False)
-    register_rllib_envs()
     config = (
         PPOConfig()
-        .environment("steer_env/Overtaking-v1", env_config={"freeplay_rad": 0.05})
+        .environment("steer_env:steer_env/Overtaking-v2", env_config={"freeplay_rad": 0.05})
         .env_runners(num_env_runners=1, num_envs_per_env_runner=1)
         .training(train_batch_size=200, minibatch_size=64, num_epochs=1)
     )
     algo = config.build_algo()
-    result = algo.train()
-    print(result["env_runners"]["num_env_steps_sampled"])
-    algo.stop()
-    ray.shutdown()
+    print(algo.train()["env_runners"]["num_env_steps_sampled"])
 
-For many sub-envs per runner add
-``.env_runners(num_envs_per_env_runner=64, gym_env_vectorize_mode="vector_entry_point")``.
+What is left here, for code written against it: ``register_rllib_envs()`` registers an RLlib
+env creator (``make_rllib_env``) under each bare id, which the prefix makes unnecessary.
+``import steer_env`` never imports Ray: this module is imported only by whoever calls it.
 """
 
 from __future__ import annotations

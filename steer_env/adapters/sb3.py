@@ -5,8 +5,11 @@ Usage::
     from stable_baselines3 import PPO
     from steer_env.adapters.sb3 import make_sb3_vec_env
 
-    venv = make_sb3_vec_env("steer_env/ISO3888-2-v0", n_envs=16, seed=0)
+    venv = make_sb3_vec_env("steer_env/ISO3888-2-v2", n_envs=16, seed=0)
     PPO("MlpPolicy", venv).learn(100_000)
+
+Serial by default (``num_threads=None``: one thread unless ``$STEER_ENV_NUM_THREADS`` says
+otherwise, ``steer_env.threads``), so that several training processes can share the cores.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 from steer_env.envs.config import EnvConfig
 from steer_env.envs.core import LaneChangeCore
 from steer_env.envs.episode import check_options
+from steer_env.envs.ids import canonical_id, strip_module
 from steer_env.envs.registry import ENV_IDS, env_kwargs
 from steer_env.quantities import PARAM_NAMES
 
@@ -56,25 +60,38 @@ class LaneChangeSB3VecEnv(VecEnv):
     ``render_mode="rgb_array"``: ``render()`` tiles every sub-env's frame (``get_images``), so
     SB3's ``VecVideoRecorder`` records it.
 
+    Infos: the single env's (NumPy scalars, ``failure_code`` with
+    ``steer_env.envs.core.FAILURE_NAMES``), plus SB3's keys.
+
     Args:
         num_envs: number of sub-envs.
         env_id: registered id (sets the track); or give ``track=`` in ``kwargs``.
         render_mode: None or ``"rgb_array"``.
+        num_threads: the threaded kernel's threads (None: the process default, serial
+            unless ``$STEER_ENV_NUM_THREADS`` says otherwise; ``steer_env.threads``).
+        max_episode_steps: truncate episodes after this many steps, as a ``TimeLimit`` does
+            (SB3's ``make_vec_env`` over ``gymnasium.make`` applies the spec's); None (default):
+            the env's own time limit only, the same step at the registered ids' defaults.
         **kwargs: the single env's keywords (``EnvConfig``).
     """
 
     def __init__(self, num_envs: int = 1, env_id: str | None = None,
-                 render_mode: str | None = None, **kwargs: Any) -> None:
+                 render_mode: str | None = None, num_threads: int | str | None = None,
+                 max_episode_steps: int | None = None, **kwargs: Any) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode = {render_mode!r} is not allowed: use None or "
                              "'rgb_array'")
         if env_id is not None:
+            canonical_id(env_id)  # a legacy alias warns (its keywords are the same)
+            env_id = strip_module(env_id)
             registered = env_kwargs(env_id)
             if kwargs.setdefault("track", ENV_IDS[env_id]) != ENV_IDS[env_id]:
                 raise ValueError(f"track = {kwargs['track']!r} contradicts env_id = {env_id!r}")
             kwargs = {**registered, **kwargs}
         self.config = EnvConfig.from_kwargs(kwargs)
-        self.core = LaneChangeCore(self.config, num_envs)
+        self.core = LaneChangeCore(self.config, num_envs, num_threads=num_threads,
+                                   max_episode_steps=max_episode_steps)
+        self.num_threads = self.core.num_threads
         self.env_id = env_id
         self._kwargs = kwargs
         self._template: Any = None  # a LaneChangeEnv for the shared attributes, made on demand
@@ -215,11 +232,13 @@ class LaneChangeSB3VecEnv(VecEnv):
 
 
 def make_sb3_vec_env(
-    env_id: str = "steer_env/ISO3888-2-v0", n_envs: int = 1, seed: int | None = None,
+    env_id: str = "steer_env/ISO3888-2-v2", n_envs: int = 1, seed: int | None = None,
     **kwargs: Any
 ) -> LaneChangeSB3VecEnv:
-    """An SB3 VecEnv of ``n_envs`` sub-envs of a registered id (seeded with ``seed + i`` at the
-    first reset when ``seed`` is given)."""
+    """An SB3 VecEnv of ``n_envs`` sub-envs of a registered id (default: the benchmark's
+    ISO 3888-2 task, v2), seeded with ``seed + i`` at the first reset when ``seed`` is given;
+    ``kwargs``: ``LaneChangeSB3VecEnv``'s (``num_threads``, ``render_mode``, ...) and the env
+    keywords."""
     venv = LaneChangeSB3VecEnv(n_envs, env_id=env_id, **kwargs)
     if seed is not None:
         venv.seed(seed)

@@ -18,10 +18,21 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from steer_env.envs.registry import ENV_IDS, V1_KWARGS, env_id, env_kwargs, register_envs
+from steer_env.envs.registry import (
+    CURRENT_IDS,
+    ENV_IDS,
+    LEGACY_ALIASES,
+    V1_KWARGS,
+    env_id,
+    env_kwargs,
+    paper_id,
+    register_envs,
+)
 
 _LAZY = {
     "EnvConfig": "steer_env.envs.config",
+    "FAILURE_NAMES": "steer_env.envs.config",
+    "failure_name": "steer_env.envs.config",
     "EpisodeParams": "steer_env.envs.episode",
     "UncertaintySet": "steer_env.envs.episode",
     "LaneChangeCore": "steer_env.envs.core",
@@ -37,7 +48,10 @@ def __getattr__(name: str) -> Any:
 
 
 __all__ = [
+    "CURRENT_IDS",
     "ENV_IDS",
+    "FAILURE_NAMES",
+    "LEGACY_ALIASES",
     "V1_KWARGS",
     "EnvConfig",
     "EpisodeParams",
@@ -47,5 +61,7 @@ __all__ = [
     "UncertaintySet",
     "env_id",
     "env_kwargs",
+    "failure_name",
+    "paper_id",
     "register_envs",
 ]

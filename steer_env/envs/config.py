@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any
@@ -17,6 +18,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from steer_env.batch import TIME_LIMIT_FACTOR
 from steer_env.envs.curriculum import GATE_WIDEN_LIMITS_M
 from steer_env.envs.episode import DrawPlan
 from steer_env.envs.observation import (
@@ -37,6 +39,7 @@ from steer_env.params import (
     ranged_field,
     validate_ranges,
 )
+from steer_env.physics import layout
 from steer_env.quantities import (
     FREEPLAY,
     FRICTION,
@@ -62,6 +65,17 @@ RATE_TIME_S = 0.25
 # torque mode has no kinematic bound on psi_dot: the reward bound assumes |psi_dot| <= this
 # (the observation's psi_dot bound in torque mode) [rad/s]
 TORQUE_PSI_DOT_BOUND_RAD_S = 50.0
+
+# the info's failure_code -> the cause's name (None: no failure); the info holds the code only
+# (numeric values only: TorchRL and Gymnasium's vector envs batch them)
+FAILURE_NAMES: dict[int, str | None] = dict(layout.FAILURE_NAMES)
+
+
+def failure_name(code: Any) -> str | None:
+    """The cause an info's ``failure_code`` names: None (no failure), ``"boundary"``,
+    ``"lateral_acceleration"``, ``"heading"``, ``"time_limit"`` or ``"diverged"``."""
+    return FAILURE_NAMES[int(code)]
+
 
 INFO_FLOAT_KEYS = (
     "jw_so_far",
@@ -198,10 +212,19 @@ class EnvConfig:
         gate_widen_m: curriculum: every gate edge moved outwards by this much [m] (0 = the
             standard track); changeable between episodes with ``set_curriculum``.
         terminate_on_violation: True (default): a boundary or a_y violation ends the episode
-            with the penalty. False (constrained RL, Safety-Gymnasium's convention): the
-            episode goes on, without a penalty, and ``info["cost"]`` carries the violation;
-            at the end ``info["jw"]`` is still inf and ``is_success`` False if any violation
-            happened. A heading beyond 90 degrees always ends the episode.
+            with the penalty. False: the episode goes on; at the end ``info["jw"]`` is still
+            inf and ``is_success`` False if any violation happened. A heading beyond 90
+            degrees always ends the episode. What a violation then costs is
+            ``penalize_violation``'s choice.
+        penalize_violation: with ``terminate_on_violation=False`` only. False: the
+            constrained-MDP mode (Safety-Gymnasium's convention, for CMDP methods such as
+            Lagrangian PPO): no penalty in the reward, the violation's size is in
+            ``info["cost"]``; the reward alone then prefers driving through the cones (a
+            straight run through them returns more than every successful episode). True:
+            the termination penalty is paid once, on the first violating step, and the
+            episode goes on: every successful episode still returns more than every violating
+            one in the capped reward modes (for those who only want episodes that do not end
+            early). None (default): False, with a warning that says so.
         start_offset_range_m: start-state perturbation: the car starts laterally offset by
             U(-r, r) [m] from the first gate's centre (0 = the paper's start; the draw is
             made only when r > 0, so the random stream is unchanged otherwise). r must stay
@@ -245,6 +268,7 @@ class EnvConfig:
     residual_gain: float = ranged_field(0.3, 0.0, 10.0, "residual share of the angle scale")
     gate_widen_m: float = ranged_field(0.0, *GATE_WIDEN_LIMITS_M, "curriculum gate widening [m]")
     terminate_on_violation: bool = _flag(True)
+    penalize_violation: bool | None = None
     start_offset_range_m: float = ranged_field(0.0, 0.0, 1.0, "start offset range [m]")
     steering: SteeringParams = field(default_factory=SteeringParams)
     vehicle: VehicleParams = field(default_factory=VehicleParams)
@@ -293,7 +317,23 @@ class EnvConfig:
                             f"{type(self.vehicle).__name__}")
         # after the vehicle check: the limit needs the car's width
         self._check_start_offset()
+        self._check_penalize_violation()
 
+    def _check_penalize_violation(self) -> None:
+        value = self.penalize_violation
+        if value is not None and not isinstance(value, (bool, np.bool_)):
+            raise ValueError(f"{OWNER}.penalize_violation = {value!r} is not allowed: use None, "
+                             "True or False")
+        if value is not None:
+            object.__setattr__(self, "penalize_violation", bool(value))
+        if value is None and not self.terminate_on_violation:
+            warnings.warn(
+                "terminate_on_violation=False is the constrained-MDP mode: a violation is not "
+                "penalised in the reward (its size is info['cost']), so driving through the "
+                "cones can return more than every successful episode. Pass "
+                "penalize_violation=False to say that this is meant (CMDP methods), or "
+                "penalize_violation=True to pay the violation penalty once, at the first "
+                "violation, and go on.", UserWarning, stacklevel=4)
     @property
     def start_offset_limit_m(self) -> float:
         """The largest start offset [m] that keeps the body inside the first gate: half the
@@ -411,6 +451,16 @@ class EnvConfig:
         if self.action_mode == "rate":
             return rate
         return angle * self.residual_gain if self.residual_signal is not None else angle
+
+    @property
+    def max_episode_steps(self) -> int:
+        """The most control steps an episode lasts: the kernel's time limit (twice the nominal
+        manoeuvre time T, ``steer_env.batch.TIME_LIMIT_FACTOR``) at the slowest configured
+        speed, in control steps (a run ends at the first substep with t >= the limit)."""
+        v_min = self.speed_range_kmh[0] if self.speed_range_kmh is not None else \
+            self.base_speed_kmh
+        limit = TIME_LIMIT_FACTOR * self.make_track().nominal_time_s(v_min)
+        return math.ceil((limit - 1e-9) / self.control_dt)
 
     def make_track(self) -> Track:
         if self.track == "overtaking" and self.corridor_m is not None:

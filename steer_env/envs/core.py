@@ -10,9 +10,9 @@ episode parameters of each row in :mod:`steer_env.envs.resets`, the reward's bou
 in :mod:`steer_env.envs.reward`, the gate curriculum in :mod:`steer_env.envs.curriculum`.
 
 Per control step (``1 / control_hz`` s, ``n_sub`` kernel substeps of ``dt``; one compiled call,
-``step.env_step_serial`` (``env_step_rows`` below ``lanes.MIN_LANES`` rows), unless
-``batch.threaded`` (``PARALLEL_MIN_ROWS`` rows or more and more than one numba thread): then
-three, with the threaded kernel):
+``step.env_step_serial`` (``env_step_rows`` below ``lanes.MIN_LANES`` rows), unless the core was
+given more than one thread (``num_threads``, ``steer_env.threads``: serial by default) and has
+``PARALLEL_MIN_ROWS`` rows or more: then three, with the threaded kernel):
 
 1. ``step.actions_to_inputs`` turns the actions in [-1, 1] into the kernel's input (the
    steering-wheel angle at the end of the step, or the driver torque), applying the lock;
@@ -32,8 +32,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from steer_env.batch import KernelBatch, RunSpec, threaded
-from steer_env.envs.config import CAPPED_REWARD_MODES, EnvConfig
+from steer_env import threads
+from steer_env.batch import KernelBatch, RunSpec
+from steer_env.envs.config import CAPPED_REWARD_MODES, FAILURE_NAMES, EnvConfig, failure_name
 from steer_env.envs.curriculum import GateWidening
 from steer_env.envs.episode import EpisodeParams
 from steer_env.envs.resets import EpisodeRows
@@ -69,8 +70,6 @@ from steer_env.params import CriterionParams
 from steer_env.physics import kernel, lanes, layout
 from steer_env.quantities import PARAM_NAMES
 from steer_env.signals import two_pulse_samples
-
-_FAILURE_NAMES = layout.FAILURE_NAMES
 
 
 # --- what every front end exposes of its core ---------------------------------------------------
@@ -112,13 +111,27 @@ class LaneChangeCore:
     float64, ``terminated`` / ``truncated`` (B,) bool, ``terms`` (B, 3) the steering, precision
     and comfort parts of the rewarded criterion so far. ``rows`` holds each row's episode
     parameters and random generator (the front ends seed ``rows.rngs``).
+
+    ``num_threads``: the threaded kernel's threads (None: the process default, serial unless
+    ``$STEER_ENV_NUM_THREADS`` says otherwise; ``steer_env.threads``). ``max_episode_steps``:
+    truncate an episode after this many steps, as Gymnasium's ``TimeLimit`` does (truncated
+    even on a terminating step; the info unchanged); None: only the env's own time limit
+    (``cfg.max_episode_steps``, the same at the registered ids' defaults).
     """
 
-    def __init__(self, cfg: EnvConfig, num_envs: int) -> None:
+    def __init__(self, cfg: EnvConfig, num_envs: int, num_threads: threads.NumThreads = None,
+                 max_episode_steps: int | None = None) -> None:
         if not (isinstance(num_envs, (int, np.integer)) and num_envs >= 1):
             raise ValueError(f"num_envs = {num_envs!r} is out of range: allowed integers >= 1")
+        if max_episode_steps is not None and not (
+                isinstance(max_episode_steps, (int, np.integer)) and max_episode_steps >= 1):
+            raise ValueError(f"max_episode_steps = {max_episode_steps!r} is out of range: "
+                             "allowed integers >= 1 or None")
         self.cfg = cfg
         self.num_envs = b = int(num_envs)
+        self.num_threads = threads.resolve(num_threads)
+        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        self.elapsed = np.zeros(b, dtype=np.int64)
         self.track = cfg.make_track()
         self.base_spec = RunSpec(
             steering=cfg.steering,
@@ -153,6 +166,11 @@ class LaneChangeCore:
         self._C[C_KCAP2] = 1.0 / cfg.d_floor_m**2 if bounded else np.inf
         self._C[C_AYCAP] = cfg.a_y_limit_mps2 if bounded else np.inf
         self._C[C_PEN_BOUND] = self.success_bound * keep if bounded else 0.0
+        # penalize_violation=True without termination: the same penalty, once, on the first
+        # violating step (added here after the compiled step; rows whose failure is new)
+        self._late_penalty = (not cfg.terminate_on_violation) and bool(cfg.penalize_violation)
+        self._pen_bound = self.success_bound if bounded else 0.0
+        self._fail_before = np.zeros(b)
         self._C[C_RESIDUAL] = 1.0 if cfg.residual_signal is not None else 0.0
         self._C[C_NFEAT] = cfg.n_preview_features
         self._C[C_LOG] = 1.0 if cfg.reward_mode == "log" else 0.0
@@ -208,6 +226,8 @@ class LaneChangeCore:
         cfg = self.cfg
         self.rows.apply(idx, self.rows.draw(rows, options))
         kb = self.kb
+        self.elapsed[idx] = 0
+        self._fail_before[idx] = 0.0
         kb.SEG[idx] = self.gates.segments
         if cfg.start_offset_range_m > 0.0:
             u = np.array([self.rows.rngs[i].random() for i in rows])
@@ -261,15 +281,17 @@ class LaneChangeCore:
         kb = self.kb
         S = kb.S
         scale = self.rows.scale
-        if threaded(self.num_envs):
+        if threads.threaded(self.num_envs, self.num_threads):
             bad = actions_to_inputs(S, self.actions, self._C, scale, self._residual_psi,
                                     self.active, self.U)
             if bad < 0:
-                lanes.run_lanes_parallel(S, kb.P, kb.SEG, kb.NSEG, self.U, self.n_sub, kb.dt,
-                                         self._rec, False)
-                post_step_parallel(S, kb.P, kb.SEG, kb.NSEG, kb.W, kb.T_nominal, self.active,
-                                   self.terms, self._pen, self._preview, self._C, self._bounds,
-                                   self._inv_scale, self.obs, self.out)
+                with threads.using(self.num_threads):
+                    lanes.run_lanes_parallel(S, kb.P, kb.SEG, kb.NSEG, self.U, self.n_sub,
+                                             kb.dt, self._rec, False)
+                    post_step_parallel(S, kb.P, kb.SEG, kb.NSEG, kb.W, kb.T_nominal,
+                                       self.active, self.terms, self._pen, self._preview,
+                                       self._C, self._bounds, self._inv_scale, self.obs,
+                                       self.out)
         else:
             bad = self._step_serial(S, kb.P, kb.SEG, kb.NSEG, self.actions, self._C, scale,
                                     self._residual_psi, self.active, self.U, self.n_sub, kb.dt,
@@ -280,8 +302,28 @@ class LaneChangeCore:
             where = "" if self.num_envs == 1 else f" for sub-env {bad}"
             raise ValueError(f"action{where} is {self.actions[bad]!r}: actions must be finite "
                              "numbers in [-1, 1]")
+        if self._late_penalty:
+            self._penalize_new_violations()
+        if self.max_episode_steps is not None:  # Gymnasium's TimeLimit, in the batch
+            self.elapsed += self.active
+            self.out[self.elapsed >= self.max_episode_steps, O_TRUNCATED] = 1.0
         if self.shaping.on:
             self.shaping.add(self.out[:, O_REWARD], self.active, self.obs, self.kb.done)
+
+    def _penalize_new_violations(self) -> None:
+        """``penalize_violation=True``: the termination penalty (``success_bound`` in the capped
+        modes + ``penalty_base + penalty_progress * (1 - progress)``) on the step where a row's
+        first violation happened (``S_FAIL`` set during it: boundary, a_y, heading)."""
+        S = self.kb.S
+        fail = S[:, layout.S_FAIL]
+        new = self.active & (self._fail_before == layout.FAIL_NONE) & \
+            (fail != layout.FAIL_NONE) & (fail != layout.FAIL_TIME_LIMIT)
+        if new.any():
+            cfg = self.cfg
+            progress = S[new, layout.S_PROGRESS]
+            self.out[new, O_REWARD] -= (self._pen_bound + cfg.penalty_base
+                                        + cfg.penalty_progress * (1.0 - progress))
+        self._fail_before[:] = fail
 
     @property
     def reward(self) -> NDArray[np.float64]:
@@ -301,8 +343,8 @@ class LaneChangeCore:
     # --- info ------------------------------------------------------------------------------------
     def info_arrays(self) -> dict[str, NDArray[Any]]:
         """Per-row info as numeric arrays (B,): the INFO_FLOAT_KEYS (float64), ``failure_code``
-        (int64: ``steer_env.physics.layout.FAILURE_NAMES`` names them) and ``is_success``
-        (bool); no object arrays, so TensorDict-based readers (TorchRL) can stack them."""
+        (int64: ``FAILURE_NAMES`` names them) and ``is_success`` (bool); no object arrays, so
+        TensorDict-based readers (TorchRL) can stack them. The keys of ``info_row``."""
         out = self.out
         arrays: dict[str, NDArray[Any]] = {
             k: out[:, O_INFO + j].copy() for j, k in enumerate(INFO_STATE_KEYS)
@@ -314,37 +356,22 @@ class LaneChangeCore:
         arrays["is_success"] = (out[:, O_TERMINATED] != 0.0) & (codes == layout.FAIL_NONE)
         return arrays
 
-    def info_row(self, i: int, v: list[float] | None = None) -> dict[str, Any]:
-        """Row i's info as a dict of Python scalars (the single env's ``info``), same keys and
-        values as ``info_arrays`` (a dict literal: this runs every step of the single env).
-        ``v``: ``out[i].tolist()`` if the caller has it already."""
-        if v is None:
-            v = self.out[i].tolist()
-        code = int(v[O_FAIL])
-        return {
-            "jw_so_far": v[O_INFO],
-            "jw_steering": v[O_INFO + 1],
-            "jw_precision": v[O_INFO + 2],
-            "jw_comfort": v[O_INFO + 3],
-            "d_m": v[O_INFO + 4],
-            "a_y_mps2": v[O_INFO + 5],
-            "progress": v[O_INFO + 6],
-            "t_s": v[O_INFO + 7],
-            "jw": v[O_INFO + 8],
-            "cost": v[O_INFO + 9],
-            "d_min_m": v[O_INFO + 10],
-            "a_y_max_mps2": v[O_INFO + 11],
-            **self.rows.info[i],
-            "failure": _FAILURE_NAMES[code],
-            "failure_code": code,
-            "is_success": v[O_TERMINATED] != 0.0 and code == layout.FAIL_NONE,
-        }
+    def info_row(self, i: int) -> dict[str, Any]:
+        """Row i's info (the single env's and the SB3 adapter's): the keys of ``info_arrays``,
+        as NumPy scalars (np.float64, np.int64 ``failure_code``, np.bool_ ``is_success``), so
+        that readers which take a value's dtype (TorchRL's ``default_info_dict_reader``) and
+        Gymnasium's vector envs, which batch them, see the native vector env's types."""
+        row = self.out[i]
+        info = dict(zip(INFO_STATE_KEYS, row[O_INFO:O_FAIL], strict=True))
+        info.update(zip(PARAM_NAMES, self.rows.values[i], strict=True))
+        code = row[O_FAIL].astype(np.int64)
+        info["failure_code"] = code
+        info["is_success"] = (row[O_TERMINATED] != 0.0) & (code == layout.FAIL_NONE)
+        return info
 
     def info_rows(self, idx: Sequence[int] | NDArray[np.int64]) -> list[dict[str, Any]]:
         """``info_row(i)`` for every i in ``idx``."""
-        rows = np.asarray(idx, dtype=np.int64)
-        return [self.info_row(i, v)  # the outputs converted in one call
-                for i, v in zip(rows.tolist(), self.out[rows].tolist(), strict=True)]
+        return [self.info_row(i) for i in np.asarray(idx, dtype=np.int64).tolist()]
 
     def render_frame_args(self, i: int) -> dict[str, Any]:
         """Row i's state as the keyword arguments of ``steer_env.render.frames.RenderFrame``."""
@@ -359,4 +386,4 @@ class LaneChangeCore:
         }
 
 
-__all__ = ["CoreAccessors", "LaneChangeCore"]
+__all__ = ["FAILURE_NAMES", "CoreAccessors", "LaneChangeCore", "failure_name"]

@@ -17,6 +17,7 @@ _FREE_FORM = {
     "preview_m": "strictly increasing distances >= 0 [m]",
     "shaping_preview_m": "one of `preview_m`",
     "residual_signal": "None, `'default'` or (t1, A1, f1, t2, A2, f2)",
+    "penalize_violation": "None, True, False",
     "steering": "a `SteeringParams`",
     "vehicle": "a `VehicleParams`",
 }

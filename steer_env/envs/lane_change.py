@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
+import sys
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import logger
+from gymnasium.wrappers import TimeLimit
 from numpy.typing import NDArray
 
 from steer_env.envs.config import EnvConfig
-from steer_env.envs.core import CoreAccessors, LaneChangeCore
+from steer_env.envs.core import FAILURE_NAMES, CoreAccessors, LaneChangeCore
 from steer_env.envs.episode import check_options
+from steer_env.envs.ids import warn_legacy_kwargs
 from steer_env.envs.step import O_REWARD, O_TERMINATED, O_TRUNCATED
 
 RENDER_MODES = ("rgb_array", "human")
@@ -24,9 +27,9 @@ class LaneChangeEnv(CoreAccessors, gym.Env[NDArray[np.float32], NDArray[np.float
     ## Description
 
     The car runs at constant forward speed V through the gates of a track (``track``):
-    ISO 3888-2 obstacle avoidance (``steer_env/ISO3888-2-v1``, 40 km/h), the ISO 3888-1 double
-    lane change (``steer_env/ISO3888-1-v1``, 60 km/h) or an overtaking manoeuvre on a two-lane
-    road (``steer_env/Overtaking-v1``, 80 km/h, corridor L = 200 m). The agent steers; the
+    ISO 3888-2 obstacle avoidance (``steer_env/ISO3888-2-v2``, 40 km/h), the ISO 3888-1 double
+    lane change (``steer_env/ISO3888-1-v2``, 60 km/h) or an overtaking manoeuvre on a two-lane
+    road (``steer_env/Overtaking-v2``, 80 km/h, corridor L = 200 m). The agent steers; the
     steering system between the steering wheel (psi) and the steered wheels (phi) has a dead
     zone (freeplay e0) and Coulomb friction with stiction (M_T0K, M_T0S) that are hidden from
     the agent and, by default, drawn afresh every episode. The goal is the paper's criterion
@@ -39,9 +42,10 @@ class LaneChangeEnv(CoreAccessors, gym.Env[NDArray[np.float32], NDArray[np.float
     the difference): ``-v2`` is the learning benchmark (speed-scaled angle actions at 5 Hz,
     O(1) observations that show the next gate, and a reward whose return is ``-log(1 + Jw)``
     on success, so that it ranks episodes as Jw does down to 0.1 mm of clearance); ``-v1`` the
-    same with v1's reward (kappa capped at 0.1 m: blind below it); ``-v0`` the paper-exact
-    first release (rate actions at 20 Hz, unbounded Jw increments, SI observations of the
-    bounds in force). Every choice is a keyword, so any mix stays reachable.
+    same with v1's reward (kappa capped at 0.1 m: blind below it); v0, the paper-exact task
+    ``steer_env/<Track>-Paper-v0`` (rate actions at 20 Hz, unbounded Jw increments, SI
+    observations of the bounds in force; first registered as ``steer_env/<Track>-v0``, now
+    an alias). Every choice is a keyword, so any mix stays reachable.
 
     ## Action space
 
@@ -165,27 +169,48 @@ class LaneChangeEnv(CoreAccessors, gym.Env[NDArray[np.float32], NDArray[np.float
       (``info["is_success"]``);
     - terminated, violation: the body across its bounds or over a cone (``"boundary"``), |a_y|
       above ``a_y_limit_mps2`` (``"lateral_acceleration"``), or |heading| > π/2
-      (``"heading"``), with the penalty above; ``info["failure"]`` names the cause;
+      (``"heading"``), with the penalty above; ``info["failure_code"]`` names the cause
+      (``FAILURE_NAMES``, ``steer_env.envs.failure_name``);
     - truncated: the kernel's time limit, twice the nominal manoeuvre time (``"time_limit"``;
-      55, 75 and 189 steps at v1's 5 Hz and default speeds; 220, 300, 756 at v0's 20 Hz).
+      55, 75 and 189 steps at v1's and v2's 5 Hz and default speeds; 220, 300, 756 at v0's
+      20 Hz). Each id's spec has that as ``max_episode_steps``, so the ``TimeLimit`` that
+      ``gymnasium.make`` adds truncates on the same step; ``env.unwrapped.max_episode_steps``
+      is this configuration's (at its slowest speed): a slower speed or a faster control rate
+      than the id's needs ``gymnasium.make(..., max_episode_steps=that)`` (or -1), and the
+      first reset warns when a shorter ``TimeLimit`` wraps the env.
 
     ## Info
 
-    ``jw`` (the paper's exact Jw at the episode's end: finite on success, inf on a violation or
-    the time limit; the running criterion before), ``jw_so_far``, ``jw_steering``,
-    ``jw_precision``, ``jw_comfort`` (the exact terms, never capped), ``cost`` (the step's
-    increment of the violation measure: integral of boundary penetration [m s] plus of the
-    a_y excess [m/s]; with ``terminate_on_violation=False`` a violation continues the episode
-    without a penalty and is paid here only), ``d_m`` (boundary
-    distance, inf when no bound or cone is within 1 m), ``a_y_mps2``, ``d_min_m`` (the
-    clearance so far: the smallest distance of the body to a gate's edges or cones over every
-    substep, the d of kappa_max; inf while none came within reach), ``a_y_max_mps2``,
-    ``progress``, ``t_s``, ``failure`` (None or the cause), ``failure_code``, ``is_success``,
-    and the episode's parameters under their reset-option names
-    (``steer_env.quantities.EPISODE_PARAMS``): ``freeplay_rad``, ``friction_nm``,
+    Numeric values only, as NumPy scalars (np.float64; np.int64 ``failure_code``; np.bool_
+    ``is_success``), the same keys in every step, in the native vector env and in Gymnasium's
+    ``SyncVectorEnv`` / ``AsyncVectorEnv`` (so TorchRL's readers and Gymnasium's batching take
+    them as they are): ``jw`` (the paper's exact Jw at the episode's end: finite on success,
+    inf on a violation or the time limit; the running criterion before, finite),
+    ``jw_so_far``, ``jw_steering``, ``jw_precision``, ``jw_comfort`` (the exact terms, never
+    capped), ``cost`` (the step's increment of the violation measure: integral of boundary
+    penetration [m s] plus of the a_y excess [m/s]; the constrained-MDP mode's cost), ``d_m``
+    (boundary distance, inf when no bound or cone is within 1 m), ``a_y_mps2``, ``d_min_m``
+    (the clearance so far: the smallest distance of the body to a gate's edges or cones over
+    every substep, the d of kappa_max; inf while none came within reach), ``a_y_max_mps2``,
+    ``progress``, ``t_s``, ``failure_code`` (0 none, 1 boundary, 2 lateral_acceleration, 3
+    heading, 4 time_limit, 5 diverged: ``LaneChangeEnv.FAILURE_NAMES``), ``is_success``, and
+    the episode's parameters under their reset-option names
+    (``steer_env.quantities.PARAM_NAMES``): ``freeplay_rad``, ``friction_nm``,
     ``friction_static_nm``, ``speed_kmh``, so
-    ``reset(options={k: info[k] for k in PARAM_NAMES})`` replays an episode
-    (``steer_env.quantities.PARAM_NAMES``).
+    ``reset(options={k: info[k] for k in PARAM_NAMES})`` replays an episode (or
+    ``reset(options=env.unwrapped.get_params())``).
+
+    ## Constrained RL
+
+    ``terminate_on_violation=False`` is the constrained-MDP mode (Safety-Gymnasium's
+    convention): a boundary or a_y violation does not end the episode and is not penalised,
+    its size is ``info["cost"]`` (for Lagrangian PPO and the like); ``jw`` stays inf and
+    ``is_success`` False at such an episode's end. The reward alone then prefers a run
+    straight through the cones (its return beats every successful one's), so the env warns
+    unless ``penalize_violation`` says what is meant: False (the CMDP mode, silently) or True
+    (the violation penalty paid once, on the first violating step, and the episode goes on:
+    for those who only want episodes that do not end early; every success still returns more
+    than every violation in the capped reward modes).
 
     ## Episode parameters (CARL / RRLS style)
 
@@ -198,7 +223,7 @@ class LaneChangeEnv(CoreAccessors, gym.Env[NDArray[np.float32], NDArray[np.float
 
     ## Arguments
 
-    ``gymnasium.make("steer_env/ISO3888-2-v1", render_mode=None, **kwargs)`` with the flat
+    ``gymnasium.make("steer_env/ISO3888-2-v2", render_mode=None, **kwargs)`` with the flat
     keywords of :class:`~steer_env.envs.config.EnvConfig` (each documented there; the table is
     ``steer_env.envs.keywords.keyword_table()``). Unknown keywords raise ``TypeError``, bad
     values ``ValueError`` naming the keyword and what it allows. ``render_mode``: None,
@@ -239,12 +264,17 @@ class LaneChangeEnv(CoreAccessors, gym.Env[NDArray[np.float32], NDArray[np.float
     | `residual_gain` | 0.3 |  |  | [0, 10] |
     | `gate_widen_m` | 0 |  |  | [0, 5] |
     | `terminate_on_violation` | True |  |  | True, False |
+    | `penalize_violation` | None |  |  | None, True, False |
     | `start_offset_range_m` | 0 |  |  | [0, 1] |
     | `steering` | `SteeringParams()` |  |  | a `SteeringParams` |
     | `vehicle` | `VehicleParams()` |  |  | a `VehicleParams` |
 
     ## Version history
 
+    - issue 24 (every version, the same numbers): the paper-exact ids are
+      ``steer_env/<Track>-Paper-v0`` (the ``-v0`` ids alias them, with a ``FutureWarning``);
+      specs have ``max_episode_steps``; the info holds NumPy scalars and no ``failure``
+      string (``failure_code`` names the cause); ``penalize_violation``.
     - v2 (issue 22): the log reward (``reward_mode="log"``, ``d_floor_m`` 1e-4, penalty 1 + 10
       (1 - progress) above ``log(1 + B)``); everything else as v1. ``reward_bound`` of every
       capped mode counts one criterion increment beside the penalty (it had counted the
@@ -259,6 +289,7 @@ class LaneChangeEnv(CoreAccessors, gym.Env[NDArray[np.float32], NDArray[np.float
     """
 
     metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "render_fps": 20}  # noqa: RUF012
+    FAILURE_NAMES = FAILURE_NAMES
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         self.config = EnvConfig.from_kwargs(kwargs)
@@ -273,6 +304,8 @@ class LaneChangeEnv(CoreAccessors, gym.Env[NDArray[np.float32], NDArray[np.float
         self.action_space = self.config.action_space
         self.observation_names = self.config.observation_names
         self.observation_scale = self.core.observation_scale
+        self.max_episode_steps = self.config.max_episode_steps
+        self._limit_checked = False
         self._all = np.ones(1, dtype=np.bool_)
         self._ended = True
         self._needs_reset = True
@@ -285,6 +318,8 @@ class LaneChangeEnv(CoreAccessors, gym.Env[NDArray[np.float32], NDArray[np.float
         """Start an episode; ``options`` may fix ``freeplay_rad``, ``friction_nm``,
         ``friction_static_nm``, ``speed_kmh`` for it. Returns (observation, info)."""
         super().reset(seed=seed)
+        if not self._limit_checked:
+            self._check_time_limit()
         opts = check_options(options)
         core = self.core
         core.rows.rngs[0] = self.np_random
@@ -314,7 +349,33 @@ class LaneChangeEnv(CoreAccessors, gym.Env[NDArray[np.float32], NDArray[np.float
         self._ended = terminated or truncated
         if self.render_mode == "human":
             self.render()
-        return core.obs[0].copy(), v[O_REWARD], terminated, truncated, core.info_row(0, v)
+        return core.obs[0].copy(), v[O_REWARD], terminated, truncated, core.info_row(0)
+
+    def _check_time_limit(self) -> None:
+        """Once, at the first reset: warn when a Gymnasium ``TimeLimit`` wrapping this env
+        (``gymnasium.make`` adds one from the spec's ``max_episode_steps``) would truncate
+        episodes before this configuration's own time limit (a slower speed or a faster
+        control rate than the id's). The wrapper is found among the reset's callers."""
+        self._limit_checked = True
+        frame = sys._getframe(1) if hasattr(sys, "_getframe") else None
+        for _ in range(16):
+            if frame is None:
+                return
+            owner = frame.f_locals.get("self")
+            if isinstance(owner, TimeLimit):
+                limit = owner._max_episode_steps
+                break
+            frame = frame.f_back
+        else:
+            return
+        if limit < self.max_episode_steps:
+            name = self.spec.id if self.spec is not None else "this env"
+            logger.warn(
+                f"{name}: the TimeLimit wrapper truncates episodes at {limit} steps (the spec's "
+                f"max_episode_steps), but this configuration's last up to "
+                f"{self.max_episode_steps} (twice the nominal manoeuvre time at its slowest "
+                f"speed): pass max_episode_steps={self.max_episode_steps} (or -1) to "
+                "gymnasium.make")
 
     def render(self) -> NDArray[np.uint8] | None:
         """A top-down frame (``"rgb_array"``: (H, W, 3) uint8) or a window update
@@ -357,3 +418,10 @@ class LaneChangeEnv(CoreAccessors, gym.Env[NDArray[np.float32], NDArray[np.float
         state = self.__dict__.copy()
         state["_renderer"] = None
         return state
+
+
+def legacy_paper_env(**kwargs: Any) -> LaneChangeEnv:
+    """The entry point of the legacy ``steer_env/<Track>-v0`` aliases of the paper-exact ids:
+    a ``FutureWarning`` naming the new id, then the same ``LaneChangeEnv``."""
+    warn_legacy_kwargs(kwargs, stacklevel=4)
+    return LaneChangeEnv(**kwargs)

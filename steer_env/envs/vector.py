@@ -6,21 +6,23 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from gymnasium import logger
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from steer_env.envs.config import EnvConfig
-from steer_env.envs.core import CoreAccessors, LaneChangeCore
+from steer_env.envs.core import FAILURE_NAMES, CoreAccessors, LaneChangeCore
 from steer_env.envs.episode import check_options
-from steer_env.physics import layout
+from steer_env.envs.ids import warn_legacy_kwargs
 from steer_env.quantities import PARAM_NAMES
 
 
 class LaneChangeVectorEnv(CoreAccessors, VectorEnv):
     """``num_envs`` independent :class:`~steer_env.envs.lane_change.LaneChangeEnv` episodes,
-    stepped together by the numba kernel (threaded over rows from 8 envs on).
+    stepped together by the numba kernel (one compiled call per step; serial unless
+    ``num_threads`` asks for the threaded kernel).
 
     Same keywords, observation, action, reward and info as the single env (one shared
     implementation, ``steer_env.envs.core``); every sub-env draws its own freeplay, friction
@@ -36,11 +38,21 @@ class LaneChangeVectorEnv(CoreAccessors, VectorEnv):
     ``info["final_info"]`` (masked by ``"_final_obs"`` / ``"_final_info"``).
     ``metadata["autoreset_mode"]`` declares the mode.
 
-    Info: a dict of numeric arrays (num_envs,) with the single env's keys except the string
-    ``failure``, and Gymnasium's ``"_key"`` masks (all True). ``failure_code`` names the cause
-    (``LaneChangeVectorEnv.FAILURE_NAMES``, ``steer_env.physics.layout``'s): 0 none, 1 boundary, 2
+    Info: a dict of numeric arrays (num_envs,) with the single env's keys (float64, int64
+    ``failure_code``, bool ``is_success``), and Gymnasium's ``"_key"`` masks (all True): the
+    keys ``gymnasium.make_vec(..., vectorization_mode="sync")`` gives. ``failure_code`` names
+    the cause (``FAILURE_NAMES``, ``steer_env.envs.core.failure_name``): 0 none, 1 boundary, 2
     lateral_acceleration, 3 heading, 4 time_limit, 5 diverged; numeric only, so TorchRL's
     TensorDict readers can stack the info.
+
+    Gymnasium's ``make_vec`` with this env (the ids' default ``vectorization_mode``,
+    ``"vector_entry_point"``): ``render_mode="rgb_array"`` works (``render()`` returns one frame
+    per sub-env, as ``SyncVectorEnv`` does, so ``gymnasium.wrappers.vector.RecordVideo`` tiles
+    them); the spec's ``max_episode_steps`` arrives as a keyword and truncates episodes as the
+    ``TimeLimit`` of each sub-env of a ``SyncVectorEnv`` would. ``vector_kwargs=`` and
+    ``wrappers=`` (per-sub-env wrappers) Gymnasium itself refuses for a vector entry point:
+    use ``vectorization_mode="sync"`` (or ``"async"``) for them, one Python env per sub-env
+    with the same episodes (bitwise).
 
     ``reset(options=...)``: the single env's keys (``freeplay_rad``, ``friction_nm``,
     ``friction_static_nm``, ``speed_kmh``), each a scalar for every sub-env or a sequence of
@@ -52,24 +64,32 @@ class LaneChangeVectorEnv(CoreAccessors, VectorEnv):
         num_envs: number of sub-envs.
         autoreset_mode: ``"next_step"`` or ``"same_step"`` (or ``AutoresetMode.NEXT_STEP`` /
             ``SAME_STEP``, or their values ``"NextStep"`` / ``"SameStep"``).
-        render_mode: must be None (render a single env instead).
+        render_mode: None or ``"rgb_array"`` (``render()``: a tuple of one (H, W, 3) uint8
+            frame per sub-env; for a window, ``gymnasium.wrappers.vector.HumanRendering``).
+        num_threads: the threaded kernel's threads (None: the process default, serial
+            unless ``$STEER_ENV_NUM_THREADS`` says otherwise; ``steer_env.threads``).
+        max_episode_steps: truncate each sub-env's episode after this many steps (what
+            ``make_vec`` passes from the spec); None: the env's own time limit only.
         **kwargs: the single env's keywords (``EnvConfig``).
     """
 
-    FAILURE_NAMES = layout.FAILURE_NAMES
+    FAILURE_NAMES = FAILURE_NAMES
     metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP,  # noqa: RUF012
-                                "render_modes": []}
+                                "render_modes": ["rgb_array"]}
 
     def __init__(
         self,
         num_envs: int = 1,
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
+        num_threads: int | str | None = None,
+        max_episode_steps: int | None = None,
         **kwargs: Any,
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(f"render_mode = {render_mode!r}: the vector env does not render; "
-                             "render a single steer_env env (gymnasium.make) instead")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode = {render_mode!r} is not allowed: use None or "
+                             "'rgb_array' (for a window: gymnasium.wrappers.vector."
+                             "HumanRendering over 'rgb_array')")
         modes = {"nextstep": AutoresetMode.NEXT_STEP, "samestep": AutoresetMode.SAME_STEP}
         key = (autoreset_mode.value if isinstance(autoreset_mode, AutoresetMode)
                else str(autoreset_mode)).lower().replace("_", "")
@@ -81,9 +101,19 @@ class LaneChangeVectorEnv(CoreAccessors, VectorEnv):
         self.autoreset_mode = mode
         self.metadata = {**type(self).metadata, "autoreset_mode": mode,
                          "render_fps": round(self.config.control_hz)}
-        self.render_mode = None
-        self.core = LaneChangeCore(self.config, num_envs)
+        self.render_mode = render_mode
+        self.core = LaneChangeCore(self.config, num_envs, num_threads=num_threads,
+                                   max_episode_steps=max_episode_steps)
         self.num_envs = self.core.num_envs
+        self.num_threads = self.core.num_threads
+        self.max_episode_steps = self.config.max_episode_steps
+        if max_episode_steps is not None and max_episode_steps < self.max_episode_steps:
+            logger.warn(f"max_episode_steps = {max_episode_steps} is shorter than this "
+                        f"configuration's episodes (up to {self.max_episode_steps} steps, twice "
+                        "the nominal manoeuvre time at its slowest speed): they are truncated "
+                        "early (pass max_episode_steps=None, or make_vec(..., "
+                        f"max_episode_steps={self.max_episode_steps}))")
+        self._renderers: list[Any] = [None] * self.num_envs
         self.track = self.core.track
         self.single_observation_space = self.config.observation_space
         self.single_action_space = self.config.action_space
@@ -200,8 +230,31 @@ class LaneChangeVectorEnv(CoreAccessors, VectorEnv):
             out["_" + k] = m.copy()
         return out
 
+    def render(self) -> tuple[NDArray[np.uint8], ...] | None:
+        """One top-down frame per sub-env ((H, W, 3) uint8 each, as ``SyncVectorEnv`` renders;
+        ``gymnasium.wrappers.vector.RecordVideo`` tiles them); None without a render mode."""
+        if self.render_mode is None:
+            logger.warn("render() called without a render_mode; pass render_mode='rgb_array' "
+                        "to the constructor (gymnasium.make_vec(..., render_mode='rgb_array'))")
+            return None
+        from steer_env.render.frames import frame_from_core
+        from steer_env.render.topdown import LaneChangeRenderer
+
+        frames = []
+        for i in range(self.num_envs):
+            if self._renderers[i] is None:
+                self._renderers[i] = LaneChangeRenderer(self.track, self.config.vehicle,
+                                                        "rgb_array",
+                                                        fps=self.metadata["render_fps"])
+            frames.append(self._renderers[i].render(frame_from_core(self.core, i)))
+        return tuple(frames)
+
     def close_extras(self, **kwargs: Any) -> None:
-        """Nothing to release (no subprocesses, no renderer)."""
+        """Close the renderers, if any (no subprocesses)."""
+        for r in self._renderers:
+            if r is not None:
+                r.close()
+        self._renderers = [None] * self.num_envs
 
     # --- extras ----------------------------------------------------------------------------------
     def get_params(self) -> dict[str, NDArray[np.float64]]:
@@ -217,3 +270,10 @@ class LaneChangeVectorEnv(CoreAccessors, VectorEnv):
         checked before any is applied."""
         self.core.set_params(dict(enumerate(self._row_options(params))),
                               owner="LaneChangeVectorEnv.set_params")
+
+
+def legacy_paper_vector_env(**kwargs: Any) -> LaneChangeVectorEnv:
+    """The vector entry point of the legacy ``steer_env/<Track>-v0`` aliases of the paper-exact
+    ids: a ``FutureWarning`` naming the new id, then the same ``LaneChangeVectorEnv``."""
+    warn_legacy_kwargs(kwargs, stacklevel=4)
+    return LaneChangeVectorEnv(**kwargs)
