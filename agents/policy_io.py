@@ -218,6 +218,9 @@ def build_model(meta: dict[str, Any], venv: Any, *, for_training: bool, seed: in
         if cfg.algo in _OFF_POLICY:
             kwargs["buffer_size"] = 1
             kwargs["learning_starts"] = 0
+        else:  # acting only: one minibatch of the (unused) rollout buffer, so SB3 does not warn
+            # that n_steps * n_envs is no multiple of the training's batch_size
+            kwargs["batch_size"] = int(kwargs.get("n_steps", 2048)) * int(venv.num_envs)
     cls = algo_class(cfg.algo)
     return cls(cfg.policy, venv, seed=seed, verbose=0, device="cpu", **kwargs)
 

@@ -307,7 +307,7 @@ def _stop_on_signals(stop: list[int]) -> Iterator[None]:
 
 def train(
     algo: str | None = "ppo",
-    env_id: str | None = "steer_env/Overtaking-v1",
+    env_id: str | None = "steer_env/Overtaking-v2",
     run_dir: str | Path = "runs/ppo",
     *,
     timesteps: int | None = None,

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from steer_env import threads
+from steer_env import compile_notice, threads
 from steer_env.lazy import lazy_module
 from steer_env.params import (
     DT_RANGE_S,
@@ -281,6 +281,7 @@ class KernelBatch:
                  num_threads: threads.NumThreads = None) -> None:
         if len(specs) == 0:
             raise ValueError("a batch needs at least one run")
+        compile_notice.install()  # a line on stderr while numba compiles (first use)
         self.dt = check_dt(dt)
         # serial unless asked (``steer_env.threads``): the threaded kernel only pays on idle cores
         self.num_threads = threads.resolve(num_threads)
@@ -344,13 +345,17 @@ class KernelBatch:
         record = rec is not None
         if rec is None:
             rec = np.zeros((self.size, 1, layout.NREC))
+        args = (self.S, self.P, self.SEG, self.NSEG, u, int(n_sub), self.dt, rec, record)
         if threads.threaded(self.size, self.num_threads):
             with threads.using(self.num_threads):
-                lanes.run_lanes_parallel(self.S, self.P, self.SEG, self.NSEG, u, int(n_sub),
-                                         self.dt, rec, record)
+                lanes.run_lanes_parallel(*args)
+        elif self.size < lanes.MIN_LANES:
+            # the lanes kernel runs such a batch row by row anyway: the row kernel alone gives
+            # the same numbers without compiling the lanes' loops (a first simulate() compiles
+            # about half as long)
+            kernel.run_serial(*args)
         else:
-            lanes.run_lanes_serial(self.S, self.P, self.SEG, self.NSEG, u, int(n_sub), self.dt,
-                                   rec, record)
+            lanes.run_lanes_serial(*args)
 
     # --- criterion ------------------------------------------------------------------------------
     def terms(self) -> NDArray[np.float64]:

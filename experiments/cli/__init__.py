@@ -18,7 +18,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-from experiments.cli.common import CliError
+from experiments.cli.common import CliError, HelpFormatter
 
 # command -> the module that registers it, in the order ``--help`` lists them
 COMMANDS = {
@@ -33,6 +33,7 @@ COMMANDS = {
     "score": "experiments.cli.score",
     "reference": "experiments.cli.score",
     "leaderboard": "experiments.cli.score",
+    "warmup": "experiments.cli.warmup",
 }
 
 
@@ -46,6 +47,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     modules = dict.fromkeys(COMMANDS.values() if command is None else [COMMANDS[command]])
     for name in modules:
         importlib.import_module(name).add_parser(sub)
+    for p in sub.choices.values():  # no "(default: None)" after a help that names its default
+        if p.formatter_class is argparse.ArgumentDefaultsHelpFormatter:
+            p.formatter_class = HelpFormatter
     return parser
 
 

@@ -12,6 +12,18 @@ from typing import Any
 from steer_env.quantities import Quantity
 
 
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """``ArgumentDefaultsHelpFormatter`` without a second default: an option whose help names
+    its default already ("default: the paper's ...") or whose default is None (not set) gets
+    no "(default: None)" appended."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        if action.default is None or "default" in text:
+            return text
+        return super()._get_help_string(action)
+
+
 class CliError(Exception):
     """A bad option value: printed as 'steer-env: error: ...' with exit code 2."""
 

@@ -47,7 +47,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--algo", default=None, choices=ALGOS,
                    help="default: ppo (or the run's with --resume)")
     p.add_argument("--env-id", default=None,
-                   help="default: steer_env/Overtaking-v1 (or the run's with --resume)")
+                   help="default: steer_env/Overtaking-v2 (or the run's with --resume)")
     p.add_argument("--run-dir", default=None, help="default: runs/<algo>_<track>_s<seed>")
     p.add_argument("--timesteps", type=int, default=None, help="default: the YAML's n_timesteps")
     p.add_argument("--seed", type=int, default=None, help="default: 0 (or the run's)")
@@ -110,7 +110,7 @@ def run_train(args: argparse.Namespace) -> int:
     if resume and args.run_dir is None:
         raise CliError("--resume needs the run: --resume RUN (or --run-dir RUN --resume)")
     algo = args.algo if resume else (args.algo or "ppo")
-    env_id = args.env_id if resume else (args.env_id or "steer_env/Overtaking-v1")
+    env_id = args.env_id if resume else (args.env_id or "steer_env/Overtaking-v2")
     run_dir = args.run_dir
     if run_dir is None:
         track = env_id.split("/")[-1].lower()

@@ -29,8 +29,10 @@ point farthest beyond a bound's edge within the edge's x-range) as a red ring wi
 drawn red.
 
 Headless: ``render_mode="rgb_array"`` draws on an off-screen Surface and never opens a window
-(no video driver needed); ``"human"`` opens a window at the first ``render`` call, which works
-headless with ``SDL_VIDEODRIVER=dummy``.
+(no video driver needed); ``"human"`` opens a window at the first ``render`` call. On Linux
+without a display (no ``$DISPLAY`` or ``$WAYLAND_DISPLAY``) and without ``$SDL_VIDEODRIVER``
+it takes SDL's ``dummy`` driver, with one warning of its own, instead of letting SDL try
+Wayland and print ``error: XDG_RUNTIME_DIR is invalid or not set in the environment``.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ from __future__ import annotations
 import itertools
 import math
 import os
+import sys
 from typing import Any
 
 import numpy as np
@@ -59,6 +62,20 @@ from highway_env.road.graphics import LaneGraphics, WorldSurface
 from highway_env.road.lane import LineType, StraightLane
 from highway_env.road.road import RoadNetwork
 from highway_env.vehicle.graphics import VehicleGraphics
+
+
+def _headless_video_driver() -> None:
+    """Before a window opens: on Linux with no display and no ``$SDL_VIDEODRIVER``, SDL's
+    ``dummy`` driver (no window; SDL would otherwise try Wayland and print an XDG error)."""
+    if sys.platform.startswith("linux") and not any(
+            os.environ.get(v) for v in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")):
+        os.environ["SDL_VIDEODRIVER"] = "dummy"
+        from gymnasium import logger
+
+        logger.warn("render_mode='human' without a display ($DISPLAY / $WAYLAND_DISPLAY unset): "
+                    "no window, the frames are drawn off-screen (SDL_VIDEODRIVER=dummy); use "
+                    "render_mode='rgb_array' to record them")
+
 
 RENDER_MODES = ("rgb_array", "human")
 
@@ -429,6 +446,7 @@ class LaneChangeRenderer:
                 np.transpose(pygame.surfarray.array3d(surf), (1, 0, 2)), dtype=np.uint8
             )
         if self._window is None:
+            _headless_video_driver()
             pygame.display.init()
             self._window = pygame.display.set_mode((self.width_px, self.height_px))
             pygame.display.set_caption(f"steer-env: {self.track.name}")
