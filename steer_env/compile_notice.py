@@ -74,7 +74,10 @@ def _on_end(event: Any) -> None:
     state["depth"] = max(0, state["depth"] - 1)
     if state["depth"] == 0 and state["ours"]:
         state["ours"] = False
-        LOGGER.warning("steer_env: compiled in %.1f s", time.perf_counter() - state["start"])
+        exc = getattr(event, "exc_details", None)
+        failed = bool(exc) and exc[0] is not None
+        LOGGER.warning("steer_env: %s %.1f s", "compile failed after" if failed else
+                       "compiled in", time.perf_counter() - state["start"])
 
 
 def install() -> None:

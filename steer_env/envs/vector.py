@@ -251,10 +251,10 @@ class LaneChangeVectorEnv(CoreAccessors, VectorEnv):
 
     def close_extras(self, **kwargs: Any) -> None:
         """Close the renderers, if any (no subprocesses)."""
-        for r in self._renderers:
+        for r in getattr(self, "_renderers", ()):  # () when __init__ refused its arguments
             if r is not None:
                 r.close()
-        self._renderers = [None] * self.num_envs
+        self._renderers = [None] * getattr(self, "num_envs", 0)
 
     # --- extras ----------------------------------------------------------------------------------
     def get_params(self) -> dict[str, NDArray[np.float64]]:
