@@ -1,5 +1,7 @@
-"""Ray RLlib against the real package: one PPO iteration on a remote env runner, and the
-creator's single / native-vector envs (``steer_env.adapters.rllib``)."""
+"""Ray RLlib against the real package: one PPO iteration on a remote env runner and an env
+runner on the native vector env, both by Gymnasium's ``"module:EnvId"`` form alone (issue 24:
+no registration needed), and the older creators of ``steer_env.adapters.rllib``, which still
+work."""
 
 from __future__ import annotations
 
@@ -55,10 +57,9 @@ def test_creator_single_and_native_vector():
 def test_env_runner_on_the_native_vector_env():
     from ray.rllib.env.single_agent_env_runner import SingleAgentEnvRunner
 
-    register_rllib_envs(["steer_env/ISO3888-2-v1"])
     config = (
         PPOConfig()
-        .environment("steer_env/ISO3888-2-v1", env_config={"freeplay_rad": 0.05})
+        .environment("steer_env:steer_env/ISO3888-2-v2", env_config={"freeplay_rad": 0.05})
         .env_runners(num_envs_per_env_runner=4, gym_env_vectorize_mode="vector_entry_point")
     )
     runner = SingleAgentEnvRunner(config=config)  # local: no Ray cluster needed
@@ -78,17 +79,17 @@ def test_ppo_iteration_on_a_remote_env_runner():
     # the env was made on the remote runner
     ray.init(address="local", num_cpus=2, include_dashboard=False)
     try:
-        register_rllib_envs()
         config = (
             PPOConfig()
-            .environment("steer_env/Overtaking-v1", env_config={"freeplay_rad": 0.05})
+            .environment("steer_env:steer_env/Overtaking-v2", env_config={"freeplay_rad": 0.05})
             .env_runners(num_env_runners=1, num_envs_per_env_runner=1)
             .training(train_batch_size=200, minibatch_size=64, num_epochs=1)
         )
         algo = config.build_algo()
         try:
             result = algo.train()
-            # the env was made on the remote runner (a bare id fails there: NamespaceNotFound)
+            # the env was made on the remote runner (a bare id fails there: NamespaceNotFound;
+            # the steer_env: prefix imports the package in the runner's process)
             names = algo.env_runner_group.foreach_env_runner(
                 lambda r: type(r.env.unwrapped.envs[0].unwrapped).__name__,
                 local_env_runner=False)
