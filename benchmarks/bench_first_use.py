@@ -47,12 +47,14 @@ CASES = {
 }
 
 
-def run(args: list[str], cache: str) -> tuple[float, float, int]:
-    """(wall s, child CPU s, lines of the compile message) of one fresh interpreter."""
+def run(args: list[str], cache: str | None) -> tuple[float, float, int]:
+    """(wall s, child CPU s, lines of the compile message) of one fresh interpreter, with
+    ``cache`` as numba's cache directory (None: numba's own, beside the sources)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
+    env = {**os.environ, **({"NUMBA_CACHE_DIR": cache} if cache is not None else {})}
     res = subprocess.run([sys.executable, *args], capture_output=True, text=True, check=True,
-                         env={**os.environ, "NUMBA_CACHE_DIR": cache})
+                         env=env)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -64,6 +66,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--cases", nargs="+", default=None, metavar="N",
                    help="indices of the cases to run (0-based; default: all)")
+    p.add_argument("--user-cache", action="store_true",
+                   help="no empty-cache run: each case once with numba's own cache (quick)")
     args = p.parse_args(argv)
     names = list(CASES)
     chosen = names if args.cases is None else [names[int(i)] for i in args.cases]
@@ -74,6 +78,10 @@ def main(argv: list[str] | None = None) -> int:
           " CPU [s] |")
     print("|---|---:|---:|---:|---:|---:|")
     for name in chosen:
+        if args.user_cache:
+            warm = run(CASES[name], None)
+            print(f"| {name} | - | - | - | {warm[0]:.2f} | {warm[1]:.2f} |", flush=True)
+            continue
         with tempfile.TemporaryDirectory() as cache:
             cold = run(CASES[name], cache)
             warm = run(CASES[name], cache)

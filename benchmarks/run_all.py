@@ -6,7 +6,7 @@ command, the commit, the UTC start time, the load average before it and its wall
 ``results/speed/README.md`` gathers every part present, with the package versions and the CPU.
 ``--only`` reruns some parts and leaves the others' files as they are.
 
-    python benchmarks/run_all.py                 # all of them, about 3 minutes on 2 cores
+    python benchmarks/run_all.py                 # all of them, about 15 minutes on 2 cores
     python benchmarks/run_all.py --only kernel env
 """
 
@@ -42,6 +42,11 @@ BENCHMARKS: dict[str, tuple[list[str], str]] = {
     "optimise": (["bench_optimise.py"], "one ISO 3888-2 optimisation and the Fig. 12 reproduction"),
     "training": (["bench_training.py", "--algos", "ppo", "--timesteps", "50000"],
                  "the env's share of SB3 PPO's wall time, and the compiled step's"),
+    "two_processes": (["bench_two_processes.py"],
+                      "two training-like processes side by side against one alone, with the "
+                      "defaults (serial) and with the threaded kernel"),
+    "first_use": (["bench_first_use.py"],
+                  "first use from an empty numba cache, case by case, and the cache's load"),
 }
 
 

@@ -34,6 +34,9 @@ TINY = {
     "commands": ["--repeat", "1", "--optimise-repeat", "1", "--cold-repeat", "0"],
     "optimise": ["--quick", "--repeats", "1"],
     "training": ["--algos", "ppo", "--timesteps", "256"],
+    "two_processes": ["--configs", "default", "--rounds", "1", "--seconds", "0.5",
+                      "--warmup-s", "25"],
+    "first_use": ["--user-cache", "--cases", "0"],
 }
 
 
