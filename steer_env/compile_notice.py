@@ -7,9 +7,10 @@ first vector-env step and the first ``simulate_batch`` each wait for a compile o
 seconds (``python benchmarks/bench_first_use.py``). ``install()`` (called when a
 ``KernelBatch`` is first made) registers a listener on numba's compile events: when one of
 steer_env's functions starts compiling from a top-level call, it logs one line naming it and
-what it costs, and when it ends, how long it took::
+what it costs (the process's first such line says what is going on, later ones name the
+function), and when it ends, how long it took::
 
-    steer_env: compiling the numba kernel (env_step_serial, first use: about 1-2 min on 2
+    steer_env: compiling the numba kernel (run_lanes_serial, first use: about 1 min on 2
     cores; cached afterwards in .../__pycache__; `steer-env warmup` builds the cache ahead)
     steer_env: compiled in 58.1 s
 
@@ -28,18 +29,19 @@ LOGGER = logging.getLogger("steer_env")
 # What a first compile costs, by the top-level function that triggers it (measured on the
 # 2-core VM from an empty cache, benchmarks/bench_first_use.py; a loaded machine takes longer)
 ESTIMATES = {
-    "init_serial": "about 10 s",
-    "observe_reset": "about 10 s",
-    "env_step_rows": "about 20-40 s",
-    "env_step_serial": "about 1-2 min",
-    "run_serial": "about 20-40 s",
-    "run_lanes_serial": "about 1 min",
-    "run_lanes_parallel": "about 1-2 min",
-    "post_step_parallel": "about 20 s",
+    "init_serial": "about 5-10 s",
+    "observe_reset": "about 5-10 s",
+    "env_step_rows": "about 10-20 s",
+    "run_serial": "about 10-20 s",
     "actions_to_inputs": "a few s",
+    "run_lanes_serial": "about 1 min",
+    "post_step": "about 5-10 s",
+    "run_lanes_parallel": "about 1 min",
+    "post_step_parallel": "about 10 s",
 }
 _DEFAULT_ESTIMATE = "up to a minute or two"
-_STATE: dict[str, Any] = {"installed": False, "depth": 0, "start": 0.0, "ours": False}
+_STATE: dict[str, Any] = {"installed": False, "depth": 0, "start": 0.0, "ours": False,
+                          "announced": False}
 
 
 def _cache_dir(dispatcher: Any) -> str | None:
@@ -61,11 +63,16 @@ def _on_start(event: Any) -> None:
     if not state["ours"]:
         return
     name = func.__name__
-    where = _cache_dir(dispatcher)
-    LOGGER.warning(
-        "steer_env: compiling the numba kernel (%s, first use: %s on 2 cores; cached "
-        "afterwards%s; `steer-env warmup` builds the cache ahead)",
-        name, ESTIMATES.get(name, _DEFAULT_ESTIMATE), f" in {where}" if where else "")
+    estimate = ESTIMATES.get(name, _DEFAULT_ESTIMATE)
+    if state["announced"]:  # the process's first line said the rest
+        LOGGER.warning("steer_env: compiling %s (first use: %s)", name, estimate)
+    else:
+        where = _cache_dir(dispatcher)
+        LOGGER.warning(
+            "steer_env: compiling the numba kernel (%s, first use: %s on 2 cores; cached "
+            "afterwards%s; `steer-env warmup` builds the cache ahead)",
+            name, estimate, f" in {where}" if where else "")
+        state["announced"] = True
     state["start"] = time.perf_counter()
 
 

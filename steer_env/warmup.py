@@ -5,13 +5,13 @@ process loads it (``steer_env.compile_notice``). ``warmup()`` makes each compile
 run once, so a CI job or a Docker image build pays the compile instead of the first user:
 
 - the single env (``kernel.init_serial``, ``step.observe_reset``, ``step.env_step_rows``);
-- the vector env and the SB3 adapter from ``lanes.MIN_LANES`` sub-envs (``step.env_step_serial``,
-  which holds the lanes kernel);
+- the vector env and the SB3 adapter from ``lanes.MIN_LANES`` sub-envs
+  (``step.actions_to_inputs``, ``lanes.run_lanes_serial``, ``step.post_step``);
 - ``simulate`` / ``simulate_batch`` (``kernel.run_serial`` below ``lanes.MIN_LANES`` runs,
   ``lanes.run_lanes_serial`` from there: the optimiser's and the grid's batches);
 - with ``threaded=True`` also the threaded kernel's (``lanes.run_lanes_parallel``,
-  ``step.post_step_parallel``, ``step.actions_to_inputs``), which only ``num_threads`` > 1
-  reaches (``steer_env.threads``).
+  ``step.post_step_parallel``), which only ``num_threads`` > 1 reaches
+  (``steer_env.threads``).
 
 Every model, excitation, track and reward mode runs through these same functions (numba
 compiles one version per argument types, and those never change), so nothing else compiles
@@ -60,13 +60,14 @@ def steps(threaded: bool = False) -> list[tuple[str, Callable[[], None]]]:
     """(what, how) of every warm-up step."""
     out: list[tuple[str, Callable[[], None]]] = [
         ("single env (init_serial, observe_reset, env_step_rows)", _single_env),
-        ("vector env / SB3 adapter (env_step_serial)", _vector_env),
+        ("vector env / SB3 adapter (actions_to_inputs, run_lanes_serial, post_step)",
+         _vector_env),
         ("simulate, one run (run_serial)", lambda: _batch(1)),
-        ("simulate_batch (run_lanes_serial)", lambda: _batch(8)),
+        ("simulate_batch (run_lanes_serial, shared with the vector env)", lambda: _batch(8)),
     ]
     if threaded:
-        out += [("threaded vector env (actions_to_inputs, run_lanes_parallel, "
-                 "post_step_parallel)", lambda: _vector_env(num_threads=2))]
+        out += [("threaded vector env (run_lanes_parallel, post_step_parallel)",
+                 lambda: _vector_env(num_threads=2))]
     return out
 
 

@@ -90,7 +90,7 @@ def test_a_serial_process_never_starts_numba_threads():
 
 
 # --- the first-use compile -----------------------------------------------------------------------
-def test_the_compile_notice_logs_ours_once_per_top_level_compile(caplog):
+def test_the_compile_notice_logs_ours_once_per_top_level_compile(caplog, monkeypatch):
     """numba's compile events: one line when one of steer_env's functions starts compiling
     from a top-level call (a callee compiled inside it adds none), one when it ends; other
     modules' compiles and cache loads are silent."""
@@ -99,6 +99,7 @@ def test_the_compile_notice_logs_ours_once_per_top_level_compile(caplog):
     from steer_env import compile_notice
 
     compile_notice.install()
+    monkeypatch.setitem(compile_notice._STATE, "announced", False)
 
     ns = {"__name__": "steer_env.fake", "njit": njit}  # functions of a steer_env module
     exec("@njit\ndef inner(x):\n    return x + 1.0\n\n"
@@ -113,6 +114,12 @@ def test_the_compile_notice_logs_ours_once_per_top_level_compile(caplog):
     assert len(lines) == 2, lines
     assert lines[0].startswith("steer_env: compiling the numba kernel (outer, first use")
     assert "steer-env warmup" in lines[0] and lines[1].startswith("steer_env: compiled in ")
+    ns2 = {"__name__": "steer_env.fake2", "njit": njit}
+    exec("@njit\ndef later(x):\n    return x * 3.0\n", ns2)
+    with caplog.at_level(logging.WARNING, logger="steer_env"):
+        assert ns2["later"](1.0) == 3.0
+    lines = [r.getMessage() for r in caplog.records if r.name == "steer_env"][2:]
+    assert lines[0] == "steer_env: compiling later (first use: up to a minute or two)", lines
 
 
 def test_the_first_use_message_appears_from_an_empty_cache():

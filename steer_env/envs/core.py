@@ -9,15 +9,16 @@ in :mod:`steer_env.envs.config`, the compiled step functions in :mod:`steer_env.
 episode parameters of each row in :mod:`steer_env.envs.resets`, the reward's bounds and shaping
 in :mod:`steer_env.envs.reward`, the gate curriculum in :mod:`steer_env.envs.curriculum`.
 
-Per control step (``1 / control_hz`` s, ``n_sub`` kernel substeps of ``dt``; one compiled call,
-``step.env_step_serial`` (``env_step_rows`` below ``lanes.MIN_LANES`` rows), unless the core was
-given more than one thread (``num_threads``, ``steer_env.threads``: serial by default) and has
-``PARALLEL_MIN_ROWS`` rows or more: then three, with the threaded kernel):
+Per control step (``1 / control_hz`` s, ``n_sub`` kernel substeps of ``dt``): below
+``lanes.MIN_LANES`` rows (the single env) one compiled call, ``step.env_step_rows`` (the row
+kernel); from there three, serial unless the core was given more than one thread
+(``num_threads``, ``steer_env.threads``) and has ``PARALLEL_MIN_ROWS`` rows or more:
 
 1. ``step.actions_to_inputs`` turns the actions in [-1, 1] into the kernel's input (the
    steering-wheel angle at the end of the step, or the driver torque), applying the lock;
 2. ``lanes.run_lanes_serial`` / ``run_lanes_parallel`` integrates the rows (a row that is done
-   is frozen by the kernel);
+   is frozen by the kernel; the serial one is ``KernelBatch``'s, so the envs and the open-loop
+   API share its compile: one call of all three, compiled as one, took three times as long);
 3. ``step.post_step`` (``post_step_parallel`` for a large batch) computes the reward
    (criterion increments, penalty on a violation), the terminated / truncated flags, the Jw
    terms and the observation.
@@ -25,6 +26,7 @@ given more than one thread (``num_threads``, ``steer_env.threads``: serial by de
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -62,14 +64,17 @@ from steer_env.envs.step import (
     O_TRUNCATED,
     actions_to_inputs,
     env_step_rows,
-    env_step_serial,
     observe_reset,
+    post_step,
     post_step_parallel,
 )
 from steer_env.params import CriterionParams
 from steer_env.physics import kernel, lanes, layout
 from steer_env.quantities import PARAM_NAMES
 from steer_env.signals import two_pulse_samples
+
+# the failure codes as the info's NumPy scalars
+_CODES = tuple(np.int64(c) for c in range(max(FAILURE_NAMES) + 1))
 
 
 # --- what every front end exposes of its core ---------------------------------------------------
@@ -182,8 +187,6 @@ class LaneChangeCore:
         self._y0 = float(self.kb.P[0, layout.P_Y0])
         self.U = np.zeros((b, 1))
         self._rec = np.zeros((b, 1, layout.NREC))
-        # below the lanes kernel's smallest block the row kernel alone (a lighter first compile)
-        self._step_serial = env_step_rows if b < lanes.MIN_LANES else env_step_serial
         self.actions = np.zeros(b)
         self.active = np.ones(b, dtype=np.bool_)
         self.shaping = Shaping(cfg, b, self.observation_scale)
@@ -281,23 +284,24 @@ class LaneChangeCore:
         kb = self.kb
         S = kb.S
         scale = self.rows.scale
-        if threads.threaded(self.num_envs, self.num_threads):
+        if self.num_envs < lanes.MIN_LANES:  # the single env: one compiled call
+            bad = env_step_rows(S, kb.P, kb.SEG, kb.NSEG, self.actions, self._C, scale,
+                                self._residual_psi, self.active, self.U, self.n_sub, kb.dt,
+                                self._rec, kb.W, kb.T_nominal, self.terms, self._pen,
+                                self._preview, self._bounds, self._inv_scale, self.obs,
+                                self.out)
+        else:
             bad = actions_to_inputs(S, self.actions, self._C, scale, self._residual_psi,
                                     self.active, self.U)
             if bad < 0:
-                with threads.using(self.num_threads):
-                    lanes.run_lanes_parallel(S, kb.P, kb.SEG, kb.NSEG, self.U, self.n_sub,
-                                             kb.dt, self._rec, False)
-                    post_step_parallel(S, kb.P, kb.SEG, kb.NSEG, kb.W, kb.T_nominal,
-                                       self.active, self.terms, self._pen, self._preview,
-                                       self._C, self._bounds, self._inv_scale, self.obs,
-                                       self.out)
-        else:
-            bad = self._step_serial(S, kb.P, kb.SEG, kb.NSEG, self.actions, self._C, scale,
-                                    self._residual_psi, self.active, self.U, self.n_sub, kb.dt,
-                                    self._rec, kb.W, kb.T_nominal, self.terms, self._pen,
-                                    self._preview, self._bounds, self._inv_scale, self.obs,
-                                    self.out)
+                threaded = threads.threaded(self.num_envs, self.num_threads)
+                with threads.using(self.num_threads) if threaded else contextlib.nullcontext():
+                    run = lanes.run_lanes_parallel if threaded else lanes.run_lanes_serial
+                    post = post_step_parallel if threaded else post_step
+                    run(S, kb.P, kb.SEG, kb.NSEG, self.U, self.n_sub, kb.dt, self._rec, False)
+                    post(S, kb.P, kb.SEG, kb.NSEG, kb.W, kb.T_nominal, self.active, self.terms,
+                         self._pen, self._preview, self._C, self._bounds, self._inv_scale,
+                         self.obs, self.out)
         if bad >= 0:
             where = "" if self.num_envs == 1 else f" for sub-env {bad}"
             raise ValueError(f"action{where} is {self.actions[bad]!r}: actions must be finite "
@@ -362,11 +366,13 @@ class LaneChangeCore:
         that readers which take a value's dtype (TorchRL's ``default_info_dict_reader``) and
         Gymnasium's vector envs, which batch them, see the native vector env's types."""
         row = self.out[i]
-        info = dict(zip(INFO_STATE_KEYS, row[O_INFO:O_FAIL], strict=True))
-        info.update(zip(PARAM_NAMES, self.rows.values[i], strict=True))
-        code = row[O_FAIL].astype(np.int64)
-        info["failure_code"] = code
-        info["is_success"] = (row[O_TERMINATED] != 0.0) & (code == layout.FAIL_NONE)
+        v = row.tolist()  # Python floats for the logic (numpy scalar arithmetic is slower)
+        info = dict(zip(INFO_STATE_KEYS, row[O_INFO:O_FAIL], strict=False))  # np.float64s
+        info.update(zip(PARAM_NAMES, self.rows.values[i], strict=False))
+        code = int(v[O_FAIL])
+        info["failure_code"] = _CODES[code]  # NumPy scalars made once (this runs every step)
+        info["is_success"] = np.True_ if v[O_TERMINATED] != 0.0 and code == layout.FAIL_NONE \
+            else np.False_
         return info
 
     def info_rows(self, idx: Sequence[int] | NDArray[np.int64]) -> list[dict[str, Any]]:

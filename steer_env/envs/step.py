@@ -19,11 +19,11 @@ from numba import njit, prange
 
 from steer_env.envs.config import INFO_FLOAT_KEYS, MODE_ANGLE, MODE_RATE
 from steer_env.envs.observation import N_PRIVILEGED, N_SENSOR
-from steer_env.physics import kernel, lanes, layout
+from steer_env.physics import kernel, layout
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 # a fingerprint of the sources compiled in here (``steer_env.physics.jit_sources``; a test checks)
-COMPILED_AGAINST = "86aaca0fa625"
+COMPILED_AGAINST = "56fae6e8ee5d"
 
 # Scalar settings, packed into one float64 array ``C`` (fewer arguments make the per-step
 # dispatch cheaper).
@@ -243,31 +243,20 @@ def post_step_parallel(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, PEN, preview, C, b
                  OBS, OUT)
 
 
-# One compiled call per env step of a small batch (the single env): actions -> kernel -> reward,
-# flags, info, observation. The threaded kernel is not called from here: a cached function that
-# calls numba's parallel=True kernel segfaulted when loaded from the cache (numba 0.68), and for
-# a large batch the two extra calls cost nothing next to the kernel.
-@njit(**_JIT)
-def env_step_serial(S, P, SEG, NSEG, a, C, SCALE, RESIDUAL, ACTIVE, U, n_sub, dt, REC, W, TN, TERMS,
-                    PEN, preview, bounds, inv_scale, OBS, OUT):
-    """``actions_to_inputs``, ``lanes.run_lanes_serial`` and ``post_step`` in one call;
-    returns the index of the first non-finite action (nothing is stepped then), or -1."""
-    bad = actions_to_inputs(S, a, C, SCALE, RESIDUAL, ACTIVE, U)
-    if bad >= 0:
-        return bad
-    lanes.run_lanes_serial(S, P, SEG, NSEG, U, n_sub, dt, REC, False)
-    post_step(S, P, SEG, NSEG, W, TN, ACTIVE, TERMS, PEN, preview, C, bounds, inv_scale, OBS,
-              OUT)
-    return -1
-
-
+# One compiled call per env step of the single env: actions -> row kernel -> reward, flags,
+# info, observation. A batch of lanes.MIN_LANES rows or more takes three calls instead
+# (``core.LaneChangeCore.step``): one function holding the lanes kernel as well compiled three
+# times as long as the lanes kernel alone (from an empty cache), which KernelBatch compiles
+# anyway; and a cached function calling numba's parallel=True kernel segfaulted when loaded
+# from the cache (numba 0.68).
 @njit(**_JIT)
 def env_step_rows(S, P, SEG, NSEG, a, C, SCALE, RESIDUAL, ACTIVE, U, n_sub, dt, REC, W, TN, TERMS,
                   PEN, preview, bounds, inv_scale, OBS, OUT):
-    """``env_step_serial`` for a batch below ``lanes.MIN_LANES`` rows (the single env),
-    through the row kernel: the same numbers (``run_lanes_serial`` runs such a batch row by
-    row), and its first compile leaves the lanes' loops out (half the single env's first step).
-    A function of its own, not a flag: numba's cache keys a function by its name."""
+    """``actions_to_inputs``, ``kernel.run_serial`` and ``post_step`` in one call, for a batch
+    below ``lanes.MIN_LANES`` rows (the single env): the same numbers as the lanes kernel
+    (``run_lanes_serial`` runs such a batch row by row), and its first compile leaves the
+    lanes' loops out. Returns the index of the first non-finite action (nothing is stepped
+    then), or -1."""
     bad = actions_to_inputs(S, a, C, SCALE, RESIDUAL, ACTIVE, U)
     if bad >= 0:
         return bad
