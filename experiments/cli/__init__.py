@@ -18,7 +18,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-from experiments.cli.common import CliError, command_line
+from experiments.cli.common import CliError, HelpFormatter, command_line
 from experiments.errors import SweepStopped
 
 # command -> the module that registers it, in the order ``--help`` lists them
@@ -34,6 +34,7 @@ COMMANDS = {
     "score": "experiments.cli.score",
     "reference": "experiments.cli.score",
     "leaderboard": "experiments.cli.score",
+    "warmup": "experiments.cli.warmup",
 }
 
 
@@ -47,6 +48,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     modules = dict.fromkeys(COMMANDS.values() if command is None else [COMMANDS[command]])
     for name in modules:
         importlib.import_module(name).add_parser(sub)
+    for p in sub.choices.values():  # no "(default: None)" after a help that names its default
+        if p.formatter_class is argparse.ArgumentDefaultsHelpFormatter:
+            p.formatter_class = HelpFormatter
     return parser
 
 
