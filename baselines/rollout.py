@@ -123,7 +123,9 @@ def make_env(env_id: str, kwargs: Mapping[str, Any]) -> Any:
         # a shipped agent plays on the id it was trained on (a -v1 one: the first learning
         # benchmark, kept as history); gymnasium warns that a -v2 exists
         warnings.filterwarnings("ignore", message=".*is out of date.*")
-        return gym.make(env_id, **dict(kwargs))
+        # the env ends its episodes at its own limit (twice the manoeuvre time at the cell's
+        # speed and rate); the spec's TimeLimit is the id's default configuration's
+        return gym.make(env_id, max_episode_steps=-1, **dict(kwargs))
 
 
 def controller_meta(ctrl: Controller) -> dict[str, Any]:

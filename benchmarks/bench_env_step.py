@@ -145,8 +145,7 @@ def main() -> None:
             per_call_us(core.step, args.calls))
         rows["set_actions"].append(per_call_us(lambda: core.set_actions(a), args.calls))
         rows["reset"].append(per_call_us(lambda: bare.reset(), args.calls // 20))
-        v = core.out[0].tolist()
-        rows["info dict"].append(per_call_us(lambda v=v: core.info_row(0, v), args.calls))
+        rows["info dict"].append(per_call_us(lambda: core.info_row(0), args.calls))
         rows["observation copy"].append(per_call_us(lambda: core.obs[0].copy(), args.calls))
         rows["compiled call of 22 arrays"].append(per_call_us(lambda: _args22(*arrays),
                                                               args.calls))

@@ -8,12 +8,12 @@ removes the open-loop optimum's sensitivity, or only partly) is chosen by the nu
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from experiments.headline import NOMINAL, ROBUST, Finding, TrackSummary
+from experiments.tables import fmt_cm, fmt_jw, fmt_score
 from steer_env.io import atomic_savefig
 from steer_env.quantities import Cell
 
@@ -22,22 +22,6 @@ KIND_LABEL = {"open-loop": "open-loop", "driver": "closed-loop (driver)",
 KIND_COLOUR = {"open-loop": "#8c8c8c", "driver": "#1f77b4", "agent": "#ff7f0e"}
 
 
-# --- number formats -------------------------------------------------------------------------------
-def fmt_jw(v: float | None) -> str:
-    """Jw with 4 significant digits; ∞ for infeasible, - for undefined."""
-    if v is None:
-        return "-"
-    if math.isinf(v):
-        return "∞"
-    return f"{v:.4g}"
-
-
-def fmt_score(v: float | None) -> str:
-    return "-" if v is None else f"{v:.3f}"
-
-
-def fmt_cm(v: float | None) -> str:
-    return "-" if v is None else f"{100 * v:.1f}"
 
 
 def _cells_text(cells: Sequence[Cell]) -> str:

@@ -40,7 +40,9 @@ from baselines.rollout import controller_meta
 from experiments import protocol
 from experiments.controllers import controller_slug, resolve_controller
 from experiments.grid import cache as _cache
+from experiments.grid.cache import from_json, json_safe
 from experiments.reference import REFERENCE_DIR, Reference
+from experiments.tables import fmt_cm, fmt_value
 from steer_env import records as rec
 from steer_env.envs.registry import ENV_IDS
 from steer_env.io import atomic_write_json, atomic_write_text
@@ -206,18 +208,6 @@ def _read_unit(path: Path, key: Mapping[str, Any], warn: Callable[[str], None]
     return data or None
 
 
-def _json_safe(v: Any) -> Any:
-    if isinstance(v, float):
-        return v if math.isfinite(v) else None
-    if isinstance(v, dict):
-        return {k: _json_safe(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_json_safe(x) for x in v]
-    return v
-
-
-def _f(v: Any) -> float:
-    return math.inf if v is None else float(v)
 
 
 @dataclass
@@ -284,8 +274,8 @@ def run_score(task: str, methods: Sequence[Method], out_dir: str | Path, *,
         cell = Cell(*cell)
         uid = (method.name, member.label, cell)
         atomic_write_json(_unit_path(out, method.name, member, cell),
-                          {"key": keys[uid], "result": _json_safe(result)})
-        units[uid] = json.loads(json.dumps(_json_safe(result)))
+                          {"key": keys[uid], "result": json_safe(result)})
+        units[uid] = json.loads(json.dumps(json_safe(result)))
 
     if todo:
         log(f"score {track}: {len(todo)} units to run, {cached} from the cache")
@@ -302,8 +292,8 @@ def _outcome(unit: Mapping[str, Any], jw_ref: float | None) -> dict[str, Any]:
     """A unit's numbers (means over its episodes where it has several)."""
     eps = unit["episodes"]
     ok = [e["success"] for e in eps]
-    jws = [_f(e["jw"]) for e in eps]
-    ref = _f(jw_ref)
+    jws = [from_json(e["jw"]) for e in eps]
+    ref = from_json(jw_ref)
     sc = [protocol.score(j, s, ref) for j, s in zip(jws, ok, strict=True)]
     mg = [protocol.margin_success(s, e["d_min_m"]) for s, e in zip(ok, eps, strict=True)]
     feas = [e for e in eps if e["success"]]
@@ -334,18 +324,6 @@ def _aggregate(track: str, method: Method, split: str,
 
 
 # --- files ---------------------------------------------------------------------------------------
-def _fmt(v: float | None, digits: int = 3) -> str:
-    if v is None:
-        return "-"
-    if math.isinf(v):
-        return "∞"
-    return f"{v:.{digits}f}"
-
-
-def _cm(v: float | None) -> str:
-    return "-" if v is None else f"{100 * v:.1f}"
-
-
 def write_outputs(res: ScoreResult, out_dir: str | Path, command: str,
                   reference: Reference | None = None) -> dict[str, Path]:
     """``score.json`` (every unit's outcome, the aggregates, provenance) and ``score.md``."""
@@ -358,7 +336,7 @@ def write_outputs(res: ScoreResult, out_dir: str | Path, command: str,
             if name != m.name:
                 continue
             cells.append({"member": label, **dict(zip(Cell._fields, cell, strict=True)),
-                          **_json_safe(_outcome(unit, reference.jw_ref(cell)))})
+                          **json_safe(_outcome(unit, reference.jw_ref(cell)))})
         methods.append({
             "name": m.name,
             "members": [{"label": b.label, "source": b.source, "kind": b.kind,
@@ -402,8 +380,8 @@ def markdown(data: Mapping[str, Any], command: str) -> str:
             a = m["splits"][split]
             lines.append(f"| {m['name']} | {a['n_seeds']} | {a['success']:.1%} | "
                          f"{a['margin_success']:.1%} | {protocol.iqm_text(a)} | "
-                         f"{_fmt(a['median_jw'])} | "
-                         f"{_cm(a['median_d_min_m'])} | {_fmt(a['median_a_y_max_mps2'])} |")
+                         f"{fmt_value(a['median_jw'])} | "
+                         f"{fmt_cm(a['median_d_min_m'])} | {fmt_value(a['median_a_y_max_mps2'])} |")
         lines.append("")
     return "\n".join(lines)
 

@@ -102,7 +102,7 @@ def test_resume_takes_everything_from_the_run_and_refuses_conflicts(tmp_path):
                  "--eval-every", "0", "--eval-episodes", "1", "--hyperparams", "n_envs=2",
                  "n_steps=64", "batch_size=64", "n_epochs=1"]) == 0
     meta = json.loads((run / "train.json").read_text())
-    assert meta["env_id"] == "steer_env/Overtaking-v1" and meta["complete"]
+    assert meta["env_id"] == "steer_env/Overtaking-v2" and meta["complete"]
     assert main(["train", "--resume", str(run), "--timesteps", "256", "--no-progress",
                  "--eval-every", "0", "--eval-episodes", "1"]) == 0
     assert json.loads((run / "train.json").read_text())["timesteps_done"] >= 256

@@ -32,7 +32,8 @@ def run_episode(env, ctrl, seed, options):
 
 
 def _env(track_id, **kw):
-    return gym.make(f"steer_env/{track_id}", **kw)
+    # the open loops play at 100 Hz, longer episodes than the id's spec's TimeLimit
+    return gym.make(f"steer_env/{track_id}", max_episode_steps=-1, **kw)
 
 
 def test_every_adapter_satisfies_the_protocol():

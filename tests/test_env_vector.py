@@ -116,6 +116,7 @@ def test_serial_by_default_and_the_threaded_kernel_gives_the_same_numbers(monkey
     n_envs, n_steps = 16, 80
     actions = action_stream(n_envs, n_steps)
     monkeypatch.delenv(threads.ENV_VAR, raising=False)
+    monkeypatch.setattr(threads, "_DEFAULT", [None])  # a train(threads=...) in this process
     assert not threaded(n_envs) and threaded(n_envs, 2) == (numba.config.NUMBA_NUM_THREADS > 1)
     assert gym.make_vec("steer_env/ISO3888-2-Paper-v0", num_envs=n_envs).unwrapped.num_threads \
         == 1

@@ -44,11 +44,15 @@ def _resolve(name: str) -> str | None:
 
 
 def _target(text: str) -> str | None:
-    """The module a string names, if it is one of ours (``pkg.mod`` or ``pkg.mod:attr``)."""
-    head = text.split(":", 1)[0]
+    """The module a string names, if it is one of ours (``pkg.mod`` or ``pkg:attr`` /
+    ``pkg.mod:attr``); a bare package name is a folder or a logger's name, and ``pkg: text``
+    a message."""
+    head, colon, attr = text.partition(":")
     if head.split(".")[0] not in FLOORS or not all(p.isidentifier() for p in head.split(".")):
         return None
-    return _resolve(head) if head in modules() or ":" in text else None
+    if colon:
+        return _resolve(head) if attr and not attr[0].isspace() else None
+    return _resolve(head) if "." in head and head in modules() else None
 
 
 @cache
@@ -90,6 +94,9 @@ def test_the_walk_sees_every_form_of_import():
     assert "steer_env.simulate" in seen  # under TYPE_CHECKING
     seen = {m for m, _ in imports("experiments.controllers")}
     assert "agents.controller" in seen  # inside a function
+    # strings that name no import: a logger's (package) name, a message after "pkg:"
+    assert _target("steer_env") is None and _target("steer_env: compiling") is None
+    assert _target("steer_env:Overtaking-v2") == "steer_env"  # Gymnasium's module:EnvId
 
 
 def test_floors_point_down():

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 from scipy.stats import trim_mean
 
-from experiments import headline, protocol, reproduce, results_readme
+from experiments import headline, protocol, reproduce, results_readme, tables
 from experiments.cli import build_parser, main
 from experiments.reference import Reference
 from steer_env.quantities import Cell
@@ -203,7 +203,7 @@ def test_templates_follow_the_numbers(finish, verdict, words):
     assert drv.median_d_min_m == 0.1 and drv.median_a_y_max_mps2 == 3.0
     table = results_readme.comparison_table([t])
     assert f"| overtaking | driver | closed-loop (driver) | {drv.finished} of 4 |" in table
-    assert f"| 2 | 10.0 | 3.00 | {results_readme.fmt_jw(drv.worst_jw)} | " \
+    assert f"| 2 | 10.0 | 3.00 | {tables.fmt_jw(drv.worst_jw)} | " \
            f"{drv.score_iqm:.3f} |" in table
 
 

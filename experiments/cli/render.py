@@ -323,7 +323,7 @@ def run(args: argparse.Namespace) -> int:
     if action_mode:
         kwargs["action_mode"] = action_mode
     try:
-        env = gymnasium.make(args.env_id, **kwargs)
+        env = gymnasium.make(args.env_id, max_episode_steps=-1, **kwargs)  # the env's own limit
     except gymnasium.error.Error as exc:
         raise CliError(f"--env-id {args.env_id!r}: {exc}") from None
     try:

@@ -16,28 +16,15 @@ import io
 import math
 from collections import Counter
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from experiments.grid.cache import json_safe
 from experiments.grid.plots import write_figures
 from experiments.grid.result import SUCCESS_THRESHOLD, GridResult, frontier
+from experiments.tables import fmt_cm, fmt_value
 from steer_env.io import atomic_write_json, atomic_write_text
 from steer_env.provenance import provenance, provenance_line
-
-
-def _fmt(v: Any, digits: int = 3) -> str:
-    """A table value: - for None, the infinity sign for inf, ``digits`` decimals (no -0)."""
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        if math.isinf(v):
-            return "∞"
-        if abs(v) < 0.5 * 10.0 ** -digits:
-            v = 0.0  # no "-0.000"
-        return f"{v:.{digits}f}"
-    return str(v)
 
 
 def markdown(result: GridResult, title: str | None = None, command: str | None = None) -> str:
@@ -59,20 +46,26 @@ def markdown(result: GridResult, title: str | None = None, command: str | None =
     for speed, ratio in result.slices:
         if len(result.slices) > 1:
             lines += [f"## {speed:g} km/h, static/kinetic {ratio:g}", ""]
-        lines += ["### Summary", "", "| controller | cells | success (mean) | cells with 100 % "
-                  "| mean Jw (feasible cells) | worst Jw |", "|---|---:|---:|---:|---:|---:|"]
+        lines += ["### Summary", "", "Over the cells every episode of which is feasible: the "
+                  "mean Jw, the smallest clearance d_min and the largest a_ymax.", "",
+                  "| controller | cells | success (mean) | cells with 100 % | mean Jw | "
+                  "smallest d_min [cm] | largest a_ymax [m/s^2] | worst Jw |",
+                  "|---|---:|---:|---:|---:|---:|---:|---:|"]
         for name in result.controllers:
             rs = [result.row(name, speed, ratio, fp, fr) for fp in spec.freeplay_rad
                   for fr in spec.friction_nm]
-            fin = [r["jw"] for r in rs if math.isfinite(r["jw"])]
+            fin = [r for r in rs if math.isfinite(r["jw"])]
             lines.append(f"| {name} | {len(rs)} | {np.mean([r['success_rate'] for r in rs]):.0%} "
                          f"| {sum(r['success_rate'] >= 1.0 for r in rs)} | "
-                         f"{_fmt(float(np.mean(fin)) if fin else math.inf)} | "
-                         f"{_fmt(max(r['jw'] for r in rs))} |")
+                         f"{fmt_value(float(np.mean([r['jw'] for r in fin])) if fin else math.inf)}"
+                         f" | {fmt_cm(min(r['d_min_m'] for r in fin) if fin else None)} | "
+                         f"{fmt_value(max(r['a_y_max_mps2'] for r in fin) if fin else None, 2)} "
+                         f"| {fmt_value(max(r['jw'] for r in rs))} |")
         lines.append("")
         for name in result.controllers:
             for metric, label in (("success_rate", "success rate"), ("jw", "Jw"),
-                                  ("regret", "regret")):
+                                  ("d_min_m", "clearance d_min [cm], mean of the feasible "
+                                   "episodes"), ("regret", "regret")):
                 vals = [result.row(name, speed, ratio, fp, fr)[metric] for fp in spec.freeplay_rad
                         for fr in spec.friction_nm]
                 if metric == "regret" and all(v is None for v in vals):
@@ -82,7 +75,8 @@ def markdown(result: GridResult, title: str | None = None, command: str | None =
                     cells = []
                     for fr in spec.friction_nm:
                         v = result.row(name, speed, ratio, fp, fr)[metric]
-                        cells.append(f"{v:.0%}" if metric == "success_rate" else _fmt(v))
+                        cells.append(f"{v:.0%}" if metric == "success_rate" else
+                                     fmt_cm(v) if metric == "d_min_m" else fmt_value(v))
                     lines.append(f"| {fp:g} | " + " | ".join(cells) + " |")
                 lines.append("")
             fails = Counter()
