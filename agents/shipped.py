@@ -60,12 +60,13 @@ def _seeds(prefix: str, n: int, **kw: Any) -> list[Run]:
 
 # v2 (issue 22): one budget in env steps per id for every method, chosen from the learning
 # curves (PPO on Overtaking-v2 succeeds from 50k steps on and keeps improving its Jw to 200k;
-# the ISO curricula end near 1M); >= 5 seeds where a run takes under 10 minutes here, 3 above
-# (SAC and TD3: about 17 minutes for 200k steps)
-# (SAC and TD3: about 17 minutes for 200k steps alone, 27 beside another run, yet 5 seeds: the
-# goal is every cell in 3 of 5; RecurrentPPO: about 12 minutes for 200k, an hour for 1M). The
-# torque task, at 20 Hz, has the ISO ids' 1M steps: PPO with the curriculum finishes every
-# gate from 500k on (seed 0; its Jw still falls after 1M: 183 at 1M, 114 at 1.5M)
+# the ISO curricula end near 1M); >= 5 seeds where a run takes under 10 minutes here, 3 above.
+# Wall times beside one other training run on 2 cores (train.json's wall_time_s): PPO 200k
+# 0.5-2.5 min, PPO 1M 3-18 min, TD3 200k 6 min, RecurrentPPO 200k 3.3 min: 5 seeds each; SAC
+# 200k 18-38 min, yet 5 seeds (the goal is every cell in 3 of 5); RecurrentPPO 1M about 17 min
+# at its 200k rate: 3. The torque task, at 20 Hz, has the ISO ids' 1M steps: PPO with the
+# curriculum finishes every gate from 500k on (seed 0; its Jw still falls after 1M: 183 at 1M,
+# 114 at 1.5M)
 V2_BUDGET = {"overtaking": 200_000, "iso3888-1": 1_000_000, "iso3888-2": 1_000_000,
              "iso3888-2-torque": 1_000_000}
 NO_CURRICULUM = {"curriculum": None}
@@ -84,7 +85,7 @@ V2_RUNS: list[Run] = [
     *_v2("ppo", "overtaking", "ppo", 5),
     *_v2("ppo_nominal", "overtaking", "ppo", 5, env_kwargs=NOMINAL, regime="nominal"),
     *_v2("ppo_residual", "overtaking", "ppo", 5, env_kwargs=RESIDUAL, mode="residual"),
-    *_v2("rppo", "overtaking", "recurrent_ppo", 3),
+    *_v2("rppo", "overtaking", "recurrent_ppo", 5),
     *_v2("sac", "overtaking", "sac", 5),
     *_v2("td3", "overtaking", "td3", 5),
     *(run for track in ("iso3888-1", "iso3888-2") for run in (
