@@ -237,3 +237,27 @@ def test_the_protocol_page_states_the_splits():
 
 def test_the_reference_dir_is_committed_for_every_track():
     assert sorted(p.stem for p in REFERENCE_DIR.glob("*.json")) == sorted(TRACK_NAMES)
+
+
+@pytest.mark.parametrize("task", ["overtaking", "iso3888-2-torque"])
+def test_score_reproduces_the_committed_scorecard(tmp_path, task):
+    """The committed scorecard is what ``steer-env score`` gives: a shipped run's first seed,
+    scored afresh on the grid split, has its committed cells exactly (every float bitwise)."""
+    from experiments.score import parse_methods, run_score, write_outputs
+
+    path = ROOT / "results" / "scores" / task / "score.json"
+    if not path.is_file():
+        pytest.skip(f"{path} is not in this checkout")
+    data = json.loads(path.read_text())
+    method = next(m for m in data["methods"] if m["members"][0]["kind"] != "named")
+    member = method["members"][0]
+    res = run_score(task, parse_methods([f"{method['name']}={ROOT / member['source']}"], task),
+                    tmp_path, splits=["grid"], log=lambda line: None)
+    fresh = json.loads(write_outputs(res, tmp_path, "test")["json"].read_text())
+    grid = {(c.freeplay_rad, c.friction_nm) for c in protocol.split_cells(data["track"], "grid")}
+
+    def cells(m):
+        return {(c["freeplay_rad"], c["friction_nm"]): c for c in m["cells"]
+                if c["member"] == member["label"] and (c["freeplay_rad"], c["friction_nm"]) in grid}
+
+    assert len(grid) == 9 and cells(fresh["methods"][0]) == cells(method)
