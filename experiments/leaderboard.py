@@ -58,6 +58,16 @@ def _same(a: dict[str, Any], b: dict[str, Any]) -> bool:
         all(x[k] == y[k] for k in key) for x, y in zip(a["cells"], b["cells"], strict=True))
 
 
+def _why_same(m: dict[str, Any]) -> str:
+    """Why two methods can share every outcome: none finishes a cell, or (the robust signals)
+    both objectives choose the same signal."""
+    if not any(c["success"] for c in m["cells"]):
+        return "none of their runs finishes a cell"
+    return ("no single signal is feasible on all nine models of the grid, so both robust "
+            "objectives fall back to the same ranking: fewest infeasible models, then the "
+            "geometric mean of the misses")
+
+
 def merged_methods(data: dict[str, Any]) -> list[tuple[str, dict[str, Any], str]]:
     """(label, method, note) per row: methods identical on every unit share a row."""
     out: list[tuple[str, dict[str, Any], str]] = []
@@ -121,12 +131,9 @@ def track_tables(data: dict[str, Any]) -> list[str]:
         a = m["splits"]
         lines.append(f"| {label} | " + " | ".join(f"{iqm_text(a[s])}; {jw_text(a[s])}"
                                                   for s in splits) + " |")
-    notes = [n for _, _, n in rows if n]
+    notes = [f"{n} ({_why_same(m)})" for _, m, n in rows if n]
     if notes:
-        lines += ["", "Shown as one row: " + "; ".join(notes) + " (no single signal is "
-                  "feasible on all nine models of the grid, so both robust objectives fall "
-                  "back to the same ranking: fewest infeasible models, then the geometric "
-                  "mean of the misses)."]
+        lines += ["", "Shown as one row: " + "; ".join(notes) + "."]
     return [*lines, ""]
 
 
