@@ -259,6 +259,7 @@ def score_figure(scores: Sequence[dict[str, Any]], path: Path, note: str = "") -
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
 
     from steer_env.io import atomic_savefig
 
@@ -283,6 +284,10 @@ def score_figure(scores: Sequence[dict[str, Any]], path: Path, note: str = "") -
         ax.set_xlabel("median clearance d_min [cm]", fontsize=10)
         ax.set_ylabel("IQM score on the grid (Jw_ref / Jw)", fontsize=10)
         ax.set_xscale("log")
+        # 1-2-5 labels: matplotlib's minor labels overlap on a short range, none on a long one
+        ax.xaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+        ax.xaxis.set_major_formatter(ScalarFormatter())
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.grid(alpha=0.3)
     handles = [plt.Line2D([], [], marker="o", ls="", color=c, label=k)
                for k, c in colours.items()]
