@@ -69,7 +69,7 @@ def measure(algo: str, env_id: str, timesteps: int) -> dict[str, float]:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--env-id", default="steer_env/Overtaking-v1")
+    p.add_argument("--env-id", default="steer_env/Overtaking-v2")
     p.add_argument("--timesteps", type=int, default=50_000)
     p.add_argument("--algos", nargs="+", default=["ppo", "sac"])
     args = p.parse_args()
