@@ -78,7 +78,10 @@ def _when(ready: Callable[[], bool], proc: subprocess.Popen, timeout: float = 12
 
 
 def _files(d: Path) -> list[Path]:
-    return sorted(d.glob("*.json")) if d.is_dir() else []
+    """The unit files in ``d``; not a temporary ``.<name>.*.json`` that a SIGKILL inside an
+    atomic write leaves behind (pathlib's glob matches dotfiles)."""
+    return sorted(p for p in d.glob("*.json") if not p.name.startswith(".")) if d.is_dir() \
+        else []
 
 
 def _stop(proc: subprocess.Popen, sig: int) -> tuple[int, str]:
