@@ -42,9 +42,9 @@ from steer_env.tracks import TRACK_NAMES
 # seed is on the leaderboard); the torque agent plays its own id on ISO 3888-2's grid
 REPRESENTATIVE_AGENTS = (
     "ppo_overtaking_v2_s0", "ppo_residual_overtaking_v2_s0", "rppo_overtaking_v2_s0",
-    "sac_overtaking_v2_s0", "ppo_curriculum_iso3888-1_v2_s0", "ppo_residual_iso3888-1_v2_s0",
-    "ppo_curriculum_iso3888-2_v2_s0", "ppo_residual_iso3888-2_v2_s0",
-    "ppo_curriculum_iso3888-2-torque_v2_s0",
+    "sac_overtaking_v2_s0", "td3_overtaking_v2_s0", "ppo_curriculum_iso3888-1_v2_s0",
+    "ppo_residual_iso3888-1_v2_s0", "ppo_curriculum_iso3888-2_v2_s0",
+    "ppo_residual_iso3888-2_v2_s0", "ppo_curriculum_iso3888-2-torque_v2_s0",
 )
 AGENTS_DIR = Path(__file__).resolve().parents[1] / "results" / "agents"
 PAPER_PARTS = ("fig12", "fig10", "speeds")
