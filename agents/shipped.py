@@ -98,9 +98,9 @@ V2_RUNS: list[Run] = [
         *_v2("rppo_curriculum", track, "recurrent_ppo", 3),
     )),
     # torque: no residual variant (its stored signal is a steering-wheel angle)
-    *_v2("ppo_curriculum", "iso3888-2-torque", "ppo", 3),
-    *_v2("ppo", "iso3888-2-torque", "ppo", 3, overrides=NO_CURRICULUM),
-    *_v2("ppo_nominal", "iso3888-2-torque", "ppo", 3, env_kwargs=NOMINAL, regime="nominal",
+    *_v2("ppo_curriculum", "iso3888-2-torque", "ppo", 5),
+    *_v2("ppo", "iso3888-2-torque", "ppo", 5, overrides=NO_CURRICULUM),
+    *_v2("ppo_nominal", "iso3888-2-torque", "ppo", 5, env_kwargs=NOMINAL, regime="nominal",
          overrides=NO_CURRICULUM),
     *_v2("rppo_curriculum", "iso3888-2-torque", "recurrent_ppo", 3),
 ]

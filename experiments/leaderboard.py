@@ -48,6 +48,24 @@ def shipped_methods(task_name: str, agents_dir: Path = AGENTS_DIR) -> list[str]:
     return [*named, *(f"{m}={','.join(runs)}" for m, runs in groups.items())]
 
 
+def planned_seeds(task_name: str) -> dict[str, int]:
+    """Per trained method of a task, how many seeds ``agents.shipped.RUNS`` plans for it."""
+    from agents.shipped import RUNS
+
+    env_id = task(task_name).env_id
+    out: dict[str, int] = {}
+    for r in RUNS:
+        if r.env_id == env_id:
+            out[r.method] = out.get(r.method, 0) + 1
+    return out
+
+
+def _seeds_text(label: str, n: int, planned: dict[str, int]) -> str:
+    """``n`` seeds, with ``of N`` where fewer than the planned N have finished training."""
+    want = planned.get(label.split(" = ")[0])
+    return f"{n} of {want}" if want is not None and n < want else str(n)
+
+
 def _pct(v: float) -> str:
     return f"{100 * v:.0f}%"
 
@@ -110,18 +128,22 @@ def track_tables(data: dict[str, Any]) -> list[str]:
              "Success / margin success (>= "
              f"{100 * MARGIN_M:g} cm of clearance) per split; clearance = median d_min over "
              "the feasible runs of all splits; training: env steps, wall time [s] and steps/s "
-             "of the runs (the machines they name), their commits.", "",
+             "of the runs (the machines they name), their commits; seeds \"n of N\": n of the "
+             "N seeds `agents/shipped.py` plans have finished training (a preliminary row: "
+             "`python -m agents.shipped train` resumes the rest).", "",
              "| method | seeds | " + " | ".join(splits) + " | median d_min [cm] | steps | "
              "wall [s] | steps/s | commit |",
              "|---|---:|" + "---:|" * len(splits) + "---:|---:|---:|---:|---|"]
     rows = merged_methods(data)
+    planned = planned_seeds(data["task"])
     for label, m, _ in rows:
         a = m["splits"]
         cells = [f"{_pct(a[s]['success'])} / {_pct(a[s]['margin_success'])}" for s in splits]
         d = [c["d_min_m"] for c in m["cells"] if c["success"] == 1.0 and c["d_min_m"]]
         dmed = f"{100 * sorted(d)[len(d) // 2]:.1f}" if d else "-"
         steps, wall, sps, commit = _training(m)
-        lines.append(f"| {label} | {a[splits[0]]['n_seeds']} | " + " | ".join(cells)
+        lines.append(f"| {label} | {_seeds_text(label, a[splits[0]]['n_seeds'], planned)} | "
+                     + " | ".join(cells)
                      + f" | {dmed} | {steps} | {wall} | {sps} | {commit} |")
     lines += ["", "IQM of the normalised score Jw_ref / Jw (0 when infeasible) over cells x "
               "seeds, [95 % stratified bootstrap interval]; medians over the feasible runs of "
