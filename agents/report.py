@@ -1,7 +1,8 @@
 """The report of the shipped agents (``results/agents/README.md`` and its figures).
 
 v2 (the benchmark's agents): per task, the learning curves of every method with their spread
-over seeds (median and the band between the best and the worst seed) against the open-loop
+over seeds (the mean success rate, the median Jw of the successes, each with the band between
+the best and the worst seed) against the open-loop
 reference, and each method's budget, wall time and final evaluation; their scores are the
 leaderboard's (``results/leaderboard.md``). v1 (history): learning curves, the 3x3 grid per
 agent, and the cell-by-cell comparison with the optimised open-loop signals as ``steer-env
@@ -112,9 +113,10 @@ def reference_jw(track: str) -> float | None:
     return float(np.median(refs)) if refs else None
 
 
-def _band(runs: list[list[dict[str, float]]], key: str) -> tuple[Any, Any, Any, Any]:
-    """Timesteps and the median, min and max over runs of ``key`` at the evaluations all
-    runs share (inf as NaN)."""
+def _band(runs: list[list[dict[str, float]]], key: str, centre: Any = np.nanmedian
+           ) -> tuple[Any, Any, Any, Any]:
+    """Timesteps and ``centre`` (the median, or the mean), min and max over runs of ``key`` at
+    the evaluations all runs share (inf as NaN)."""
     n = min(len(r) for r in runs)
     t = np.array([r["timesteps"] for r in runs[0][:n]]) / 1e3
     v = np.array([[row[key] for row in r[:n]] for r in runs], dtype=np.float64)
@@ -123,13 +125,14 @@ def _band(runs: list[list[dict[str, float]]], key: str) -> tuple[Any, Any, Any, 
 
     with warnings.catch_warnings():  # an evaluation where no seed succeeded: all NaN
         warnings.simplefilter("ignore", RuntimeWarning)
-        return t, np.nanmedian(v, 0), np.nanmin(v, 0), np.nanmax(v, 0)
+        return t, centre(v, 0), np.nanmin(v, 0), np.nanmax(v, 0)
 
 
 def plot_method_curves(methods: dict[str, list[Path]], path: Path, title: str, command: str,
                        jw_ref: float | None) -> bool:
-    """Per method the median over seeds of the evaluation success rate and of the mean Jw of
-    the successes, with the band from the worst to the best seed; the reference Jw dashed."""
+    """Per method the mean over seeds of the evaluation success rate and the median of the mean
+    Jw of the successes (heavy-tailed; a seed without successes has none), each with the band
+    from the worst to the best seed; the reference Jw dashed."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -144,7 +147,8 @@ def plot_method_curves(methods: dict[str, list[Path]], path: Path, title: str, c
     for i, (m, runs) in enumerate(curves.items()):
         colour = f"C{i % 10}"
         for ax, key in zip(axes, ("eval_success_rate", "eval_mean_jw_success"), strict=True):
-            t, med, lo, hi = _band(runs, key)
+            t, med, lo, hi = _band(runs, key, np.nanmean if key == "eval_success_rate"
+                                   else np.nanmedian)
             seeds = f"{len(runs)} seed" + ("s" if len(runs) > 1 else "")
             ax.plot(t, med, color=colour, lw=1.5, label=f"{m} ({seeds})")
             ax.fill_between(t, lo, hi, color=colour, alpha=0.18, lw=0)
@@ -160,7 +164,8 @@ def plot_method_curves(methods: dict[str, list[Path]], path: Path, title: str, c
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     axes[1].legend(fontsize=7)
-    fig.suptitle(f"{title}: median over seeds, band worst to best seed (made by: {command})",
+    fig.suptitle(f"{title}: mean success and median Jw over seeds, band worst to best seed "
+                 f"(made by: {command})",
                  fontsize=8)
     fig.tight_layout()
     atomic_savefig(fig, path, dpi=100)
