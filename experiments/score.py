@@ -39,8 +39,7 @@ from baselines.controller import CellContext, ControllerFactory, PolicyControlle
 from baselines.rollout import controller_meta
 from experiments import protocol
 from experiments.controllers import controller_slug, resolve_controller
-from experiments.grid import cache as _cache
-from experiments.grid.cache import from_json, json_safe
+from experiments.grid.cache import check_result, code_version, file_hash, from_json, json_safe
 from experiments.reference import REFERENCE_DIR, Reference
 from experiments.tables import fmt_cm, fmt_value
 from steer_env import records as rec
@@ -51,10 +50,6 @@ from steer_env.quantities import Cell
 
 UNIT_VERSION = 1
 ROOT = Path(__file__).resolve().parents[1]
-# the sources an outcome depends on (``experiments.grid.cache``, shared with the grid's units)
-CODE_PACKAGES = _cache.CODE_PACKAGES
-code_version = _cache.code_version
-_file_hash = _cache.file_hash
 
 
 @dataclass(frozen=True)
@@ -81,7 +76,7 @@ def _run_member(path: Path) -> Member:
 
     meta = read_meta(path)
     keys = {k: meta[k] for k in ("algo", "env_id", "env_kwargs", "config")}
-    fp = _file_hash(path / PARAMS, path / NORM) + hashlib.sha256(
+    fp = file_hash(path / PARAMS, path / NORM) + hashlib.sha256(
         json.dumps(keys, sort_keys=True, default=str).encode()).hexdigest()[:8]
     prov = meta.get("provenance") or {}
     steps, wall = int(meta.get("timesteps_done", 0)), meta.get("wall_time_s")
@@ -116,7 +111,7 @@ def _callable_member(spec: str, env_id: str) -> Member:
     if not callable(policy):
         raise ValueError(f"policy {spec!r} is not callable")
     src = Path(getattr(mod, "__file__", "") or "")
-    return Member(spec, spec, "callable", _file_hash(src) + env_id,
+    return Member(spec, spec, "callable", file_hash(src) + env_id,
                   _Callable(spec, policy, env_id), {})
 
 
@@ -128,7 +123,7 @@ def _zip_member(path: Path, env_id: str, algo: str | None) -> Member:
     def policy(obs: Any) -> Any:
         return model.predict(np.asarray(obs, dtype=np.float32), deterministic=True)[0]
 
-    return Member(path.name, f"zip:{path}", "zip", _file_hash(path) + env_id,
+    return Member(path.name, f"zip:{path}", "zip", file_hash(path) + env_id,
                   _Callable(path.name, policy, env_id), {})
 
 
@@ -201,7 +196,7 @@ def _read_unit(path: Path, key: Mapping[str, Any], warn: Callable[[str], None]
     def validate(data: Any) -> dict[str, Any]:
         if isinstance(data, dict) and data.get("key") != dict(key):
             return {}  # another key: recomputed without a word
-        rec.check(data, {"result": _cache.check_result})
+        rec.check(data, {"result": check_result})
         return data
 
     data = rec.read_checked(path, validate, "score unit", warn)
