@@ -25,39 +25,38 @@ from steer_env.tracks import TRACK_NAMES
 AGENTS_DIR = Path(__file__).resolve().parents[1] / "results" / "agents"
 
 
+def task_runs(task_name: str) -> list[Any]:
+    """The runs of ``agents.shipped.RUNS`` on a task's env id, finished or not."""
+    from agents.shipped import RUNS
+
+    env_id = task(task_name).env_id
+    return [r for r in RUNS if r.env_id == env_id]
+
+
 def shipped_methods(task_name: str, agents_dir: Path = AGENTS_DIR) -> list[str]:
     """The method specs of ``steer-env score`` for what is shipped on a task: its runs whose
     training finished (an unfinished one is left out until it has)."""
     import json
 
-    from agents.shipped import RUNS
     from baselines.named import DEFAULT_CONTROLLERS
 
-    the_task = task(task_name)
     groups: dict[str, list[str]] = {}
-    for r in RUNS:
-        if r.env_id != the_task.env_id:
-            continue
+    for r in task_runs(task_name):
         run = agents_dir / r.name
         meta = run / "train.json"
         if meta.is_file() and json.loads(meta.read_text(encoding="utf-8")).get("complete"):
             groups.setdefault(r.method, []).append(str(run))
     # each cell's own optimum is what the score divides by (the reference): 1.0 by definition
     named = [c for c in DEFAULT_CONTROLLERS if c != "optimum-cell"] \
-        if the_task.angle_controllers else []
+        if task(task_name).angle_controllers else []
     return [*named, *(f"{m}={','.join(runs)}" for m, runs in groups.items())]
 
 
 def planned_seeds(task_name: str) -> dict[str, int]:
     """Per trained method of a task, how many seeds ``agents.shipped.RUNS`` plans for it."""
-    from agents.shipped import RUNS
+    from collections import Counter
 
-    env_id = task(task_name).env_id
-    out: dict[str, int] = {}
-    for r in RUNS:
-        if r.env_id == env_id:
-            out[r.method] = out.get(r.method, 0) + 1
-    return out
+    return dict(Counter(r.method for r in task_runs(task_name)))
 
 
 def _seeds_text(label: str, n: int, planned: dict[str, int]) -> str:
