@@ -232,9 +232,7 @@ def _read_signals(contexts: Sequence[CellContext], kind: str,
             warn(f"warning: {path} holds the signal of another problem (its {', '.join(diff)} "
                  "differ); re-optimising it")
             continue
-        data["signal"] = TwoPulse(**data["params"])
-        _VERIFIED[str(path)] = (stamp, data)
-        out[i] = data
+        out[i] = _accept(path, stamp, data)
     if legacy:
         for (i, path, stamp, data), good in zip(legacy, _replays(
                 [(contexts[i], d) for i, _, _, d in legacy]), strict=True):
@@ -242,10 +240,15 @@ def _read_signals(contexts: Sequence[CellContext], kind: str,
                 warn(f"warning: {path} is not a sound cached signal (its stored Jw does not "
                      "replay on its cell: a file of another cell?); re-optimising it")
                 continue
-            data["signal"] = TwoPulse(**data["params"])
-            _VERIFIED[str(path)] = (stamp, data)
-            out[i] = data
+            out[i] = _accept(path, stamp, data)
     return out
+
+
+def _accept(path: Path, stamp: tuple[int, int], data: dict[str, Any]) -> dict[str, Any]:
+    """A verified signal file's data with its ``"signal"``, remembered by path and stamp."""
+    data["signal"] = TwoPulse(**data["params"])
+    _VERIFIED[str(path)] = (stamp, data)
+    return data
 
 
 def _save_signal(path: Path | None, signal: TwoPulse, **extra: Any) -> None:
