@@ -316,6 +316,13 @@ class AgentConfig:
             raise ValueError(f"{self.algo} hyperparameter batch_size = {batch} is out of range: "
                              "allowed [2, 1e7] (the advantages are normalised per mini-batch)")
 
+    def as_record(self) -> dict[str, Any]:
+        """The block a run's ``train.json`` holds as ``config`` (``from_dict`` reads it back;
+        the run's total steps are stored beside it, so no ``n_timesteps``)."""
+        return {"n_envs": self.n_envs, "policy": self.policy, "normalize": self.normalize,
+                **({"curriculum": self.curriculum} if self.curriculum else {}),
+                **self.algo_kwargs}
+
     @classmethod
     def from_dict(cls, algo: str, block: dict[str, Any]) -> AgentConfig:
         """A config from a YAML block (either form, module docstring); an explicit

@@ -9,6 +9,7 @@ loaded into it, so a run directory from elsewhere cannot run code on load. SB3's
 
 from __future__ import annotations
 
+import copy
 import io
 import json
 import os
@@ -210,7 +211,9 @@ def build_model(meta: dict[str, Any], venv: Any, *, for_training: bool, seed: in
                 tensorboard_log: str | None = None) -> Any:
     """An untrained model of the run's algorithm and keywords on ``venv`` (TensorBoard logs to
     ``tensorboard_log`` when given)."""
-    cfg = AgentConfig.from_dict(meta["algo"], dict(meta["config"]))
+    # a deep copy: SB3's off-policy algorithms write policy_kwargs["use_sde"] into the dict they
+    # are given, which would otherwise change the run's recorded config
+    cfg = AgentConfig.from_dict(meta["algo"], copy.deepcopy(meta["config"]))
     kwargs = dict(cfg.algo_kwargs)
     pk = kwargs.get("policy_kwargs")
     if isinstance(pk, dict) and isinstance(pk.get("activation_fn"), str):

@@ -389,3 +389,21 @@ def test_no_v2_run_changes_the_task():
         meta = ROOT / r.name / "train.json"
         if meta.is_file():
             assert json.loads(meta.read_text())["env_kwargs"] == r.env_kwargs, r.name
+
+
+def test_building_a_model_leaves_the_runs_config_as_recorded():
+    """SB3's SAC writes policy_kwargs["use_sde"] into the dict it is given; build_model hands
+    it a copy, so the config train.json records is the YAML's."""
+    from agents.policy_io import build_model
+    from agents.train import make_training_env
+
+    cfg = load_config("sac", "steer_env/Overtaking-v2", overrides={"n_envs": 1})
+    meta = {"algo": "sac", "config": cfg.as_record()}
+    venv = make_training_env("steer_env/Overtaking-v2", cfg, seed=0, env_kwargs={})
+    try:
+        model = build_model(meta, venv, for_training=False)
+    finally:
+        venv.close()
+    assert model.policy_kwargs.get("use_sde") is False
+    assert meta["config"] == load_config("sac", "steer_env/Overtaking-v2",
+                                         overrides={"n_envs": 1}).as_record()

@@ -36,7 +36,8 @@ steer_env/ISO3888-1-v1: &iso_v1
     - agents.curriculum.GateCurriculum: {gate_widen_m: 1.0, success_threshold: 0.8, step_m: 0.1}
 steer_env/ISO3888-2-v1:
   <<: *iso_v1
-# v2 (issue 22): the v1 settings on the v2 reward; budgets per id in env steps
+# v2 (issue 22): the v1 settings on the v2 reward (ISO3888-1-v2 tuned, below); budgets per id in
+# env steps
 steer_env/Overtaking-v2:
   <<: *default
   n_timesteps: 200000
