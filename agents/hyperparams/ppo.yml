@@ -50,12 +50,9 @@ steer_env/ISO3888-2-v2: &iso_v2
   policy_kwargs: {net_arch: [64, 64]}
   callback:
     - agents.curriculum.GateCurriculum: {gate_widen_m: 1.0, success_threshold: 0.8, step_m: 0.1}
-# tuned: the initial action noise std 0.37 (log_std_init -1) instead of 1. With the v1 settings
-# the curriculum agent's Jw at 1M was 36-52 over 5 seeds (the reference about 31), 1.56x on the
-# grid; this one change, the tuning budget (3 seeds of 1M steps), gave 32-35 over seeds 0-2: the
-# gates narrow by about 200k instead of 300k and the exploration noise no longer masks the cm
+# tuned (to be measured): the initial action noise std 0.61 (log_std_init -0.5) instead of 1
 steer_env/ISO3888-1-v2:
   <<: *iso_v2
-  policy_kwargs: {net_arch: [64, 64], log_std_init: -1.0}
+  policy_kwargs: {net_arch: [64, 64], log_std_init: -0.5}
 steer_env/ISO3888-2-Torque-v2:  # 20 Hz torque steps
   <<: *iso_v2
