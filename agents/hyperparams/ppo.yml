@@ -50,7 +50,11 @@ steer_env/ISO3888-2-v2: &iso_v2
   policy_kwargs: {net_arch: [64, 64]}
   callback:
     - agents.curriculum.GateCurriculum: {gate_widen_m: 1.0, success_threshold: 0.8, step_m: 0.1}
-# tuned (to be measured): the initial action noise std 0.61 (log_std_init -0.5) instead of 1
+# tuned: the initial action noise std 0.61 (log_std_init -0.5) instead of 1. With v1's std 1 the
+# curriculum agent's evaluation Jw at 1M was 36-52 over 5 seeds (the reference about 31); the
+# tuning budget, two values at 5 seeds of 1M steps each: std 0.37 (-1) gave 32-35 on 4 seeds but
+# seed 4 never found a success; std 0.61 gave 32-34 on 4 seeds and 50 on one, every seed through
+# the gates by 200k (against 300k with std 1)
 steer_env/ISO3888-1-v2:
   <<: *iso_v2
   policy_kwargs: {net_arch: [64, 64], log_std_init: -0.5}
