@@ -182,12 +182,20 @@ def aggregate(split: str, scores: NDArray[np.float64], success: NDArray[np.bool_
         raise ValueError(f"scores must be a non-empty (seeds, cells) array, got {scores.shape}")
     iqm = float(metrics.aggregate_iqm(scores))
     if scores.shape[0] > 1:
-        state = np.random.RandomState(seed)  # rliable draws from a legacy RandomState
-        with warnings.catch_warnings():  # arch's notice that it prefers a Generator
-            warnings.simplefilter("ignore", FutureWarning)
-            _, ci = library.get_interval_estimates(
-                {"m": scores}, lambda s: np.array([metrics.aggregate_iqm(s)]),
-                reps=BOOTSTRAP_REPS, confidence_interval_size=CONFIDENCE, random_state=state)
+        # rliable's StratifiedBootstrap draws its resamples from NumPy's global generator
+        # (np.random.choice), not from the random_state it passes on to arch: seed the global
+        # one for the call, and give the caller's state back
+        outer = np.random.get_state()  # noqa: NPY002 (the global one is rliable's)
+        np.random.seed(seed)  # noqa: NPY002
+        try:
+            with warnings.catch_warnings():  # arch's notice that it prefers a Generator
+                warnings.simplefilter("ignore", FutureWarning)
+                _, ci = library.get_interval_estimates(
+                    {"m": scores}, lambda s: np.array([metrics.aggregate_iqm(s)]),
+                    reps=BOOTSTRAP_REPS, confidence_interval_size=CONFIDENCE,
+                    random_state=np.random.RandomState(seed))
+        finally:
+            np.random.set_state(outer)  # noqa: NPY002
         lo, hi = (float(v) for v in ci["m"][:, 0])
     else:
         lo = hi = iqm  # one seed: no interval over seeds

@@ -66,6 +66,23 @@ def test_the_aggregate_is_rliables_iqm_with_an_interval():
     assert prof[0] == 1.0 and np.all(np.diff(prof) <= 0.0)
 
 
+def test_the_interval_is_the_same_on_every_call_and_leaves_numpys_state_alone():
+    """Reproducible: the bootstrap interval depends on the scores and the seed only (rliable
+    draws from NumPy's global generator; aggregate seeds it and gives it back)."""
+    scores = np.random.default_rng(1).random((5, 9))
+    ok = np.ones_like(scores, dtype=bool)
+    args = ("grid", scores, ok, ok, [[0.1] * 9] * 5, [[1.0] * 9] * 5, [[3.5] * 9] * 5)
+    np.random.seed(123)  # noqa: NPY002 (the global generator is what is checked)
+    before = np.random.random()  # noqa: NPY002
+    np.random.seed(123)  # noqa: NPY002
+    first = protocol.aggregate(*args)
+    assert np.random.random() == before  # noqa: NPY002 (the caller's state is untouched)
+    again = protocol.aggregate(*args)
+    assert (first.ci_low, first.ci_high) == (again.ci_low, again.ci_high)
+    other = protocol.aggregate(*args, seed=1)
+    assert (other.ci_low, other.ci_high) != (first.ci_low, first.ci_high)
+
+
 @pytest.mark.parametrize("track", TRACK_NAMES)
 def test_the_committed_reference_covers_every_cell(track):
     ref = Reference.load(track)
@@ -261,3 +278,4 @@ def test_score_reproduces_the_committed_scorecard(tmp_path, task):
                 if c["member"] == member["label"] and (c["freeplay_rad"], c["friction_nm"]) in grid}
 
     assert len(grid) == 9 and cells(fresh["methods"][0]) == cells(method)
+
