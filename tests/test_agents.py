@@ -407,3 +407,27 @@ def test_building_a_model_leaves_the_runs_config_as_recorded():
     assert model.policy_kwargs.get("use_sde") is False
     assert meta["config"] == load_config("sac", "steer_env/Overtaking-v2",
                                          overrides={"n_envs": 1}).as_record()
+
+
+def test_the_shipped_v2_runs_trained_with_the_committed_hyperparameters():
+    """Every committed v2 run's train.json config is what its id's YAML block and the run's
+    method overrides give today: a tuned block retrains its runs, never leaves them stale."""
+    import json
+
+    from agents.shipped import ROOT, V2_RUNS
+
+    checked = 0
+    for r in V2_RUNS:
+        meta = ROOT / r.name / "train.json"
+        if not meta.is_file():
+            continue
+        want = load_config(r.algo, r.env_id, overrides=r.overrides or None).as_record()
+        got = json.loads(meta.read_text())["config"]
+        # records written before build_model copied the config hold the key SB3's off-policy
+        # algorithms add to policy_kwargs: the run's own use_sde, which changes nothing
+        pk = got.get("policy_kwargs", {})
+        if r.algo == "sac" and pk.get("use_sde") == got.get("use_sde", False):
+            got["policy_kwargs"] = {k: v for k, v in pk.items() if k != "use_sde"}
+        assert got == want, r.name
+        checked += 1
+    assert checked >= 60
