@@ -434,8 +434,9 @@ def headline_sentences(scores: Sequence[dict[str, Any]]) -> list[str]:
                           merged_methods(data)), key=lambda x: (x[1]["success"], x[1]["iqm"]))
             text += (f". Out of range (the frontier outside the training box, "
                      f"{o['n_cells']} cells): {label} finishes {o['success']:.0%} "
-                     f"({o['margin_success']:.0%} with margin); the most, "
-                     f"{best_o[0]}, {best_o[1]['success']:.0%}")
+                     f"({o['margin_success']:.0%} with margin)")
+            text += ", the most of any method" if best_o[0] == label else \
+                f"; the most, {best_o[0]}, {best_o[1]['success']:.0%}"
         out.append(text + ".")
     return out
 

@@ -279,3 +279,20 @@ def test_score_reproduces_the_committed_scorecard(tmp_path, task):
 
     assert len(grid) == 9 and cells(fresh["methods"][0]) == cells(method)
 
+
+
+def test_the_leaderboard_sentences_name_the_best_and_who_finishes_the_most():
+    """results/README.md's leaderboard lines: the best method's grid IQM as the table shows it,
+    and the out-of-range leader named apart only when it is another method."""
+    from experiments.leaderboard import best_rows, headline_sentences
+
+    root = Path(__file__).resolve().parent.parent
+    scores = [json.loads(f.read_text())
+              for f in sorted((root / "results" / "scores").glob("*/score.json"))]
+    sentences = headline_sentences(scores)
+    assert len(sentences) == len(scores) >= 4
+    for data, text in zip(scores, sentences, strict=True):
+        label, m = best_rows(data, "grid")[0]
+        assert f"**{label}** {protocol.iqm_text(m['splits']['grid'])}" in text
+        assert f"the most, {label}," not in text
+        assert ("the most of any method" in text) != ("; the most, " in text)
