@@ -296,3 +296,20 @@ def test_the_leaderboard_sentences_name_the_best_and_who_finishes_the_most():
         assert f"**{label}** {protocol.iqm_text(m['splits']['grid'])}" in text
         assert f"the most, {label}," not in text
         assert ("the most of any method" in text) != ("; the most, " in text)
+
+
+def test_the_readme_headline_cites_the_committed_scorecards():
+    """The headline in README.md is written from the leaderboard: every IQM it cites with an
+    interval is one of the committed scorecards' (a method's split, shown as iqm_text)."""
+    import re
+
+    root = Path(__file__).resolve().parent.parent
+    text = (root / "README.md").read_text(encoding="utf-8")
+    head = text[text.index("<!-- section: overview -->"):text.index("## What is in the box")]
+    cited = re.findall(r"\d\.\d{3}\s+\[\d\.\d{3},\s+\d\.\d{3}\]", head)
+    assert len(cited) >= 4
+    shown = {protocol.iqm_text(a)
+             for f in sorted((root / "results" / "scores").glob("*/score.json"))
+             for m in json.loads(f.read_text())["methods"] for a in m["splits"].values()}
+    for c in cited:
+        assert re.sub(r"\s+", " ", c) in shown, c
