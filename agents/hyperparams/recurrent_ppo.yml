@@ -28,7 +28,7 @@ steer_env/Overtaking-v2: &v2
   n_timesteps: 200000
 # the ISO ids and the torque id with PPO's gate curriculum (PPO without it finishes nothing).
 # Measured: within 1M steps no seed finishes a cell (3 per id); the curriculum narrows the gates
-# to 0.1 m on ISO3888-1 and the torque id but not below 1 m on ISO3888-2. A probe with PPO's
+# to 0.1 m on ISO3888-1, 0.1-0.2 m on the torque id, not below 1 m on ISO3888-2. A probe with PPO's
 # ISO3888-1 tuning (log_std_init -1, one seed on ISO3888-2-v2) narrowed them to 0.4 m, still
 # without a success, so the block stays as it is
 steer_env/ISO3888-1-v2: &iso_v2
