@@ -273,7 +273,7 @@ def run_score(task: str, methods: Sequence[Method], out_dir: str | Path, *,
         units[uid] = json.loads(json.dumps(json_safe(result)))
 
     if todo:
-        log(f"score {track}: {len(todo)} units to run, {cached} from the cache")
+        log(f"score {task}: {len(todo)} units to run, {cached} from the cache")
         spec = GridSpec(track=track, freeplay_rad=(0.0,), friction_nm=(0.0,),
                         seeds=tuple(seeds))
         BACKENDS[backend](todo, spec, out, context, done, **dict(backend_options or {}))
