@@ -31,9 +31,9 @@ Metrics (``CellScore``, ``aggregate``):
   open-loop two-pulse signal reached on that cell (the reference table,
   ``experiments.reference``); a method may score above 1;
 - aggregates over a split's cells and a method's training seeds: the interquartile mean of
-  the scores with a 95 % stratified bootstrap interval (``rliable``, strata = cells), the
-  median clearance, and the score's performance profile (the fraction of cell x seed runs
-  scoring at least tau).
+  the scores with a 95 % stratified bootstrap interval (``rliable``, strata = cells; resampled
+  from a fixed seed, so the same scores give the same interval), the median clearance, and
+  the score's performance profile (the fraction of cell x seed runs scoring at least tau).
 """
 
 from __future__ import annotations
@@ -234,7 +234,7 @@ def docs(tracks: Sequence[str] = TRACK_NAMES) -> str:
     """The protocol as a page (``results/PROTOCOL.md``): this module's docstring and, per
     track, how many cells each split holds."""
     head = (__doc__ or "").strip()
-    lines = ["# The benchmark protocol", "", "Written by `steer-env protocol` from "
+    lines = ["# The benchmark protocol", "", "Written by `steer-env leaderboard` from "
              "`experiments/protocol.py`, the one module every scoring command uses.", "",
              head.split("\n\n", 1)[1], "", "| track | " + " | ".join(SPLITS) + " |",
              "|---|" + "---:|" * len(SPLITS)]
