@@ -58,5 +58,7 @@ steer_env/ISO3888-2-v2: &iso_v2
 steer_env/ISO3888-1-v2:
   <<: *iso_v2
   policy_kwargs: {net_arch: [64, 64], log_std_init: -0.5}
+# the torque id keeps v1's std: ISO3888-1's value (log_std_init -0.5, 5 seeds of 1M, scored with
+# steer-env score) gave a grid IQM of 0.776 against 0.740 [0.653, 0.800], inside the interval
 steer_env/ISO3888-2-Torque-v2:  # 20 Hz torque steps
   <<: *iso_v2
