@@ -280,15 +280,18 @@ def test_score_reproduces_the_committed_scorecard(tmp_path, task):
     assert len(grid) == 9 and cells(fresh["methods"][0]) == cells(method)
 
 
+def _committed_scorecards() -> list[dict]:
+    """Every task's committed results/scores/<task>/score.json."""
+    return [json.loads(f.read_text())
+            for f in sorted((ROOT / "results" / "scores").glob("*/score.json"))]
+
 
 def test_the_leaderboard_sentences_name_the_best_and_who_finishes_the_most():
     """results/README.md's leaderboard lines: the best method's grid IQM as the table shows it,
     and the out-of-range leader named apart only when it is another method."""
     from experiments.leaderboard import best_rows, headline_sentences
 
-    root = Path(__file__).resolve().parent.parent
-    scores = [json.loads(f.read_text())
-              for f in sorted((root / "results" / "scores").glob("*/score.json"))]
+    scores = _committed_scorecards()
     sentences = headline_sentences(scores)
     assert len(sentences) == len(scores) >= 4
     for data, text in zip(scores, sentences, strict=True):
@@ -303,13 +306,11 @@ def test_the_readme_headline_cites_the_committed_scorecards():
     interval is one of the committed scorecards' (a method's split, shown as iqm_text)."""
     import re
 
-    root = Path(__file__).resolve().parent.parent
-    text = (root / "README.md").read_text(encoding="utf-8")
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
     head = text[text.index("<!-- section: overview -->"):text.index("## What is in the box")]
     cited = re.findall(r"\d\.\d{3}\s+\[\d\.\d{3},\s+\d\.\d{3}\]", head)
     assert len(cited) >= 4
-    shown = {protocol.iqm_text(a)
-             for f in sorted((root / "results" / "scores").glob("*/score.json"))
-             for m in json.loads(f.read_text())["methods"] for a in m["splits"].values()}
+    shown = {protocol.iqm_text(a) for data in _committed_scorecards()
+             for m in data["methods"] for a in m["splits"].values()}
     for c in cited:
         assert re.sub(r"\s+", " ", c) in shown, c
